@@ -1,0 +1,135 @@
+"""Typed schema of the world's constants; the values themselves live only in ``conf/env/default.yaml``.
+
+The schema is what Hydra validates overrides against and what :func:`env_config` builds from the YAML
+plus keyword overrides, so a typo or a bad value fails before any tensor is made.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from omegaconf import MISSING, OmegaConf
+
+from magaisil.envs.geometry import CONF_DIR
+
+
+def _check(ok: bool, name: str, allowed: str, value: Any) -> None:
+    if not ok:
+        raise ValueError(f"env.{name} must be {allowed}, got {value!r}")
+
+
+@dataclass
+class DynamicsConfig:
+    surge_speed: float = MISSING
+    nomoto_gain: float = MISSING
+    nomoto_time: float = MISSING
+    hull_radius: float = MISSING
+
+    def validate(self) -> None:
+        for name in ("surge_speed", "nomoto_gain", "nomoto_time", "hull_radius"):
+            _check(getattr(self, name) > 0, f"dynamics.{name}", "> 0", getattr(self, name))
+
+
+@dataclass
+class ActionsConfig:
+    names: list[str] = MISSING
+    upper_rudder_deg: list[float] = MISSING
+
+    def validate(self) -> None:
+        _check(len(self.names) == len(self.upper_rudder_deg) > 0, "actions",
+               "two lists of equal, non-zero length (names, upper_rudder_deg)", (self.names, self.upper_rudder_deg))
+
+
+@dataclass
+class SonarConfig:
+    fov: list[float] = MISSING
+    sectors: int = MISSING
+    beams: int = MISSING
+    max_range: float = MISSING
+    caster: str = MISSING
+
+    def validate(self) -> None:
+        _check(self.caster in ("sector", "beams"), "sonar.caster", "one of ['sector', 'beams']", self.caster)
+        _check(len(self.fov) == 2 and self.fov[0] < self.fov[1], "sonar.fov", "[low, high] in degrees", self.fov)
+        _check(self.sectors > 0 and self.beams % self.sectors == 0, "sonar.beams",
+               f"a positive multiple of sonar.sectors ({self.sectors})", self.beams)
+
+
+@dataclass
+class TerminationConfig:
+    min_wall_distance: float = MISSING
+    min_leader_distance: float = MISSING
+    max_leader_distance: float = MISSING
+    max_heading_deviation_deg: float = MISSING
+
+
+@dataclass
+class RewardConfig:
+    safe_distance: float = MISSING
+    wall_scale: float = MISSING
+    follow_distance: float = MISSING
+    follow_scale: float = MISSING
+    follower_track_weight: float = MISSING
+
+
+@dataclass
+class DisturbanceConfig:
+    current_velocity: list[float] = MISSING
+    current_noise_std: float = MISSING
+    sonar_noise_std: float = MISSING
+
+    def validate(self) -> None:
+        _check(len(self.current_velocity) == 2, "disturbance.current_velocity", "[vx, vy]", self.current_velocity)
+        _check(self.current_noise_std >= 0, "disturbance.current_noise_std", ">= 0", self.current_noise_std)
+        _check(self.sonar_noise_std >= 0, "disturbance.sonar_noise_std", ">= 0", self.sonar_noise_std)
+
+
+@dataclass
+class EnvConfig:
+    dt: float = MISSING
+    substeps: int = MISSING
+    max_steps: int = MISSING
+    num_followers: int = MISSING
+    follower_spacing: float = MISSING
+    dynamics: DynamicsConfig = field(default_factory=DynamicsConfig)
+    actions: ActionsConfig = field(default_factory=ActionsConfig)
+    sonar: SonarConfig = field(default_factory=SonarConfig)
+    termination: TerminationConfig = field(default_factory=TerminationConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+
+    def validate(self) -> None:
+        _check(self.dt > 0, "dt", "> 0 s", self.dt)
+        _check(self.substeps >= 1, "substeps", ">= 1", self.substeps)
+        _check(self.max_steps >= 1, "max_steps", ">= 1", self.max_steps)
+        _check(self.num_followers >= 1, "num_followers", ">= 1", self.num_followers)
+        _check(self.follower_spacing > 0, "follower_spacing", "> 0 m", self.follower_spacing)
+        for f in fields(self):
+            child = getattr(self, f.name)
+            if hasattr(child, "validate"):
+                child.validate()
+
+    @property
+    def max_heading_deviation(self) -> float:
+        return math.radians(self.termination.max_heading_deviation_deg)
+
+
+def env_config(overrides: dict[str, Any] | None = None) -> EnvConfig:
+    """``conf/env/default.yaml`` merged with ``overrides`` (nested dicts or dotted keys), validated."""
+    base = OmegaConf.merge(OmegaConf.structured(EnvConfig), OmegaConf.load(CONF_DIR / "env" / "default.yaml"))
+    if overrides:
+        dotted = [f"{k}={v}" for k, v in overrides.items() if "." in k]
+        nested = {k: v for k, v in overrides.items() if "." not in k}
+        try:
+            base = OmegaConf.merge(base, nested, OmegaConf.from_dotlist(dotted))
+        except Exception as err:  # omegaconf raises several types; all mean "bad override"
+            allowed = sorted(EnvConfig.__dataclass_fields__)
+            raise ValueError(f"invalid env override {overrides!r}: {err}. Top-level fields: {allowed}") from err
+    try:
+        cfg: EnvConfig = OmegaConf.to_object(base)  # type: ignore[assignment]
+    except Exception as err:
+        raise ValueError(f"invalid env config: {err}") from err
+    cfg.validate()
+    return cfg

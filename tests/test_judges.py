@@ -1,0 +1,425 @@
+import inspect
+import io
+import math
+import queue
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+from tensordict import TensorDict
+
+from magaisil.data.demos import DemoStore
+from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.judges import (
+    JUDGES,
+    ConsoleJudge,
+    Decision,
+    DecisionLog,
+    Offer,
+    QueuedJudge,
+    SimulatedJudge,
+    make_judge,
+    make_offers,
+)
+from magaisil.judges.simulated import bradley_terry, myopic_return
+
+CONF = Path(__file__).resolve().parents[1] / "conf" / "trainer"
+
+
+def trajectory(rewards: list[float], agent: str = "leader_0") -> AgentTrajectory:
+    t = len(rewards)
+    return AgentTrajectory(
+        agent=agent,
+        group=agent.split("_")[0],
+        observations=np.zeros((t, 6), np.float32),
+        actions=np.zeros(t, np.int64),
+        eval_rewards=np.asarray(rewards, np.float32),
+        positions=np.zeros((t + 1, 2), np.float32),
+        headings=np.zeros(t + 1, np.float32),
+        wall_distance=np.full(t, 15.0, np.float32),
+    )
+
+
+def offer(
+    rewards: list[float],
+    demo_return: float,
+    success: bool = True,
+    offer_id: int = 0,
+    demo_rewards: list[list[float]] | None = None,
+) -> Offer:
+    return Offer(
+        offer_id=offer_id,
+        episode=offer_id // 2,
+        agent="leader_0",
+        group="leader",
+        trajectory=trajectory(rewards),
+        end_reason="success" if success else "leader_wall",
+        success=success,
+        demo_return=demo_return,
+        demo_eval_rewards=[np.asarray(r, np.float32) for r in (demo_rewards or [[demo_return]])],
+        plot_path=None,
+    )
+
+
+def accepted(judge, offers: list[Offer]) -> list[bool | None]:
+    judge.offer(offers)
+    return [d.accepted for d in judge.poll()]
+
+
+def collect(judge, n: int, timeout: float = 5.0) -> list[Decision]:
+    out: list[Decision] = []
+    deadline = time.monotonic() + timeout
+    while len(out) < n and time.monotonic() < deadline:
+        out += judge.poll()
+        time.sleep(0.005)
+    assert len(out) == n, out
+    return out
+
+
+def binomial_tolerance(n: int, p: float, sds: float = 4.0) -> float:
+    return sds * math.sqrt(n * p * (1 - p))
+
+
+# ------------------------------------------------------------------------------------------ simulated
+
+
+def test_rational_judge_decisions():
+    judge = SimulatedJudge()
+    offers = [
+        offer([1.0, 2.0, 3.0], demo_return=5.0, offer_id=0),  # 6 > 5: accept
+        offer([1.0, 1.0], demo_return=5.0, offer_id=1),  # 2 < 5: reject
+        offer([2.5, 2.5], demo_return=5.0, offer_id=2),  # 5 does not beat 5: reject
+        offer([9.0, 9.0], demo_return=5.0, success=False, offer_id=3),  # crashed: reject
+    ]
+    judge.offer(offers)
+    assert judge.pending() == 4
+    decisions = judge.poll()
+    assert [d.accepted for d in decisions] == [True, False, False, False]
+    assert [d.offer_id for d in decisions] == [0, 1, 2, 3]
+    assert all(d.source == "simulated" and d.agent == "leader_0" for d in decisions)
+    assert judge.pending() == 0 and judge.poll() == []
+
+
+def test_mistake_rate_matches_epsilon():
+    judge = SimulatedJudge(epsilon=0.2, seed=1)
+    n = 2000
+    answers = accepted(judge, [offer([6.0], 5.0, offer_id=i) for i in range(n)])
+    flips = answers.count(False)
+    assert abs(flips - 0.2 * n) < binomial_tolerance(n, 0.2)
+    crashed = accepted(judge, [offer([6.0], 5.0, success=False, offer_id=i) for i in range(200)])
+    assert crashed == [False] * 200  # noise never rescues a crash
+
+
+def test_stochastic_acceptance_matches_bradley_terry():
+    p = math.exp(0.5 * 3) / (math.exp(0.5 * 3) + math.exp(0.5 * 1))  # = sigmoid(1) = 0.7311
+    assert bradley_terry(0.5, 3.0, 1.0) == pytest.approx(p)
+    assert bradley_terry(1.0, 1000.0, 0.0) == 1.0 and bradley_terry(1.0, -1000.0, 0.0) == 0.0
+    assert bradley_terry(0.0, 3.0, 1.0) == 0.5
+    judge = SimulatedJudge(beta=0.5, seed=2)
+    n = 2000
+    answers = accepted(judge, [offer([1.0, 2.0], 1.0, offer_id=i) for i in range(n)])
+    assert abs(answers.count(True) - p * n) < binomial_tolerance(n, p)
+
+
+def test_myopic_discounts_early_steps():
+    assert myopic_return(np.array([1.0, 1.0, 1.0]), 0.5) == pytest.approx(0.25 + 0.5 + 1.0)
+    # agent: all reward early (return 5); demos: all reward late (return 4)
+    case = offer([5.0, 0.0, 0.0], demo_return=4.0, demo_rewards=[[0.0, 0.0, 4.0]])
+    assert accepted(SimulatedJudge(gamma=1.0), [case]) == [True]
+    assert SimulatedJudge(gamma=0.5).returns(case) == pytest.approx((5 * 0.25, 4.0))
+    assert accepted(SimulatedJudge(gamma=0.5), [case]) == [False]
+    two_demos = offer([0.0, 2.0], demo_return=2.0, demo_rewards=[[2.0, 0.0], [0.0, 2.0, 0.0]])
+    # agent 2; demos (2 * 0.5 + 0) and (2 * 0.5): mean 1 -> accept, although 2 does not beat 2
+    assert SimulatedJudge(gamma=0.5).returns(two_demos) == pytest.approx((2.0, 1.0))
+    assert accepted(SimulatedJudge(gamma=0.5), [two_demos]) == [True]
+
+
+def test_skip_gives_no_answer_when_both_returns_are_low():
+    judge = SimulatedJudge(skip_threshold=10.0)
+    answers = accepted(judge, [offer([5.0], 4.0), offer([12.0], 4.0), offer([3.0], 11.0)])
+    assert answers == [None, True, False]
+
+
+def test_simulated_state_round_trip():
+    judge = SimulatedJudge(beta=1.0, epsilon=0.3, seed=5)
+    accepted(judge, [offer([1.0], 1.0, offer_id=i) for i in range(10)])
+    twin = SimulatedJudge(beta=1.0, epsilon=0.3, seed=99)
+    twin.load_state_dict(judge.state_dict())
+    batch = [offer([1.0], 1.0, offer_id=i) for i in range(50)]
+    assert accepted(judge, batch) == accepted(twin, batch)
+
+
+def test_simulated_rejects_bad_arguments():
+    with pytest.raises(ValueError, match=r"gamma must lie in \(0, 1\]"):
+        SimulatedJudge(gamma=0.0)
+    with pytest.raises(ValueError, match=r"epsilon must lie in \[0, 1\]"):
+        SimulatedJudge(epsilon=1.5)
+    with pytest.raises(ValueError, match="beta"):
+        SimulatedJudge(beta=-1.0)
+
+
+# ------------------------------------------------------------------------------------------ queue
+
+
+class GatedJudge(QueuedJudge):
+    """Accepts each offer once the test hands out a permit; reports which offer it is working on."""
+
+    def __init__(self, **kwargs) -> None:
+        self.started: queue.Queue = queue.Queue()
+        self.permits = threading.Semaphore(0)
+        super().__init__(**kwargs)
+
+    def _decide(self, offer: Offer) -> Decision:
+        self.started.put(offer.offer_id)
+        self.permits.acquire()
+        return Decision.for_offer(offer, True, "gated")
+
+    def _interrupt(self) -> None:
+        self.permits.release()
+
+
+def test_drop_oldest_reports_the_dropped_offer():
+    judge = GatedJudge(max_pending=2, on_full="drop_oldest")
+    judge.offer([offer([1.0], 0.0, offer_id=0)])
+    assert judge.started.get(timeout=2) == 0  # offer 0 is being judged; it is not counted as waiting
+    judge.offer([offer([1.0], 0.0, offer_id=i) for i in (1, 2, 3)])  # 3 does not fit: 1 is dropped
+    assert judge.pending() == 4
+    assert judge.poll() == [Decision(1, 0, "leader_0", "leader", None, "dropped")]
+    for _ in range(3):
+        judge.permits.release()
+    decisions = collect(judge, 3)
+    assert [(d.offer_id, d.accepted, d.source) for d in decisions] == [
+        (0, True, "gated"),
+        (2, True, "gated"),
+        (3, True, "gated"),
+    ]
+    assert judge.pending() == 0
+    judge.close()
+
+
+def test_wait_blocks_offer_until_there_is_room():
+    judge = GatedJudge(max_pending=1, on_full="wait")
+    judge.offer([offer([1.0], 0.0, offer_id=0)])
+    assert judge.started.get(timeout=2) == 0
+    judge.offer([offer([1.0], 0.0, offer_id=1)])  # fills the queue
+    blocked = threading.Thread(target=judge.offer, args=([offer([1.0], 0.0, offer_id=2)],))
+    blocked.start()
+    blocked.join(timeout=0.2)
+    assert blocked.is_alive()  # no room: offer() waits
+    judge.permits.release()  # 0 is decided, the worker takes 1, offer 2 fits
+    blocked.join(timeout=2)
+    assert not blocked.is_alive()
+    assert judge.started.get(timeout=2) == 1
+    judge.permits.release()
+    judge.permits.release()
+    assert [d.offer_id for d in collect(judge, 3)] == [0, 1, 2]
+    judge.close()
+
+
+def test_close_reports_waiting_offers():
+    judge = GatedJudge(max_pending=4, on_full="drop_oldest")
+    judge.offer([offer([1.0], 0.0, offer_id=i) for i in range(3)])
+    assert judge.started.get(timeout=2) == 0
+    judge.close()  # the interrupt lets offer 0 finish; 1 and 2 were never shown
+    assert [(d.offer_id, d.source) for d in judge.poll()] == [(0, "gated"), (1, "closed"), (2, "closed")]
+    with pytest.raises(RuntimeError, match="closed"):
+        judge.offer([offer([1.0], 0.0, offer_id=9)])
+
+
+def test_queue_arguments_are_validated():
+    with pytest.raises(ValueError, match=r"on_full must be one of \['drop_oldest', 'wait'\]"):
+        GatedJudge(on_full="block")
+    with pytest.raises(ValueError, match="max_pending must be a positive int"):
+        GatedJudge(max_pending=0)
+
+
+# ------------------------------------------------------------------------------------------ decision log
+
+
+def test_decision_log_round_trip(tmp_path):
+    path = tmp_path / "logs" / "decisions.jsonl"
+    judge = SimulatedJudge(decision_log=path)
+    judge.offer([offer([6.0], 5.0, offer_id=0), offer([1.0], 5.0, offer_id=1)])
+    assert not path.exists() or path.read_text() == ""  # nothing is durable before poll
+    returned = judge.poll()
+    assert DecisionLog(path).read() == returned
+    judge.offer([offer([1.0], 5.0, success=False, offer_id=2)])
+    returned += judge.poll()
+    assert DecisionLog(path).read() == returned
+    assert [d.accepted for d in returned] == [True, False, False]
+
+
+def test_decision_log_torn_last_line(tmp_path):
+    path = tmp_path / "d.jsonl"
+    log = DecisionLog(path)
+    good = [
+        Decision(0, 0, "leader_0", "leader", True, "console"),
+        Decision(1, 0, "follower_0", "follower", None, "timeout"),
+    ]
+    log.append(good)
+    with path.open("a") as f:
+        f.write('{"offer_id": 2, "episode": 1, "ag')  # the process died mid-write
+    with pytest.warns(UserWarning, match="torn last line 3"):
+        assert log.read() == good
+    with pytest.warns(UserWarning, match="removing a torn last line"):
+        reopened = DecisionLog(path)
+    later = Decision(2, 1, "leader_0", "leader", False, "console")
+    reopened.append([later])
+    assert reopened.read() == [*good, later]
+
+
+def test_decision_log_complete_last_line_without_newline_is_kept(tmp_path):
+    path = tmp_path / "d.jsonl"
+    path.write_text(
+        '{"offer_id": 0, "episode": 0, "agent": "a", "group": "leader", "accepted": true, "source": "x"}'
+    )
+    assert DecisionLog(path).read() == [Decision(0, 0, "a", "leader", True, "x")]
+    DecisionLog(path).append([Decision(1, 0, "a", "leader", None, "x")])
+    assert [d.offer_id for d in DecisionLog(path).read()] == [0, 1]
+
+
+def test_decision_log_bad_middle_line_raises(tmp_path):
+    path = tmp_path / "d.jsonl"
+    DecisionLog(path).append([Decision(0, 0, "a", "leader", True, "x")])
+    with path.open("a") as f:
+        f.write("garbage\n")
+    DecisionLog(path).append([Decision(1, 0, "a", "leader", True, "x")])
+    with pytest.raises(ValueError, match=r"d\.jsonl line 2: not valid JSON"):
+        DecisionLog(path).read()
+    other = tmp_path / "e.jsonl"
+    other.write_text('{"offer_id": 0}\n')
+    with pytest.raises(ValueError, match=r"e\.jsonl line 1: expected an object with keys"):
+        DecisionLog(other).read()
+
+
+# ------------------------------------------------------------------------------------------ console
+
+
+class FeedStream:
+    """A blocking input stream the test writes lines into."""
+
+    def __init__(self, *lines: str) -> None:
+        self.lines: queue.Queue = queue.Queue()
+        for line in lines:
+            self.lines.put(line)
+
+    def readline(self) -> str:
+        return self.lines.get()
+
+
+def test_console_judge_reads_answers_and_times_out():
+    out = io.StringIO()
+    feed = FeedStream("y\n", "maybe\n", "N\n", "s\n")
+    judge = ConsoleJudge(timeout_s=0.3, input_stream=feed, output_stream=out)
+    offers = [offer([6.0], 5.0, offer_id=i) for i in range(4)]
+    offers[0].plot_path = "/tmp/episode_0.png"
+    judge.offer(offers)
+    decisions = collect(judge, 4)
+    assert [(d.accepted, d.source) for d in decisions] == [
+        (True, "console"),
+        (False, "console"),  # "maybe" is asked again, then "N"
+        (None, "console"),  # skip
+        (None, "timeout"),
+    ]
+    text = out.getvalue()
+    assert "episode 0, leader_0 (leader), 1 steps, ended: success" in text
+    assert "evaluation return 6.00 vs demonstrations 5.00 (+1.00)" in text
+    assert "plot: /tmp/episode_0.png" in text
+    assert "please answer y, n or s" in text and "no answer" in text
+    feed.lines.put("n\n")  # a late answer to the timed-out prompt: discarded when the next prompt opens
+    time.sleep(0.05)
+    judge.offer([offer([6.0], 5.0, offer_id=4)])
+    deadline = time.monotonic() + 5
+    while "of episode 2?" not in out.getvalue() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    feed.lines.put("y\n")
+    assert [(d.offer_id, d.accepted, d.source) for d in collect(judge, 1)] == [(4, True, "console")]
+    judge.close()
+    feed.lines.put("")
+
+
+def test_console_judge_end_of_input():
+    judge = ConsoleJudge(timeout_s=5.0, input_stream=io.StringIO("yes\n"), output_stream=io.StringIO())
+    judge.offer([offer([6.0], 5.0, offer_id=0), offer([6.0], 5.0, offer_id=1), offer([6.0], 5.0, offer_id=2)])
+    assert [(d.accepted, d.source) for d in collect(judge, 3)] == [
+        (True, "console"),
+        (None, "eof"),
+        (None, "eof"),
+    ]
+    judge.close()
+
+
+# ------------------------------------------------------------------------------------------ registry, configs
+
+
+def test_make_judge_names_and_arguments():
+    assert isinstance(make_judge("simulated", epsilon=0.1), SimulatedJudge)
+    with pytest.raises(
+        ValueError, match=r"trainer name 'browser' is unknown; allowed: \['console', 'simulated'\]"
+    ):
+        make_judge("browser")
+    with pytest.raises(ValueError, match=r"unknown argument\(s\) \['temperature'\]; allowed: \['beta'"):
+        make_judge("simulated", temperature=1.0)
+
+
+@pytest.mark.parametrize("name", sorted(JUDGES))
+def test_trainer_configs_match_constructors(name):
+    cfg = yaml.safe_load((CONF / f"{name}.yaml").read_text())
+    assert cfg["name"] == name
+    params = inspect.signature(JUDGES[name].__init__).parameters
+    for key, value in cfg.items():
+        if key != "name":
+            assert params[key].default == value, key
+    configurable = {p for p in params if p not in ("self", "input_stream", "output_stream")}
+    assert set(cfg) - {"name"} == configurable
+    judge = make_judge(**cfg, **({"input_stream": io.StringIO("")} if name == "console" else {}))
+    judge.close()
+
+
+def test_make_offers_reads_current_demonstrations():
+    metadata = {
+        "task": "task1",
+        "expert": "suboptimal",
+        "obs_dims": {"leader": 6, "follower": 8},
+        "n_actions": 5,
+        "format_version": 1,
+        "num_episodes": 1,
+        "created": "now",
+    }
+
+    def rows(group: str, dim: int, traj_id: int, rewards: list[float]) -> TensorDict:
+        n = len(rewards)
+        return TensorDict(
+            {
+                "observation": torch.zeros(n, dim),
+                "action": torch.zeros(n, dtype=torch.long),
+                "eval_reward": torch.tensor(rewards),
+                "episode": torch.full((n,), traj_id),
+                "step": torch.arange(n),
+            },
+            batch_size=[n],
+        )
+
+    store = DemoStore(
+        {"leader": rows("leader", 6, 0, [1.0, 2.0]), "follower": rows("follower", 8, 1, [0.5])},
+        {"leader": {0: 3.0}, "follower": {1: 0.5}},
+        metadata,
+    )
+    episode = Episode(
+        7,
+        "task1",
+        "success",
+        True,
+        {"leader_0": trajectory([4.0]), "follower_0": trajectory([1.0], "follower_0")},
+    )
+    offers = make_offers(episode, store, first_offer_id=20, plot_path="p.png")
+    assert [(o.offer_id, o.agent, o.group, o.demo_return) for o in offers] == [
+        (20, "leader_0", "leader", 3.0),
+        (21, "follower_0", "follower", 0.5),
+    ]
+    assert [a.tolist() for a in offers[0].demo_eval_rewards] == [[1.0, 2.0]]
+    assert offers[1].episode == 7 and offers[1].plot_path == "p.png" and offers[1].success
