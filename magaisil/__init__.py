@@ -12,25 +12,32 @@ from typing import Any
 __all__ = ["make_env", "make_parallel_env"]
 
 
+def _task(task):
+    from magaisil.envs.geometry import Task, load_task, task_from_dict
+
+    if isinstance(task, Task):
+        return task
+    return task_from_dict(dict(task)) if isinstance(task, dict) else load_task(task)
+
+
 def make_env(task: str | Path = "task1", num_envs: int = 1, device: str = "cpu", seed: int | None = None,
              **overrides: Any):
-    """TorchRL env over ``num_envs`` formations; ``task`` is a built-in name or a task YAML path.
+    """TorchRL env over ``num_envs`` formations; ``task`` is a built-in name, a task YAML path, a mapping
+    with a task's fields or a :class:`~magaisil.envs.geometry.Task`.
 
     ``overrides`` replace values of ``conf/env/default.yaml``, e.g. ``num_followers=2`` or
     ``sonar={"caster": "beams"}``.
     """
     from magaisil.envs.config import env_config
-    from magaisil.envs.geometry import load_task
     from magaisil.envs.torchrl_env import FormationEnv
 
-    return FormationEnv(load_task(task), env_config(overrides), num_envs=num_envs, device=device, seed=seed)
+    return FormationEnv(_task(task), env_config(overrides), num_envs=num_envs, device=device, seed=seed)
 
 
 def make_parallel_env(task: str | Path = "task1", render_mode: str | None = None, device: str = "cpu",
                       **overrides: Any):
     """PettingZoo ``ParallelEnv`` (agents ``leader_0``, ``follower_0``, ...) over one formation."""
     from magaisil.envs.config import env_config
-    from magaisil.envs.geometry import load_task
     from magaisil.envs.pettingzoo_env import FormationParallelEnv
 
-    return FormationParallelEnv(load_task(task), env_config(overrides), render_mode=render_mode, device=device)
+    return FormationParallelEnv(_task(task), env_config(overrides), render_mode=render_mode, device=device)

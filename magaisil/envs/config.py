@@ -106,6 +106,12 @@ class EnvConfig:
         _check(self.max_steps >= 1, "max_steps", ">= 1", self.max_steps)
         _check(self.num_followers >= 1, "num_followers", ">= 1", self.num_followers)
         _check(self.follower_spacing > 0, "follower_spacing", "> 0 m", self.follower_spacing)
+        dist = self.disturbance
+        drift = math.hypot(*dist.current_velocity) + 3 * dist.current_noise_std
+        move = self.dt * (self.dynamics.surge_speed + drift)
+        _check(move < 2 * self.dynamics.hull_radius, "dt",
+               f"small enough that one step moves less than 2 hull radii ({2 * self.dynamics.hull_radius} m), "
+               "so no AUV can pass through a wall between two steps; it moves", f"{move:.2f} m")
         for f in fields(self):
             child = getattr(self, f.name)
             if hasattr(child, "validate"):

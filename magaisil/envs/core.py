@@ -31,6 +31,9 @@ END_REASONS = (
     "heading_deviation",  # |a_F| >= pi/3 (paper rule 3)
 )
 REASON = {name: i for i, name in enumerate(END_REASONS)}
+# Termination checks by precedence: a collision is reported before the sonar rules, a failure before success.
+_RULES = ("collision", "leader_wall", "follower_wall", "too_close", "too_far", "heading_deviation", "success",
+          "truncated")
 LEADER_OBS, FOLLOWER_OBS = 6, 8
 
 
@@ -45,17 +48,6 @@ def point_segment_distance(points: torch.Tensor, segments: torch.Tensor) -> torc
     rel = points[..., None, :] - a
     t = ((rel * d).sum(-1) / (d * d).sum(-1)).clamp(0.0, 1.0)
     return (rel - t[..., None] * d).norm(dim=-1)
-
-
-def segments_cross(p: torch.Tensor, q: torch.Tensor, segments: torch.Tensor) -> torch.Tensor:
-    """Whether the moves p -> q [..., 2] properly cross each segment [S, 2, 2] -> [..., S] bool."""
-    a, b = segments[:, 0], segments[:, 1]
-
-    def side(o: torch.Tensor, u: torch.Tensor, v: torch.Tensor) -> torch.Tensor:
-        return (u[..., 0] - o[..., 0]) * (v[..., 1] - o[..., 1]) - (u[..., 1] - o[..., 1]) * (v[..., 0] - o[..., 0])
-
-    p_, q_ = p[..., None, :], q[..., None, :]
-    return (side(a, b, p_) * side(a, b, q_) < 0) & (side(p_, q_, a) * side(p_, q_, b) < 0)
 
 
 @dataclass
@@ -95,6 +87,7 @@ class FormationCore:
         start_pos, start_head = self._start_poses()
         self.start_position, self.start_heading = start_pos.to(**f32), start_head.to(**f32)
         self.current = torch.tensor(cfg.disturbance.current_velocity, **f32)
+        self._rule_reason = torch.tensor([REASON[r] for r in _RULES], device=self.device)
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(0)
 
@@ -204,9 +197,18 @@ class FormationCore:
         seg_len = d.norm(dim=-1)
         return (self._cum[:-1][i] + t.gather(-1, i) * seg_len[i]).squeeze(-1)
 
+    def centerline_point(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Point [..., 2] and unit direction [..., 2] of the centerline at arc lengths ``s`` [...]."""
+        cum = self._cum
+        i = (torch.searchsorted(cum, s.contiguous(), right=True) - 1).clamp(0, cum.numel() - 2)
+        a, b = self.centerline[i], self.centerline[i + 1]
+        seg = b - a
+        length = cum[i + 1] - cum[i]
+        t = ((s - cum[i]) / length)[..., None]
+        return a + t * seg, seg / length[..., None]
+
     def step(self, action: torch.Tensor) -> StepOutput:
         """Advance every environment by one step; action [B, A] int64 in [0, n_actions)."""
-        previous = self.position
         current = None
         dist_cfg = self.cfg.disturbance
         if dist_cfg.current_noise_std > 0 or bool(self.current.any()):
@@ -219,28 +221,26 @@ class FormationCore:
         self._observe()
         term = self.cfg.termination
         d = self.wall_distance
-        hull = (point_segment_distance(self.position, self.segments) < self.cfg.dynamics.hull_radius) | segments_cross(
-            previous, self.position, self.segments
-        )
+        # No tunnelling: EnvConfig.validate bounds a step's move below 2 hull radii, so a hull that crosses
+        # a wall is within one hull radius of it at the end of some step.
+        hull = point_segment_distance(self.position, self.segments) < self.cfg.dynamics.hull_radius
         g, a = self.leader_distance, self.heading_deviation
-        rules = [
-            ("heading_deviation", (a.abs() >= self.cfg.max_heading_deviation).any(-1)),
-            ("too_far", (g > term.max_leader_distance).any(-1)),
-            ("too_close", (g < term.min_leader_distance).any(-1)),
-            ("follower_wall", (d[:, 1:] <= term.min_wall_distance).any(-1)),
-            ("leader_wall", d[:, 0] <= term.min_wall_distance),
-            ("collision", hull.any(-1).any(-1)),
-        ]
-        success = self.arc_length(self.position[:, 0]) >= self.goal_arc
-        reason = torch.where(success, REASON["success"], 0)
-        failed = torch.zeros_like(success)
-        for name, fired in rules:  # later rules take precedence in the reported reason
-            reason = torch.where(fired, REASON[name], reason)
-            failed = failed | fired
-        success = success & ~failed
-        terminated = success | failed
-        truncated = (self.steps >= self.cfg.max_steps) & ~terminated
-        reason = torch.where(truncated, REASON["truncated"], reason)
+        fired = torch.stack([  # in the order of _RULES: the first that fires is the reported reason
+            hull.flatten(1).any(-1),
+            d[:, 0] <= term.min_wall_distance,
+            (d[:, 1:] <= term.min_wall_distance).any(-1),
+            (g < term.min_leader_distance).any(-1),
+            (g > term.max_leader_distance).any(-1),
+            (a.abs() >= self.cfg.max_heading_deviation).any(-1),
+            self.arc_length(self.position[:, 0]) >= self.goal_arc,
+            self.steps >= self.cfg.max_steps,
+        ], dim=-1)
+        any_fired = fired.any(-1)
+        reason = torch.where(any_fired, self._rule_reason[fired.to(torch.int8).argmax(-1)], 0)
+        failed = any_fired & (reason != REASON["success"]) & (reason != REASON["truncated"])
+        success = reason == REASON["success"]
+        terminated = failed | success
+        truncated = reason == REASON["truncated"]
         return StepOutput(
             leader_obs=self.leader_obs,
             follower_obs=self.follower_obs,

@@ -1,0 +1,3 @@
+# Demonstrations of the optimal scripted expert (conf/expert/optimal.yaml).
+name: optimal
+path: null    # default: datasets/<task>_optimal.pt

@@ -1,0 +1,160 @@
+"""What every algorithm shares: per-group IPPO actor-critics, GAE and clipped-PPO updates.
+
+An algorithm differs from another in three hooks only: which learning reward it writes into a batch
+(:meth:`Algorithm.relabel`), how it updates its reward model (:meth:`update_reward_model`) and what it
+does with finished episodes (:meth:`on_episodes`). The training loop calls them in that order, then
+:meth:`update_policy`.
+
+Update counts follow the paper per *finished episode* (3 discriminator and 9 generator updates). With B
+parallel environments a batch holds ``E = frames / mean episode length`` episodes' worth of data, so a
+batch gets ``3 E`` discriminator steps and 9 PPO epochs of ``E`` minibatches each (one minibatch is
+about one episode): each episode's worth of data still gets 3 and 9 gradient steps.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torch import nn
+from torchrl.objectives import ClipPPOLoss, ValueEstimators
+
+from magaisil.data.demos import DemoStore
+from magaisil.data.episode import Episode
+from magaisil.models import ObservationNormalizer, make_actor, make_critic, make_policy
+
+
+class Algorithm:
+    """IPPO over the agent groups of a :class:`~magaisil.envs.torchrl_env.FormationEnv`."""
+
+    name: ClassVar[str] = "base"
+
+    def __init__(self, cfg: Any, env, store: DemoStore, device: torch.device) -> None:
+        self.cfg, self.algo, self.store, self.device = cfg, cfg.algo, store, device
+        self.groups = list(env.group_map)
+        self.n_agents = {g: len(a) for g, a in env.group_map.items()}
+        self.obs_dim = {g: env.observation_spec[g, "observation"].shape[-1] for g in self.groups}
+        self.n_actions = env.n_actions
+        hidden, share = list(cfg.model.hidden), cfg.model.share_followers
+        self.normalizers = nn.ModuleDict({g: ObservationNormalizer(self.obs_dim[g]).to(device) for g in self.groups})
+        for g in self.groups:
+            self.normalizers[g].fit(store.data(g).get("observation").to(device))
+        self.actors = nn.ModuleDict({
+            g: make_actor(g, self.obs_dim[g], self.n_agents[g], self.n_actions, self.normalizers[g], hidden,
+                          share, env.full_action_spec[g, "action"], device)
+            for g in self.groups
+        })
+        self.critics = nn.ModuleDict({
+            g: make_critic(g, self.obs_dim[g], self.n_agents[g], self.normalizers[g], hidden, share, device)
+            for g in self.groups
+        })
+        self.policy = make_policy(dict(self.actors))
+        ppo = self.algo.ppo
+        self.ppo_losses: dict[str, ClipPPOLoss] = {}
+        for g in self.groups:
+            loss = ClipPPOLoss(self.actors[g], self.critics[g], clip_epsilon=ppo.clip_epsilon,
+                               entropy_coeff=ppo.entropy_coeff, critic_coeff=ppo.critic_coeff,
+                               normalize_advantage=ppo.normalize_advantage)
+            loss.set_keys(reward=(g, "reward"), action=(g, "action"), sample_log_prob=(g, "action_log_prob"),
+                          value=(g, "state_value"), advantage=(g, "advantage"), value_target=(g, "value_target"),
+                          done=(g, "done"), terminated=(g, "terminated"))
+            loss.make_value_estimator(ValueEstimators.GAE, gamma=ppo.gamma, lmbda=ppo.lmbda)
+            self.ppo_losses[g] = loss
+        params = [p for g in self.groups for p in (*self.actors[g].parameters(), *self.critics[g].parameters())]
+        self.policy_optimizer = torch.optim.Adam(list(dict.fromkeys(params)), lr=ppo.lr)
+        self.sample_generator = torch.Generator().manual_seed(int(cfg.seed))
+
+    # --- hooks ---------------------------------------------------------------------------------------
+    def relabel(self, batch: TensorDictBase) -> None:
+        """Write the learning reward ("next", group, "reward") [B, T, n, 1]."""
+        raise NotImplementedError
+
+    def update_reward_model(self, batch: TensorDictBase, episodes_worth: float) -> dict[str, float]:
+        return {}
+
+    def on_episodes(self, episodes: list[Episode]) -> dict[str, float]:
+        """React to the episodes that finished in the last batch (judge, pool, top-K...)."""
+        return {}
+
+    def warm_start(self) -> dict[str, float]:
+        """Optional behaviour cloning on the demonstrations before any rollout."""
+        steps = self.algo.bc_warmstart_steps
+        return self.behaviour_cloning(steps, prefix="warmstart") if steps > 0 else {}
+
+    # --- shared updates ------------------------------------------------------------------------------
+    def behaviour_cloning(self, steps: int, prefix: str = "bc") -> dict[str, float]:
+        """Cross-entropy of the actors on demonstration pairs, ``steps`` minibatches per group."""
+        metrics: dict[str, float] = {}
+        for _ in range(steps):
+            loss = torch.zeros((), device=self.device)
+            for g in self.groups:
+                demo = self.store.sample(g, self.algo.bc_batch_size, self.sample_generator).to(self.device)
+                n = self.n_agents[g]
+                td = TensorDict({g: TensorDict({"observation": demo.get("observation")[:, None].expand(-1, n, -1)},
+                                               batch_size=[len(demo), n])}, batch_size=[len(demo)])
+                target = demo.get("action")[:, None].expand(-1, n)
+                g_loss = -self.actors[g].get_dist(td).log_prob(target).mean()
+                loss = loss + g_loss
+                metrics[f"{prefix}/loss_{g}"] = float(g_loss)
+            self.policy_optimizer.zero_grad()
+            loss.backward()
+            self.policy_optimizer.step()
+        return metrics
+
+    def _expand_done(self, batch: TensorDictBase) -> None:
+        for g in self.groups:
+            n = self.n_agents[g]
+            for key in ("done", "terminated"):
+                flag = batch.get(("next", key))  # [B, T, 1]
+                batch.set(("next", g, key), flag.unsqueeze(-2).expand(*flag.shape[:-1], n, 1))
+
+    def update_policy(self, batch: TensorDictBase, episodes_worth: float) -> dict[str, float]:
+        """GAE, then 9 PPO epochs of ``episodes_worth`` minibatches (see the module docstring)."""
+        ppo = self.algo.ppo
+        self._expand_done(batch)
+        if ppo.reward_scale != 1.0:
+            for g in self.groups:
+                batch.set(("next", g, "reward"), batch.get(("next", g, "reward")) * ppo.reward_scale)
+        with torch.no_grad():
+            for g in self.groups:
+                loss = self.ppo_losses[g]
+                loss.value_estimator(batch, params=loss.critic_network_params,
+                                     target_params=loss.target_critic_network_params)
+        flat = batch.reshape(-1)
+        n_mb = max(1, round(episodes_worth))
+        sums: dict[str, float] = {}
+        count = 0
+        for _ in range(ppo.updates_per_episode):
+            perm = torch.randperm(flat.shape[0], device=flat.device)
+            for idx in perm.chunk(n_mb):
+                mb = flat[idx]
+                loss_total = torch.zeros((), device=self.device)
+                for g in self.groups:
+                    out = self.ppo_losses[g](mb)
+                    loss_total = loss_total + out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                    for k in ("loss_objective", "loss_critic", "entropy"):
+                        sums[f"ppo/{k}_{g}"] = sums.get(f"ppo/{k}_{g}", 0.0) + float(out[k])
+                self.policy_optimizer.zero_grad()
+                loss_total.backward()
+                nn.utils.clip_grad_norm_(self.policy_optimizer.param_groups[0]["params"], ppo.max_grad_norm)
+                self.policy_optimizer.step()
+                count += 1
+        return {k: v / count for k, v in sums.items()} | {"ppo/updates": float(count)}
+
+    # --- checkpoints ---------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "normalizers": self.normalizers.state_dict(),
+            "actors": self.actors.state_dict(),
+            "critics": self.critics.state_dict(),
+            "policy_optimizer": self.policy_optimizer.state_dict(),
+            "sample_generator": self.sample_generator.get_state(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.normalizers.load_state_dict(state["normalizers"])
+        self.actors.load_state_dict(state["actors"])
+        self.critics.load_state_dict(state["critics"])
+        self.policy_optimizer.load_state_dict(state["policy_optimizer"])
+        self.sample_generator.set_state(state["sample_generator"])

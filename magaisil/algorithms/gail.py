@@ -1,0 +1,208 @@
+"""Discriminator-rewarded algorithms: MAGAIL, MAGAISIL (MAGAIL + the trainer's pool) and GASIL.
+
+Each agent group has its own discriminator D_g(o, a), trained to tell the demonstration store's pairs
+(label 1) from the group's own pairs (label 0); the learning reward is r = -log(1 - D_g(o, a)) (paper
+Eq. 5). None of them reads the evaluation rewards, except GASIL, whose very point is to rank its own
+episodes by them, and the simulated trainer, who stands in for a person's eyes.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from torch import nn
+
+from magaisil.algorithms.base import Algorithm
+from magaisil.data.demos import agent_trajectory_td, trajectory_id
+from magaisil.data.episode import Episode
+from magaisil.judges.base import Judge, make_offers
+from magaisil.models import NormalizedDiscriminator
+from magaisil.objectives.gail import GAILDiscriminatorLoss, make_discriminator
+from magaisil.selfimitation import SelfImitationPool
+
+# Trajectory ids of the learner's own episodes start here, so they never collide with demonstration ids.
+OWN_EPISODE_OFFSET = 1_000_000
+
+
+class MAGAIL(Algorithm):
+    name: ClassVar[str] = "magail"
+
+    def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
+        super().__init__(cfg, env, store, device)
+        d = self.algo.discriminator
+        self.discriminators = nn.ModuleDict({
+            g: NormalizedDiscriminator(
+                self.normalizers[g],
+                make_discriminator(self.obs_dim[g], self.n_actions, tuple(d.hidden), spectral_norm=d.spectral_norm),
+            ).to(device)
+            for g in self.groups
+        })
+        self.gail_losses = {
+            g: GAILDiscriminatorLoss(self.discriminators[g], group=g, n_actions=self.n_actions,
+                                     gradient_penalty=d.gradient_penalty)
+            for g in self.groups
+        }
+        params = [p for disc in self.discriminators.values() for p in disc.body.parameters()]
+        self.disc_optimizer = torch.optim.Adam(params, lr=d.lr)
+
+    def update_reward_model(self, batch: TensorDictBase, episodes_worth: float) -> dict[str, float]:
+        d = self.algo.discriminator
+        steps = max(1, round(d.updates_per_episode * episodes_worth)) if d.updates_per_episode else 0
+        sums: dict[str, float] = {}
+        flat = {g: (batch.get((g, "observation")).reshape(-1, self.obs_dim[g]), batch.get((g, "action")).reshape(-1))
+                for g in self.groups}
+        for _ in range(steps):
+            loss = torch.zeros((), device=self.device)
+            for g in self.groups:
+                obs, act = flat[g]
+                idx = torch.randint(obs.shape[0], (d.batch_size,), generator=self.sample_generator).to(obs.device)
+                expert = self.store.sample(g, d.batch_size, self.sample_generator).to(self.device)
+                td = TensorDict({
+                    "agent": {g: {"observation": obs[idx], "action": act[idx]}},
+                    "expert": {g: {"observation": expert.get("observation"), "action": expert.get("action")}},
+                }, batch_size=[d.batch_size])
+                out = self.gail_losses[g](td)
+                loss = loss + out["loss_discriminator"] + out["loss_gradient_penalty"]
+                for k in ("loss_discriminator", "accuracy_expert", "accuracy_agent", "d_expert", "d_agent"):
+                    sums[f"disc/{k}_{g}"] = sums.get(f"disc/{k}_{g}", 0.0) + float(out[k].detach())
+            self.disc_optimizer.zero_grad()
+            loss.backward()
+            self.disc_optimizer.step()
+        return {k: v / steps for k, v in sums.items()} if steps else {}
+
+    def relabel(self, batch: TensorDictBase) -> None:
+        for g in self.groups:
+            reward = self.gail_losses[g].reward(batch.get((g, "observation")), batch.get((g, "action")))
+            batch.set(("next", g, "reward"), reward)
+
+    def state_dict(self) -> dict[str, Any]:
+        return super().state_dict() | {"discriminators": self.discriminators.state_dict(),
+                                       "disc_optimizer": self.disc_optimizer.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.discriminators.load_state_dict(state["discriminators"])
+        self.disc_optimizer.load_state_dict(state["disc_optimizer"])
+
+
+class MAGAISIL(MAGAIL):
+    """MAGAIL whose demonstrations are gradually replaced by trajectories the trainer accepts (paper Fig. 1)."""
+
+    name: ClassVar[str] = "magaisil"
+
+    def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
+        super().__init__(cfg, env, store, device)
+        self.pool = SelfImitationPool(store, capacity=self.algo.pool_capacity, enabled=self.algo.pool)
+        self.judge: Judge | None = None
+        self.plot_offer = None  # callable(episode) -> path, set by the loop for judges that look at plots
+        self.pending: dict[int, Any] = {}
+        self.next_offer_id = 0
+        self.accepted = self.decided = 0
+        self.swaps: list = []
+
+    def attach_judge(self, judge: Judge, plot_offer=None) -> None:
+        self.judge, self.plot_offer = judge, plot_offer
+
+    def on_episodes(self, episodes: list[Episode]) -> dict[str, float]:
+        assert self.judge is not None, "MAGAISIL needs a judge: call attach_judge() first"
+        for ep in episodes:
+            plot = self.plot_offer(ep) if self.plot_offer else None
+            offers = make_offers(ep, self.store, self.next_offer_id, None if plot is None else str(plot))
+            self.next_offer_id += len(offers)
+            index = {name: i for i, name in enumerate(ep.agents)}
+            for o in offers:
+                self.pending[o.offer_id] = (o, index[o.agent])
+            self.judge.offer(offers)
+        metrics: dict[str, float] = {}
+        for decision in self.judge.poll():
+            offer, agent_index = self.pending.pop(decision.offer_id)
+            if decision.accepted is None:
+                continue
+            self.decided += 1
+            if not decision.accepted:
+                continue
+            self.accepted += 1
+            traj = offer.trajectory
+            td = agent_trajectory_td(traj, trajectory_id(OWN_EPISODE_OFFSET + offer.episode, agent_index))
+            for swap in self.pool.add(offer.group, td, traj.eval_return, episode=offer.episode):
+                self.swaps.append(swap)
+                metrics[f"pool/swap_new_return_{swap.group}"] = swap.new_mean_return
+                metrics[f"pool/swap_old_return_{swap.group}"] = swap.old_mean_return
+        metrics |= {f"pool/fill_{g}": float(self.pool.fill(g)) for g in self.groups}
+        metrics |= {f"demos/mean_return_{g}": self.store.mean_episode_return(g) for g in self.groups}
+        metrics["pool/swaps"] = float(len(self.swaps))
+        metrics["judge/accepted"] = float(self.accepted)
+        metrics["judge/acceptance_rate"] = self.accepted / self.decided if self.decided else 0.0
+        metrics["judge/pending"] = float(len(self.pending))
+        return metrics
+
+    def state_dict(self) -> dict[str, Any]:
+        return super().state_dict() | {
+            "pool": self.pool.state_dict(),
+            "judge": self.judge.state_dict() if self.judge else None,
+            "next_offer_id": self.next_offer_id,
+            "accepted": self.accepted,
+            "decided": self.decided,
+            "swaps": [vars(s) for s in self.swaps],
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        from magaisil.selfimitation import SwapEvent
+
+        super().load_state_dict(state)
+        self.pool.load_state_dict(state["pool"])
+        if self.judge is not None and state["judge"] is not None:
+            self.judge.load_state_dict(state["judge"])
+        self.next_offer_id, self.accepted, self.decided = state["next_offer_id"], state["accepted"], state["decided"]
+        self.swaps = [SwapEvent(**s) for s in state["swaps"]]
+        self.pending = {}  # offers in flight at the checkpoint were never decided; they are not replayed
+
+
+class GASIL(MAGAIL):
+    """Self-imitation of the top-K own episodes by evaluation return (Guo et al. 2018), per group.
+
+    The buffer starts as the demonstrations and keeps the K best agent-trajectories seen so far; it
+    replaces the discriminator's store whenever it changes.
+    """
+
+    name: ClassVar[str] = "gasil"
+
+    def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
+        super().__init__(cfg, env, store, device)
+        self.top: dict[str, list[tuple[float, int, TensorDictBase]]] = {}
+        for g in self.groups:
+            data, returns = store.data(g), store.episode_returns(g)
+            ids = data.get("episode")
+            entries = [(returns[i], i, data[ids == i].clone()) for i in ids.unique().tolist()]
+            self.top[g] = sorted(entries, key=lambda e: -e[0])[: self.algo.top_k]
+        self.refreshes = 0
+
+    def on_episodes(self, episodes: list[Episode]) -> dict[str, float]:
+        changed = set()
+        for ep in episodes:
+            for agent_index, traj in enumerate(ep.agents.values()):
+                top = self.top[traj.group]
+                if len(top) >= self.algo.top_k and traj.eval_return <= top[-1][0]:
+                    continue
+                tid = trajectory_id(OWN_EPISODE_OFFSET + ep.episode, agent_index)
+                top.append((traj.eval_return, tid, agent_trajectory_td(traj, tid)))
+                top.sort(key=lambda e: -e[0])
+                del top[self.algo.top_k:]
+                changed.add(traj.group)
+        for g in changed:
+            self.store.replace(g, torch.cat([e[2] for e in self.top[g]]), {e[1]: e[0] for e in self.top[g]})
+            self.refreshes += 1
+        metrics = {f"demos/mean_return_{g}": self.store.mean_episode_return(g) for g in self.groups}
+        return metrics | {"gasil/refreshes": float(self.refreshes)}
+
+    def state_dict(self) -> dict[str, Any]:
+        return super().state_dict() | {"top": {g: [(r, i, td.to_dict()) for r, i, td in t] for g, t in self.top.items()},
+                                       "refreshes": self.refreshes}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        super().load_state_dict(state)
+        self.top = {g: [(r, i, TensorDict(td, batch_size=[len(td["step"])])) for r, i, td in t]
+                    for g, t in state["top"].items()}
+        self.refreshes = state["refreshes"]

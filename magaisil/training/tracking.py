@@ -1,0 +1,113 @@
+"""MLflow logging for one training job: one run, metrics in batches, artifacts, safe under parallel sweeps.
+
+Parallel jobs of a sweep share one local sqlite store, whose writers would race on schema creation and
+lock each other; every write here takes an exclusive file lock beside the database and retries on a
+transient "database is locked", so a sweep neither loses nor corrupts a run.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+from mlflow.entities import Metric, Param
+from mlflow.tracking import MlflowClient
+
+
+def _sqlite_path(uri: str) -> Path | None:
+    return Path(uri.removeprefix("sqlite:///")) if uri.startswith("sqlite:///") else None
+
+
+def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
+    """Nested config -> {"algo.ppo.gamma": "0.99", ...} (MLflow params are strings of <= 6000 chars)."""
+    out: dict[str, str] = {}
+    for k, v in cfg.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping):
+            out |= flatten(v, key + ".")
+        else:
+            out[key] = str(v)[:6000]
+    return out
+
+
+class Tracker:
+    """One MLflow run: created fresh, or reopened by id when a job resumes."""
+
+    def __init__(self, tracking_uri: str, experiment: str, run_name: str, run_id: str | None = None,
+                 artifact_root: str | Path = "outputs/mlartifacts") -> None:
+        db = _sqlite_path(tracking_uri)
+        if db is not None:
+            db = db.resolve()
+            db.parent.mkdir(parents=True, exist_ok=True)
+            tracking_uri = f"sqlite:///{db}"
+        self._lock_path = (db.parent / (db.name + ".lock")) if db else None
+        self.client = MlflowClient(tracking_uri=tracking_uri)
+        self.tracking_uri = tracking_uri
+        with self._locked():
+            exp = self.client.get_experiment_by_name(experiment)
+            if exp is None:
+                location = Path(artifact_root).resolve() / experiment
+                exp_id = self.client.create_experiment(experiment, artifact_location=location.as_uri())
+            else:
+                exp_id = exp.experiment_id
+            if run_id is None:
+                run_id = self.client.create_run(exp_id, run_name=run_name).info.run_id
+            else:
+                self.client.update_run(run_id, status="RUNNING")
+        self.run_id, self.experiment_id = run_id, exp_id
+
+    @contextmanager
+    def _locked(self) -> Iterator[None]:
+        if self._lock_path is None:
+            yield
+            return
+        with open(self._lock_path, "a") as fh:
+            fcntl.flock(fh, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(fh, fcntl.LOCK_UN)
+
+    def _write(self, fn, *args, **kwargs) -> Any:
+        for attempt in range(6):
+            try:
+                with self._locked():
+                    return fn(*args, **kwargs)
+            except Exception as err:  # sqlite "database is locked" surfaces as several exception types
+                if "locked" not in str(err).lower() or attempt == 5:
+                    raise
+                time.sleep(0.2 * 2**attempt)
+        return None
+
+    def log_params(self, params: Mapping[str, str]) -> None:
+        existing = self.client.get_run(self.run_id).data.params
+        items = [Param(k, v) for k, v in params.items() if k not in existing]
+        for i in range(0, len(items), 100):
+            self._write(self.client.log_batch, self.run_id, params=items[i:i + 100])
+
+    def log_metrics(self, rows: list[tuple[int, Mapping[str, float]]]) -> None:
+        """rows: (step, {name: value}); written in batches of up to 1000 metrics."""
+        now = int(time.time() * 1000)
+        metrics = [Metric(k.replace("/", "."), float(v), now, step) for step, m in rows for k, v in m.items()]
+        for i in range(0, len(metrics), 1000):
+            self._write(self.client.log_batch, self.run_id, metrics=metrics[i:i + 1000])
+
+    def last_step(self, metric: str) -> int:
+        """Last step logged for ``metric`` (-1 if none): a resumed job skips what was already logged."""
+        history = self.client.get_metric_history(self.run_id, metric.replace("/", "."))
+        return max((m.step for m in history), default=-1)
+
+    def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
+        if Path(path).exists():
+            self._write(self.client.log_artifact, self.run_id, str(path), artifact_path)
+
+    def set_tag(self, key: str, value: str) -> None:
+        self._write(self.client.set_tag, self.run_id, key, value)
+
+    def end(self, status: str = "FINISHED") -> None:
+        self._write(self.client.set_terminated, self.run_id, status)
+
