@@ -49,7 +49,7 @@ def torchrl_rate(task: str, num_envs: int, caster: str, calls: int, warmup: int,
 
 
 def core_step_ms(task: str, caster: str, calls: int, warmup: int, device: str) -> float:
-    """Milliseconds per ``FormationCore.step`` at B=1 with auto-reset, the physics without the TorchRL face."""
+    """Milliseconds per ``FormationCore.step`` at B=1 with auto-reset: the physics, no TorchRL face."""
     core = make_env(task, num_envs=1, device=device, seed=0, sonar={"caster": caster}).core
     gen = torch.Generator().manual_seed(0)
     actions = torch.randint(core.dynamics.n_actions, (warmup + calls, 1, core.n_agents), generator=gen)
@@ -85,9 +85,11 @@ def pettingzoo_rate(task: str, calls: int, warmup: int, device: str) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--task", default="task1", help="built-in task name or task YAML path")
-    parser.add_argument("--steps", type=int, default=2000, help="timed env.step calls per configuration (at most)")
+    parser.add_argument("--steps", type=int, default=2000,
+                        help="timed env.step calls per configuration (at most)")
     parser.add_argument("--max-env-steps", type=int, default=200_000,
                         help="cap on calls x B per configuration with the sector caster")
     parser.add_argument("--max-beams-env-steps", type=int, default=20_000,
@@ -98,7 +100,8 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
 
-    print(f"task={args.task} device={args.device} torch={torch.__version__} threads={torch.get_num_threads()}")
+    print(f"task={args.task} device={args.device} torch={torch.__version__} "
+          f"threads={torch.get_num_threads()}")
     print(f"{'face':<12}{'caster':<8}{'B':>6}{'calls':>7}{'env steps/s':>14}{'ms/call':>10}")
     for caster in args.casters:
         cap = args.max_env_steps if caster == "sector" else args.max_beams_env_steps
@@ -106,7 +109,8 @@ def main() -> None:
             calls = max(10, min(args.steps, cap // b))
             warmup = min(args.warmup, calls)
             rate = torchrl_rate(args.task, b, caster, calls, warmup, args.device)
-            print(f"{'torchrl':<12}{caster:<8}{b:>6}{calls:>7}{rate:>14,.0f}{1e3 * b / rate:>10.3f}", flush=True)
+            ms = 1e3 * b / rate
+            print(f"{'torchrl':<12}{caster:<8}{b:>6}{calls:>7}{rate:>14,.0f}{ms:>10.3f}", flush=True)
     for caster in args.casters:
         ms = core_step_ms(args.task, caster, args.steps, args.warmup, args.device)
         print(f"{'core.step':<12}{caster:<8}{1:>6}{args.steps:>7}{1e3 / ms:>14,.0f}{ms:>10.3f}", flush=True)

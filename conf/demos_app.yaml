@@ -6,8 +6,8 @@ defaults:
   - expert: suboptimal
   - _self_
 
-episodes: 10          # completed demonstration episodes to keep
-num_envs: 10          # episodes recorded in parallel
+episodes: 20          # completed demonstration episodes to keep
+num_envs: 20          # episodes recorded in parallel
 seed: 0
 device: cpu
 out: null             # default: datasets/<task>_<expert>.pt in the repository

@@ -70,6 +70,8 @@ class AlgoConfig:
     self_imitation: str = MISSING  # none | judge | top_k
     top_k: int = MISSING
     bc_warmstart_steps: int = MISSING
+    bc_on_swap_steps: int = MISSING
+    bc_lr: float = MISSING
     bc_batch_size: int = MISSING
     ppo: PPOConfig = field(default_factory=PPOConfig)
     discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
@@ -121,7 +123,7 @@ class TrainConfig:
 class EvaluateConfig:
     checkpoint: str = MISSING
     task: Any = MISSING
-    env: Any = MISSING
+    env: Any = None
     episodes: int = MISSING
     greedy: bool = MISSING
     reference: str | None = None

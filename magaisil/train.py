@@ -13,7 +13,7 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
-from magaisil.config import register_configs
+from magaisil.config import TrainConfig, register_configs
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
 register_configs()
@@ -23,10 +23,10 @@ CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
 def resolve_resume(cfg: DictConfig) -> DictConfig:
     """A resumed job runs the configuration it was started with; only ``stop_after_batches`` and
-    ``progress`` may change."""
+    ``progress`` may change. Merged into the schema so it stays typed (``validate_train`` needs that)."""
     if not cfg.resume:
         return cfg
-    saved = OmegaConf.create(load_checkpoint(Path(cfg.resume) / CHECKPOINT_NAME)["config"])
+    saved = OmegaConf.merge(TrainConfig, load_checkpoint(Path(cfg.resume) / CHECKPOINT_NAME)["config"])
     saved.resume = cfg.resume
     saved.stop_after_batches = cfg.stop_after_batches
     saved.progress = cfg.progress

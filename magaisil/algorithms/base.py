@@ -63,6 +63,8 @@ class Algorithm:
             self.ppo_losses[g] = loss
         params = [p for g in self.groups for p in (*self.actors[g].parameters(), *self.critics[g].parameters())]
         self.policy_optimizer = torch.optim.Adam(list(dict.fromkeys(params)), lr=ppo.lr)
+        actor_params = [p for g in self.groups for p in self.actors[g].parameters()]
+        self.bc_optimizer = torch.optim.Adam(list(dict.fromkeys(actor_params)), lr=self.algo.bc_lr)
         self.sample_generator = torch.Generator().manual_seed(int(cfg.seed))
 
     # --- hooks ---------------------------------------------------------------------------------------
@@ -96,10 +98,10 @@ class Algorithm:
                 target = demo.get("action")[:, None].expand(-1, n)
                 g_loss = -self.actors[g].get_dist(td).log_prob(target).mean()
                 loss = loss + g_loss
-                metrics[f"{prefix}/loss_{g}"] = float(g_loss)
-            self.policy_optimizer.zero_grad()
+                metrics[f"{prefix}/loss_{g}"] = float(g_loss.detach())
+            self.bc_optimizer.zero_grad()
             loss.backward()
-            self.policy_optimizer.step()
+            self.bc_optimizer.step()
         return metrics
 
     def _expand_done(self, batch: TensorDictBase) -> None:
@@ -127,14 +129,14 @@ class Algorithm:
         count = 0
         for _ in range(ppo.updates_per_episode):
             perm = torch.randperm(flat.shape[0], device=flat.device)
-            for idx in perm.chunk(n_mb):
+            for idx in perm.tensor_split(n_mb):  # exactly n_mb minibatches (chunk() may give fewer)
                 mb = flat[idx]
                 loss_total = torch.zeros((), device=self.device)
                 for g in self.groups:
                     out = self.ppo_losses[g](mb)
                     loss_total = loss_total + out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
                     for k in ("loss_objective", "loss_critic", "entropy"):
-                        sums[f"ppo/{k}_{g}"] = sums.get(f"ppo/{k}_{g}", 0.0) + float(out[k])
+                        sums[f"ppo/{k}_{g}"] = sums.get(f"ppo/{k}_{g}", 0.0) + float(out[k].detach())
                 self.policy_optimizer.zero_grad()
                 loss_total.backward()
                 nn.utils.clip_grad_norm_(self.policy_optimizer.param_groups[0]["params"], ppo.max_grad_norm)
@@ -149,6 +151,7 @@ class Algorithm:
             "actors": self.actors.state_dict(),
             "critics": self.critics.state_dict(),
             "policy_optimizer": self.policy_optimizer.state_dict(),
+            "bc_optimizer": self.bc_optimizer.state_dict(),
             "sample_generator": self.sample_generator.get_state(),
         }
 
@@ -157,4 +160,5 @@ class Algorithm:
         self.actors.load_state_dict(state["actors"])
         self.critics.load_state_dict(state["critics"])
         self.policy_optimizer.load_state_dict(state["policy_optimizer"])
+        self.bc_optimizer.load_state_dict(state["bc_optimizer"])
         self.sample_generator.set_state(state["sample_generator"])

@@ -88,7 +88,13 @@ class MAGAIL(Algorithm):
 
 
 class MAGAISIL(MAGAIL):
-    """MAGAIL whose demonstrations are gradually replaced by trajectories the trainer accepts (paper Fig. 1)."""
+    """MAGAIL whose demonstrations are gradually replaced by trajectories the trainer accepts (paper Fig. 1).
+
+    The judge's decision log is the record of every label. After a resume, offers that were pending at the
+    checkpoint come back from it; any of them, and any later offer, that the log already holds a decision
+    for (made before the crash) gets that decision applied once, without asking the trainer again; the
+    rest are offered anew. Resumed runs regenerate the same episodes, so the same offer ids.
+    """
 
     name: ClassVar[str] = "magaisil"
 
@@ -97,39 +103,59 @@ class MAGAISIL(MAGAIL):
         self.pool = SelfImitationPool(store, capacity=self.algo.pool_capacity, enabled=self.algo.pool)
         self.judge: Judge | None = None
         self.plot_offer = None  # callable(episode) -> path, set by the loop for judges that look at plots
-        self.pending: dict[int, Any] = {}
+        self.pending: dict[int, tuple[Any, int]] = {}  # offer id -> (offer, agent index)
+        self.logged: dict[int, Any] = {}  # decisions from the log not applied yet (after a resume)
+        self.to_reoffer: list[Any] = []
         self.next_offer_id = 0
         self.accepted = self.decided = 0
         self.swaps: list = []
+        self.swapped = False
 
     def attach_judge(self, judge: Judge, plot_offer=None) -> None:
         self.judge, self.plot_offer = judge, plot_offer
 
+    def _apply(self, decision, metrics: dict[str, float]) -> None:
+        offer, agent_index = self.pending.pop(decision.offer_id)
+        if decision.accepted is None:
+            return
+        self.decided += 1
+        if not decision.accepted:
+            return
+        self.accepted += 1
+        traj = offer.trajectory
+        td = agent_trajectory_td(traj, trajectory_id(OWN_EPISODE_OFFSET + offer.episode, agent_index))
+        for swap in self.pool.add(offer.group, td, traj.eval_return, episode=offer.episode):
+            self.swaps.append(swap)
+            self.swapped = True
+            metrics[f"pool/swap_new_return_{swap.group}"] = swap.new_mean_return
+            metrics[f"pool/swap_old_return_{swap.group}"] = swap.old_mean_return
+
     def on_episodes(self, episodes: list[Episode]) -> dict[str, float]:
         assert self.judge is not None, "MAGAISIL needs a judge: call attach_judge() first"
+        metrics: dict[str, float] = {}
+        if self.to_reoffer:
+            self.judge.offer(self.to_reoffer)
+            self.to_reoffer = []
         for ep in episodes:
             plot = self.plot_offer(ep) if self.plot_offer else None
             offers = make_offers(ep, self.store, self.next_offer_id, None if plot is None else str(plot))
             self.next_offer_id += len(offers)
             index = {name: i for i, name in enumerate(ep.agents)}
+            fresh = []
             for o in offers:
                 self.pending[o.offer_id] = (o, index[o.agent])
-            self.judge.offer(offers)
-        metrics: dict[str, float] = {}
+                if o.offer_id in self.logged:
+                    self._apply(self.logged.pop(o.offer_id), metrics)
+                else:
+                    fresh.append(o)
+            if fresh:
+                self.judge.offer(fresh)
         for decision in self.judge.poll():
-            offer, agent_index = self.pending.pop(decision.offer_id)
-            if decision.accepted is None:
-                continue
-            self.decided += 1
-            if not decision.accepted:
-                continue
-            self.accepted += 1
-            traj = offer.trajectory
-            td = agent_trajectory_td(traj, trajectory_id(OWN_EPISODE_OFFSET + offer.episode, agent_index))
-            for swap in self.pool.add(offer.group, td, traj.eval_return, episode=offer.episode):
-                self.swaps.append(swap)
-                metrics[f"pool/swap_new_return_{swap.group}"] = swap.new_mean_return
-                metrics[f"pool/swap_old_return_{swap.group}"] = swap.old_mean_return
+            if decision.offer_id in self.pending:
+                self._apply(decision, metrics)
+        if self.swapped and self.algo.bc_on_swap_steps:
+            metrics |= self.behaviour_cloning(self.algo.bc_on_swap_steps, prefix="bc_on_swap")
+        self.swapped = False
         metrics |= {f"pool/fill_{g}": float(self.pool.fill(g)) for g in self.groups}
         metrics |= {f"demos/mean_return_{g}": self.store.mean_episode_return(g) for g in self.groups}
         metrics["pool/swaps"] = float(len(self.swaps))
@@ -138,10 +164,21 @@ class MAGAISIL(MAGAIL):
         metrics["judge/pending"] = float(len(self.pending))
         return metrics
 
+    def resume_from_log(self, decisions: list) -> None:
+        """Apply logged decisions for offers pending at the checkpoint; keep those for later offers."""
+        metrics: dict[str, float] = {}
+        later = {d.offer_id: d for d in decisions if d.offer_id >= self.next_offer_id}
+        for d in decisions:
+            if d.offer_id in self.pending:
+                self._apply(d, metrics)
+        self.logged = later
+        self.to_reoffer = [offer for offer, _ in self.pending.values()]
+
     def state_dict(self) -> dict[str, Any]:
         return super().state_dict() | {
             "pool": self.pool.state_dict(),
             "judge": self.judge.state_dict() if self.judge else None,
+            "pending": self.pending,
             "next_offer_id": self.next_offer_id,
             "accepted": self.accepted,
             "decided": self.decided,
@@ -155,9 +192,9 @@ class MAGAISIL(MAGAIL):
         self.pool.load_state_dict(state["pool"])
         if self.judge is not None and state["judge"] is not None:
             self.judge.load_state_dict(state["judge"])
+        self.pending = dict(state["pending"])
         self.next_offer_id, self.accepted, self.decided = state["next_offer_id"], state["accepted"], state["decided"]
         self.swaps = [SwapEvent(**s) for s in state["swaps"]]
-        self.pending = {}  # offers in flight at the checkpoint were never decided; they are not replayed
 
 
 class GASIL(MAGAIL):
@@ -195,6 +232,8 @@ class GASIL(MAGAIL):
             self.store.replace(g, torch.cat([e[2] for e in self.top[g]]), {e[1]: e[0] for e in self.top[g]})
             self.refreshes += 1
         metrics = {f"demos/mean_return_{g}": self.store.mean_episode_return(g) for g in self.groups}
+        if changed and self.algo.bc_on_swap_steps:  # the same imitation refresh MAGAISIL gets on a swap
+            metrics |= self.behaviour_cloning(self.algo.bc_on_swap_steps, prefix="bc_on_swap")
         return metrics | {"gasil/refreshes": float(self.refreshes)}
 
     def state_dict(self) -> dict[str, Any]:

@@ -33,10 +33,15 @@ def record_episodes(task: str | Path, expert: ExpertConfig, episodes: int, *, nu
     for _ in range(max_batches):
         steps: list[TensorDictBase] = []
         for _ in range(env.cfg.max_steps):
-            action = policy.act()
+            label = policy.act()
+            explore = torch.rand(label.shape, generator=gen, device=env.device) < expert.exploration_epsilon
+            random_action = torch.randint(env.n_actions, label.shape, generator=gen, device=env.device)
+            action = torch.where(explore, random_action, label)
             td.set(("leader", "action"), action[:, :1])
             td.set(("follower", "action"), action[:, 1:])
             step, td = env.step_and_maybe_reset(td)
+            step.set(("leader", "action"), label[:, :1])  # record what the expert would have done
+            step.set(("follower", "action"), label[:, 1:])
             steps.append(step)
             done = step.get(("next", "done")).reshape(-1)
             if done.any():

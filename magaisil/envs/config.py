@@ -39,7 +39,8 @@ class ActionsConfig:
 
     def validate(self) -> None:
         _check(len(self.names) == len(self.upper_rudder_deg) > 0, "actions",
-               "two lists of equal, non-zero length (names, upper_rudder_deg)", (self.names, self.upper_rudder_deg))
+               "two lists of equal, non-zero length (names, upper_rudder_deg)",
+               (self.names, self.upper_rudder_deg))
 
 
 @dataclass
@@ -52,7 +53,8 @@ class SonarConfig:
 
     def validate(self) -> None:
         _check(self.caster in ("sector", "beams"), "sonar.caster", "one of ['sector', 'beams']", self.caster)
-        _check(len(self.fov) == 2 and self.fov[0] < self.fov[1], "sonar.fov", "[low, high] in degrees", self.fov)
+        _check(len(self.fov) == 2 and self.fov[0] < self.fov[1], "sonar.fov", "[low, high] in degrees",
+               self.fov)
         _check(self.sectors > 0 and self.beams % self.sectors == 0, "sonar.beams",
                f"a positive multiple of sonar.sectors ({self.sectors})", self.beams)
 
@@ -81,7 +83,8 @@ class DisturbanceConfig:
     sonar_noise_std: float = MISSING
 
     def validate(self) -> None:
-        _check(len(self.current_velocity) == 2, "disturbance.current_velocity", "[vx, vy]", self.current_velocity)
+        _check(len(self.current_velocity) == 2, "disturbance.current_velocity", "[vx, vy]",
+               self.current_velocity)
         _check(self.current_noise_std >= 0, "disturbance.current_noise_std", ">= 0", self.current_noise_std)
         _check(self.sonar_noise_std >= 0, "disturbance.sonar_noise_std", ">= 0", self.sonar_noise_std)
 
@@ -106,16 +109,17 @@ class EnvConfig:
         _check(self.max_steps >= 1, "max_steps", ">= 1", self.max_steps)
         _check(self.num_followers >= 1, "num_followers", ">= 1", self.num_followers)
         _check(self.follower_spacing > 0, "follower_spacing", "> 0 m", self.follower_spacing)
-        dist = self.disturbance
-        drift = math.hypot(*dist.current_velocity) + 3 * dist.current_noise_std
-        move = self.dt * (self.dynamics.surge_speed + drift)
-        _check(move < 2 * self.dynamics.hull_radius, "dt",
-               f"small enough that one step moves less than 2 hull radii ({2 * self.dynamics.hull_radius} m), "
-               "so no AUV can pass through a wall between two steps; it moves", f"{move:.2f} m")
-        for f in fields(self):
+        for f in fields(self):  # the sections first: the step-size rule below reads their values
             child = getattr(self, f.name)
             if hasattr(child, "validate"):
                 child.validate()
+        dist = self.disturbance
+        drift = math.hypot(*dist.current_velocity) + 3 * dist.current_noise_std
+        move = self.dt * (self.dynamics.surge_speed + drift)
+        two_radii = 2 * self.dynamics.hull_radius
+        _check(move < two_radii, "dt",
+               f"small enough that one step moves less than 2 hull radii ({two_radii} m), "
+               "so no AUV can pass through a wall between two steps; it moves", f"{move:.2f} m")
 
     @property
     def max_heading_deviation(self) -> float:
@@ -132,7 +136,9 @@ def env_config(overrides: dict[str, Any] | None = None) -> EnvConfig:
             base = OmegaConf.merge(base, nested, OmegaConf.from_dotlist(dotted))
         except Exception as err:  # omegaconf raises several types; all mean "bad override"
             allowed = sorted(EnvConfig.__dataclass_fields__)
-            raise ValueError(f"invalid env override {overrides!r}: {err}. Top-level fields: {allowed}") from err
+            raise ValueError(
+                f"invalid env override {overrides!r}: {err}. Top-level fields: {allowed}"
+            ) from err
     try:
         cfg: EnvConfig = OmegaConf.to_object(base)  # type: ignore[assignment]
     except Exception as err:

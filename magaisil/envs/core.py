@@ -12,12 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from magaisil.envs.config import EnvConfig
 from magaisil.envs.dynamics import NomotoDynamics
 from magaisil.envs.geometry import Task, TaskError
-from magaisil.envs.sonar import CASTERS, SonarSpec
+from magaisil.envs.sonar import CASTER_CLASSES, Segments, SonarSpec, proximity
 
 END_REASONS = (
     "running",
@@ -61,10 +62,18 @@ class StepOutput:
     truncated: torch.Tensor  # [B] bool, time limit
     success: torch.Tensor  # [B] bool
     end_reason: torch.Tensor  # [B] int64 index into END_REASONS, 0 while running
+    done: torch.Tensor | None = None  # [B] bool, terminated | truncated
 
 
 class FormationCore:
-    """B leader-follower formations in one pipe, stepped together."""
+    """B leader-follower formations in one pipe, stepped together.
+
+    Per-step work is a fixed set of batched torch ops; everything that does not change between steps
+    (segment and centerline constants, the start observation, the rule tables, scalar operands as
+    0-dim tensors) is made once here, since at small batches each op's dispatch, not its arithmetic, is
+    the cost. State tensors are replaced, never written in place, so tensors handed out by ``step`` or read
+    from the attributes stay valid after later steps and resets (TorchRL keeps them in rollouts).
+    """
 
     def __init__(self, task: Task, cfg: EnvConfig, num_envs: int, device: torch.device | str = "cpu") -> None:
         if num_envs < 1:
@@ -81,15 +90,16 @@ class FormationCore:
         self.goal_arc = float(task.arc_length(task.goal[None])[0])
         self.dynamics = NomotoDynamics(cfg, self.device)
         s = cfg.sonar
-        self.sonar = SonarSpec((math.radians(s.fov[0]), math.radians(s.fov[1])), s.sectors, s.beams, s.max_range)
-        self._cast = CASTERS[s.caster]
+        fov = (math.radians(s.fov[0]), math.radians(s.fov[1]))
+        self.sonar = SonarSpec(fov, s.sectors, s.beams, s.max_range)
+        self._cast = CASTER_CLASSES[s.caster](Segments(self.segments), self.sonar)
         self.target = torch.arange(self.n_followers, device=self.device)  # follower i tracks agent i
         start_pos, start_head = self._start_poses()
         self.start_position, self.start_heading = start_pos.to(**f32), start_head.to(**f32)
         self.current = torch.tensor(cfg.disturbance.current_velocity, **f32)
-        self._rule_reason = torch.tensor([REASON[r] for r in _RULES], device=self.device)
         self.generator = torch.Generator(device=self.device)
         self.generator.manual_seed(0)
+        self._constants()
 
         b, a = num_envs, self.n_agents
         self.position = torch.zeros(b, a, 2, **f32)
@@ -101,17 +111,61 @@ class FormationCore:
         self.heading_deviation = torch.zeros(b, self.n_followers, **f32)
         self.reset()
 
+    def _constants(self) -> None:
+        """Tensors every step reads: centerline pieces, rule tables, reward and limit scalars."""
+        dev, cfg = self.device, self.cfg
+
+        def const(x: float) -> torch.Tensor:
+            return torch.tensor(x, device=dev, dtype=torch.float32)
+
+        line = self.centerline
+        self._line_start, self._line_edge = line[:-1].contiguous(), (line[1:] - line[:-1]).contiguous()
+        self._line_neg_edge = -self._line_edge
+        seg_len = self._line_edge.norm(dim=-1)
+        self._line_len, self._line_inv_len2 = seg_len, 1.0 / (seg_len * seg_len)
+        self._line_cum = self._cum[:-1]
+        self._goal_arc = const(self.goal_arc)
+        term, rew = cfg.termination, cfg.reward
+        self._hull_radius, self._min_wall = const(cfg.dynamics.hull_radius), const(term.min_wall_distance)
+        self._min_leader, self._max_leader = const(term.min_leader_distance), const(term.max_leader_distance)
+        self._max_deviation = const(cfg.max_heading_deviation)
+        self._max_steps, self._one_step = torch.tensor(cfg.max_steps, device=dev), torch.tensor(1, device=dev)
+        self._safe, self._wall_scale = const(rew.safe_distance), const(rew.wall_scale)
+        self._follow, self._follow_scale = const(rew.follow_distance), const(rew.follow_scale)
+        self._deviation_scale = const(-3 / math.pi)
+        self._track_weight, self._one, self._zero = const(rew.follower_track_weight), const(1.0), const(0.0)
+        self._pi, self._two_pi = const(math.pi), const(2 * math.pi)
+        dist = cfg.disturbance
+        self._sonar_std, self._current_std = const(dist.sonar_noise_std), const(dist.current_noise_std)
+        self._has_current = dist.current_noise_std > 0 or any(v != 0 for v in dist.current_velocity)
+        # One column per condition, in the order of _RULES, then an always-true "running" column: the first
+        # true column of a row (argmax) names the end reason, with the rules' precedence for free.
+        n = self.n_followers
+        columns = {"collision": self.n_agents * len(self._cast.segs), "leader_wall": 1, "follower_wall": n,
+                   "too_close": n, "too_far": n, "heading_deviation": n, "success": 1, "truncated": 1}
+        reasons = [REASON[r] for r in _RULES for _ in range(columns[r])] + [REASON["running"]]
+        self._column_reason = torch.tensor(reasons, device=dev)
+        self._running = torch.ones(self.num_envs, 1, dtype=torch.bool, device=dev)
+        # (done, terminated, truncated, success) per reason, [4, len(END_REASONS)].
+        flags = [[r != "running", r not in ("running", "truncated"), r == "truncated", r == "success"]
+                 for r in END_REASONS]
+        self._flags = torch.tensor(flags, device=dev).T.contiguous()
+        # The start is the same for every env: cast its observation once (noise is added per reset).
+        self._start_sonar, self._start_distance, self._start_deviation, _ = self._sense(
+            self.start_position[None], self.start_heading[None])
+
     def _start_poses(self) -> tuple[torch.Tensor, torch.Tensor]:
         t = self.task
         pos = [t.leader_start.position, t.follower_start.position]
         head = [t.leader_start.heading, t.follower_start.heading]
-        s0 = float(t.arc_length(torch.tensor([t.follower_start.position]).numpy())[0])
+        s0 = float(t.arc_length(np.asarray([t.follower_start.position]))[0])
         for i in range(1, self.n_followers):
             s = s0 - i * self.cfg.follower_spacing
             if s < self.cfg.dynamics.hull_radius + 1.0:
                 raise TaskError(
-                    f"{t.name}: num_followers={self.n_followers} does not fit: follower_{i} would spawn {s:.1f} m "
-                    "along the centerline, behind the pipe's start; extend the centerline backwards"
+                    f"{t.name}: num_followers={self.n_followers} does not fit: follower_{i} would spawn "
+                    f"{s:.1f} m along the centerline, behind the pipe's start; extend the centerline "
+                    "backwards"
                 )
             p, h = t.point_on_centerline(s)
             pos.append((float(p[0]), float(p[1])))
@@ -122,25 +176,32 @@ class FormationCore:
         self.generator.manual_seed(int(seed))
 
     # --- observations -------------------------------------------------------------------------------
-    def _observe(self, idx: torch.Tensor | None = None) -> None:
-        """Refresh sonar, g_F and a_F, for all environments or only those in ``idx``."""
-        pos = self.position if idx is None else self.position[idx]
-        head = self.heading if idx is None else self.heading[idx]
-        sonar = self._cast(pos, head, self.segments, self.sonar)
-        std = self.cfg.disturbance.sonar_noise_std
-        if std > 0:
-            noise = torch.randn(sonar.shape, generator=self.generator, device=self.device) * std
-            sonar = (sonar + noise).clamp(0.0, self.sonar.max_range)
-        rel = pos[:, self.target] - pos[:, 1:]
-        g = rel.norm(dim=-1)
+    def _sense(self, position: torch.Tensor, heading: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """Noise-free sonar [B, A, sectors], g_F and a_F [B, N], and the AUV-segment distances [B, A * S]."""
+        b = position.shape[0]
+        flat = position.reshape(-1, 2)
+        prox = proximity(flat, self._cast.segs)
+        sonar = self._cast.readings(flat, heading.reshape(-1), prox).view(b, self.n_agents, -1)
+        rel = position[:, :-1] - position[:, 1:]  # follower i (agent i + 1) to its target, agent i
+        g = torch.linalg.vector_norm(rel, dim=-1)
         # a_F = heading minus the bearing from the follower to the leader. The paper writes
         # atan2(y_F - y_L, x_F - x_L), the bearing from leader to follower, which reads pi when following
         # perfectly; we use the direction the follower must look in, so a_F = 0 when heading at the leader.
-        a = wrap_angle(head[:, 1:] - torch.atan2(rel[..., 1], rel[..., 0]))
-        if idx is None:
-            self.sonar_readings, self.leader_distance, self.heading_deviation = sonar, g, a
-        else:
-            self.sonar_readings[idx], self.leader_distance[idx], self.heading_deviation[idx] = sonar, g, a
+        a = heading[:, 1:] - torch.atan2(rel[..., 1], rel[..., 0])
+        a = self._pi - torch.remainder(self._pi - a, self._two_pi)  # wrap_angle, to (-pi, pi]
+        return sonar, g, a, prox.distance.view(b, -1)
+
+    def _noisy(self, sonar: torch.Tensor) -> torch.Tensor:
+        if self.cfg.disturbance.sonar_noise_std <= 0:
+            return sonar
+        noise = torch.randn(sonar.shape, generator=self.generator, device=self.device)
+        return torch.addcmul(sonar, noise, self._sonar_std).clamp(0.0, self.sonar.max_range)
+
+    def _observe(self) -> torch.Tensor:
+        """Refresh sonar, g_F and a_F of every env; returns the AUV-segment distances [B, A * S]."""
+        sonar, g, a, distance = self._sense(self.position, self.heading)
+        self.sonar_readings, self.leader_distance, self.heading_deviation = self._noisy(sonar), g, a
+        return distance
 
     @property
     def leader_obs(self) -> torch.Tensor:
@@ -148,9 +209,8 @@ class FormationCore:
 
     @property
     def follower_obs(self) -> torch.Tensor:
-        return torch.cat(
-            [self.leader_distance[..., None], self.heading_deviation[..., None], self.sonar_readings[:, 1:]], dim=-1
-        )
+        g, a = self.leader_distance[..., None], self.heading_deviation[..., None]
+        return torch.cat([g, a, self.sonar_readings[:, 1:]], dim=-1)
 
     @property
     def wall_distance(self) -> torch.Tensor:
@@ -160,42 +220,45 @@ class FormationCore:
     # --- reset / step -------------------------------------------------------------------------------
     def reset(self, mask: torch.Tensor | None = None) -> None:
         """Put the environments in ``mask`` (all if None) back at the start; the others are untouched."""
+        b = self.num_envs
+        sonar = self._noisy(self._start_sonar.expand(b, -1, -1))
         if mask is None:
-            self.position[:] = self.start_position
-            self.heading[:] = self.start_heading
-            self.yaw_rate.zero_()
-            self.steps.zero_()
-            self._observe()
+            self.position = self.start_position.expand(b, -1, -1).clone()
+            self.heading = self.start_heading.expand(b, -1).clone()
+            self.yaw_rate = torch.zeros_like(self.heading)
+            self.steps = torch.zeros_like(self.steps)
+            self.sonar_readings = sonar.clone()
+            self.leader_distance = self._start_distance.expand(b, -1).clone()
+            self.heading_deviation = self._start_deviation.expand(b, -1).clone()
             return
-        idx = mask.nonzero().squeeze(-1)
-        if idx.numel() == 0:
-            return
-        self.position[idx] = self.start_position
-        self.heading[idx] = self.start_heading
-        self.yaw_rate[idx] = 0.0
-        self.steps[idx] = 0
-        self._observe(idx)
+        m = mask.reshape(b, 1).to(device=self.device, dtype=torch.bool)
+        m3 = m[..., None]
+        self.position = torch.where(m3, self.start_position, self.position)
+        self.heading = torch.where(m, self.start_heading, self.heading)
+        self.yaw_rate = torch.where(m, 0.0, self.yaw_rate)
+        self.steps = torch.where(m[:, 0], 0, self.steps)
+        self.sonar_readings = torch.where(m3, sonar, self.sonar_readings)
+        self.leader_distance = torch.where(m, self._start_distance, self.leader_distance)
+        self.heading_deviation = torch.where(m, self._start_deviation, self.heading_deviation)
 
     def eval_rewards(self) -> torch.Tensor:
         """The paper's evaluation rewards of the current state, [B, A] (never used for learning)."""
-        r = self.cfg.reward
-        d = self.wall_distance
-        wall = 1 - (d - r.safe_distance).abs() / r.wall_scale
-        track = -3 * self.heading_deviation.abs() / math.pi + (
-            1 - (self.leader_distance - r.follow_distance).abs() / r.follow_scale
-        ).abs()
-        w = r.follower_track_weight
-        return torch.cat([wall[:, :1], w * track + (1 - w) * wall[:, 1:]], dim=-1)
+        return self._rewards(self.wall_distance)
+
+    def _rewards(self, d: torch.Tensor) -> torch.Tensor:
+        wall = self._one - (d - self._safe).abs() / self._wall_scale
+        track = torch.addcmul(
+            (self._one - (self.leader_distance - self._follow).abs() / self._follow_scale).abs(),
+            self.heading_deviation.abs(), self._deviation_scale)
+        return torch.cat([wall[:, :1], torch.lerp(wall[:, 1:], track, self._track_weight)], dim=-1)
 
     def arc_length(self, points: torch.Tensor) -> torch.Tensor:
         """Arc length of the projection of points [..., 2] onto the centerline."""
-        a, d = self.centerline[:-1], self.centerline[1:] - self.centerline[:-1]
-        rel = points[..., None, :] - a
-        t = ((rel * d).sum(-1) / (d * d).sum(-1)).clamp(0.0, 1.0)
-        dist = (rel - t[..., None] * d).norm(dim=-1)
+        rel = points[..., None, :] - self._line_start
+        t = ((rel * self._line_edge).sum(-1) * self._line_inv_len2).clamp(self._zero, self._one)
+        dist = torch.linalg.vector_norm(torch.addcmul(rel, t[..., None], self._line_neg_edge), dim=-1)
         i = dist.argmin(dim=-1, keepdim=True)
-        seg_len = d.norm(dim=-1)
-        return (self._cum[:-1][i] + t.gather(-1, i) * seg_len[i]).squeeze(-1)
+        return torch.addcmul(self._line_cum, t, self._line_len).gather(-1, i).squeeze(-1)
 
     def centerline_point(self, s: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Point [..., 2] and unit direction [..., 2] of the centerline at arc lengths ``s`` [...]."""
@@ -210,43 +273,37 @@ class FormationCore:
     def step(self, action: torch.Tensor) -> StepOutput:
         """Advance every environment by one step; action [B, A] int64 in [0, n_actions)."""
         current = None
-        dist_cfg = self.cfg.disturbance
-        if dist_cfg.current_noise_std > 0 or bool(self.current.any()):
+        if self._has_current:
             noise = torch.randn(self.num_envs, 1, 2, generator=self.generator, device=self.device)
-            current = self.current + noise * dist_cfg.current_noise_std
+            current = torch.addcmul(self.current, noise, self._current_std)
         self.position, self.heading, self.yaw_rate = self.dynamics.step(
             self.position, self.heading, self.yaw_rate, action, current
         )
-        self.steps += 1
-        self._observe()
-        term = self.cfg.termination
-        d = self.wall_distance
+        self.steps = self.steps + self._one_step
         # No tunnelling: EnvConfig.validate bounds a step's move below 2 hull radii, so a hull that crosses
         # a wall is within one hull radius of it at the end of some step.
-        hull = point_segment_distance(self.position, self.segments) < self.cfg.dynamics.hull_radius
+        hull = self._observe() < self._hull_radius
+        d = self.wall_distance
         g, a = self.leader_distance, self.heading_deviation
-        fired = torch.stack([  # in the order of _RULES: the first that fires is the reported reason
-            hull.flatten(1).any(-1),
-            d[:, 0] <= term.min_wall_distance,
-            (d[:, 1:] <= term.min_wall_distance).any(-1),
-            (g < term.min_leader_distance).any(-1),
-            (g > term.max_leader_distance).any(-1),
-            (a.abs() >= self.cfg.max_heading_deviation).any(-1),
-            self.arc_length(self.position[:, 0]) >= self.goal_arc,
-            self.steps >= self.cfg.max_steps,
+        fired = torch.cat([  # in the order of _RULES, then "running"
+            hull,
+            d <= self._min_wall,  # the leader's column, then the followers'
+            g < self._min_leader,
+            g > self._max_leader,
+            a.abs() >= self._max_deviation,
+            (self.arc_length(self.position[:, 0]) >= self._goal_arc)[:, None],
+            (self.steps >= self._max_steps)[:, None],
+            self._running,
         ], dim=-1)
-        any_fired = fired.any(-1)
-        reason = torch.where(any_fired, self._rule_reason[fired.to(torch.int8).argmax(-1)], 0)
-        failed = any_fired & (reason != REASON["success"]) & (reason != REASON["truncated"])
-        success = reason == REASON["success"]
-        terminated = failed | success
-        truncated = reason == REASON["truncated"]
+        reason = self._column_reason[fired.view(torch.uint8).argmax(-1)]
+        done, terminated, truncated, success = torch.index_select(self._flags, 1, reason)
         return StepOutput(
             leader_obs=self.leader_obs,
             follower_obs=self.follower_obs,
-            eval_reward=self.eval_rewards(),
+            eval_reward=self._rewards(d),
             terminated=terminated,
             truncated=truncated,
             success=success,
             end_reason=reason,
+            done=done,
         )

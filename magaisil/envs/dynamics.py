@@ -16,7 +16,12 @@ from magaisil.envs.config import EnvConfig
 
 
 class NomotoDynamics:
-    """Maps actions to rudder angles and integrates (position, heading, yaw rate) over one env step."""
+    """Maps actions to rudder angles and integrates (position, heading, yaw rate) over one env step.
+
+    With the rudder held for the whole step, the yaw rate in sub-step k is known in closed form, so the
+    sub-steps are evaluated side by side along a trailing dimension instead of in a Python loop: a fixed,
+    small number of torch ops per step whatever ``substeps`` is (what counts when stepping one env).
+    """
 
     def __init__(self, cfg: EnvConfig, device: torch.device | str = "cpu") -> None:
         d = cfg.dynamics
@@ -26,6 +31,23 @@ class NomotoDynamics:
         self.decay = math.exp(-self.h / self.time_constant)
         # Upper rudder to starboard (positive) turns the AUV right, i.e. a negative (clockwise) yaw rate.
         self.rudder = -torch.tensor([math.radians(a) for a in cfg.actions.upper_rudder_deg], device=device)
+        self.steady_yaw_rate = self.gain * self.rudder  # K delta per action
+        # Sub-step k starts with yaw rate r_ss + (r0 - r_ss) decay^k and turns by r_ss h + (r0 - r_ss) c_k.
+        f64 = dict(dtype=torch.float64, device=device)
+        k = torch.arange(self.substeps, **f64)
+        c = self.time_constant * (1 - self.decay) * self.decay**k
+        before = torch.cumsum(c, 0) - c  # turned by the transient before sub-step k
+        self._turn_h = torch.tensor(self.h, device=device)
+        self._turn_c = c.float()
+        self._mid_h = ((k + 0.5) * self.h).float()  # heading at the middle of sub-step k: steady part ...
+        self._mid_c = (before + c / 2).float()  # ... and transient part
+        self._step_c = torch.tensor(float(c.sum()), device=device)
+        self._decay_n = torch.tensor(self.decay**self.substeps, device=device)
+        self._inv_two_pi = torch.tensor(1 / (2 * math.pi), device=device)
+        self._chord = torch.tensor(self.speed * self.h, device=device)
+        self._dt = torch.tensor(cfg.dt, device=device)
+        self._pi = torch.tensor(math.pi, device=device)
+        self._two_pi = torch.tensor(2 * math.pi, device=device)
 
     @property
     def n_actions(self) -> int:
@@ -40,15 +62,18 @@ class NomotoDynamics:
         current: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """One env step. position [..., 2], heading/yaw_rate [...], action [...] int, current [..., 2] m/s."""
-        r_ss = self.gain * self.rudder[action]
-        for _ in range(self.substeps):
-            turned = r_ss * self.h + (yaw_rate - r_ss) * self.time_constant * (1 - self.decay)
-            yaw_rate = r_ss + (yaw_rate - r_ss) * self.decay
-            chord = self.speed * self.h * torch.sinc(turned / (2 * math.pi))  # torch.sinc is sin(pi x)/(pi x)
-            mid = heading + turned / 2
-            position = position + chord[..., None] * torch.stack([torch.cos(mid), torch.sin(mid)], dim=-1)
-            if current is not None:
-                position = position + current * self.h
-            heading = heading + turned
-        heading = torch.remainder(heading + math.pi, 2 * math.pi) - math.pi
-        return position, heading, yaw_rate
+        r_ss = self.steady_yaw_rate[action]
+        transient = yaw_rate - r_ss
+        r_k, t_k = r_ss[..., None], transient[..., None]  # [..., 1] against the sub-step axis [substeps]
+        turned = torch.addcmul(r_k * self._turn_h, t_k, self._turn_c)  # [..., substeps]
+        mid = torch.addcmul(torch.addcmul(heading[..., None], r_k, self._mid_h), t_k, self._mid_c)
+        # Each sub-step moves along the chord of its arc: length U h sinc, at the arc's middle heading.
+        chord = torch.sinc(turned * self._inv_two_pi)  # torch.sinc is sin(pi x)/(pi x)
+        direction = torch.stack([torch.cos(mid), torch.sin(mid)], dim=-1)  # [..., substeps, 2]
+        move = (chord[..., None] * direction).sum(-2)
+        position = torch.addcmul(position, move, self._chord)
+        if current is not None:
+            position = torch.addcmul(position, current, self._dt)
+        heading = torch.addcmul(torch.addcmul(heading, r_ss, self._dt), transient, self._step_c)
+        heading = torch.remainder(heading + self._pi, self._two_pi) - self._pi
+        return position, heading, torch.addcmul(r_ss, transient, self._decay_n)

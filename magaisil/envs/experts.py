@@ -33,6 +33,10 @@ class ExpertConfig:
     gain: float = 0.6  # desired yaw rate per rad of heading error [1/s]
     leader_swing: SwingConfig | None = None
     follower_swing: SwingConfig | None = None
+    # Probability of executing a random action instead of the expert's while recording; the expert's own
+    # action is what gets recorded, so demonstrations also cover recoveries from small errors (DART,
+    # Laskey et al. 2017). Without it a deterministic expert yields identical episodes.
+    exploration_epsilon: float = 0.0
 
 
 def load_expert_config(name_or_path: str) -> ExpertConfig:
@@ -59,6 +63,8 @@ class PipeExpert:
     def __init__(self, core: FormationCore, cfg: ExpertConfig) -> None:
         if cfg.lookahead <= 0 or cfg.gain <= 0:
             raise ValueError(f"expert.lookahead and expert.gain must be > 0, got {cfg.lookahead}, {cfg.gain}")
+        if not 0 <= cfg.exploration_epsilon <= 1:
+            raise ValueError(f"expert.exploration_epsilon must be in [0, 1], got {cfg.exploration_epsilon}")
         self.core, self.cfg = core, cfg
         self.yaw_rates = core.dynamics.gain * core.dynamics.rudder  # steady yaw rate per action [n_actions]
         swings = [cfg.leader_swing] + [cfg.follower_swing] * core.n_followers

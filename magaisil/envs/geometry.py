@@ -40,7 +40,8 @@ class Obstacle:
     def corners(self) -> np.ndarray:
         """The rectangle's 4 corners, counter-clockwise, shape (4, 2)."""
         c, s = math.cos(self.heading), math.sin(self.heading)
-        half = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=np.float64) * [self.length / 2, self.width / 2]
+        signs = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], dtype=np.float64)
+        half = signs * [self.length / 2, self.width / 2]
         rot = np.array([[c, -s], [s, c]])
         return half @ rot.T + np.asarray(self.center)
 
@@ -144,28 +145,63 @@ def _segments_intersect(p1: np.ndarray, p2: np.ndarray, q1: np.ndarray, q2: np.n
 def _polyline_self_intersects(poly: np.ndarray) -> bool:
     n = len(poly) - 1
     return any(
-        _segments_intersect(poly[i], poly[i + 1], poly[j], poly[j + 1]) for i in range(n) for j in range(i + 2, n)
+        _segments_intersect(poly[i], poly[i + 1], poly[j], poly[j + 1])
+        for i in range(n)
+        for j in range(i + 2, n)
     )
 
 
 def _polylines_intersect(a: np.ndarray, b: np.ndarray) -> bool:
     return any(
-        _segments_intersect(a[i], a[i + 1], b[j], b[j + 1]) for i in range(len(a) - 1) for j in range(len(b) - 1)
+        _segments_intersect(a[i], a[i + 1], b[j], b[j + 1])
+        for i in range(len(a) - 1)
+        for j in range(len(b) - 1)
     )
 
 
-def _vec2(raw: Any, field_name: str) -> np.ndarray:
-    arr = np.asarray(raw, dtype=np.float64)
+def _vec2(raw: Any, field_name: str, source: str) -> np.ndarray:
+    try:
+        arr = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError):
+        arr = np.empty(0)
     if arr.shape != (2,) or not np.all(np.isfinite(arr)):
-        raise TaskError(f"{field_name} must be a point [x, y] of finite numbers, got {raw!r}")
+        raise TaskError(f"{source}: {field_name} must be a point [x, y] of finite numbers, got {raw!r}")
     return arr
 
 
-def _pose(raw: Any, field_name: str) -> Pose:
+def _pose(raw: Any, field_name: str, source: str) -> Pose:
     if not isinstance(raw, dict) or "position" not in raw:
-        raise TaskError(f"{field_name} must be a mapping with 'position' [x, y] and 'heading_deg', got {raw!r}")
-    pos = _vec2(raw["position"], f"{field_name}.position")
+        raise TaskError(
+            f"{source}: {field_name} must be a mapping with 'position' [x, y] and 'heading_deg', got {raw!r}"
+        )
+    pos = _vec2(raw["position"], f"{field_name}.position", source)
     return Pose((float(pos[0]), float(pos[1])), math.radians(float(raw.get("heading_deg", 0.0))))
+
+
+def _inside_polygon(point: np.ndarray, polygon: np.ndarray) -> bool:
+    """Even-odd ray casting: whether ``point`` lies inside the simple closed ``polygon`` (V, 2).
+
+    The pipe is the polygon of its walls, closed at both ends, so a point behind the start cap or past the
+    open end is outside although it may lie within half a width of the centerline's end points.
+    """
+    x, y = float(point[0]), float(point[1])
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    straddle = (a[:, 1] > y) != (b[:, 1] > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = a[:, 0] + (y - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    return bool(np.count_nonzero(straddle & (x < x_cross)) % 2)
+
+
+def _folded_segment(wall: np.ndarray, directions: np.ndarray) -> int | None:
+    """Index of the first wall segment running against its centerline segment, if any.
+
+    On the inside of a bend the mitred vertex recedes by ``width/2 * tan(turn/2)``; when two bends eat up
+    more than a centerline segment's length the wall segment flips direction and the pipe folds over itself
+    (a hairpin), which no proper-crossing test between wall segments sees.
+    """
+    along = (np.diff(wall, axis=0) * directions).sum(-1)
+    folded = np.flatnonzero(along <= 0)
+    return int(folded[0]) if folded.size else None
 
 
 def task_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Task:
@@ -185,16 +221,28 @@ def task_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Task:
         raise TaskError(f"{source}: centerline must be a list of at least two [x, y] points")
     seg_len = np.linalg.norm(np.diff(centerline, axis=0), axis=1)
     if np.any(seg_len <= 0):
-        raise TaskError(f"{source}: centerline has repeated consecutive points (index {int(seg_len.argmin())})")
+        k = int(seg_len.argmin())
+        raise TaskError(f"{source}: centerline has repeated consecutive points (index {k})")
     d = np.diff(centerline, axis=0) / seg_len[:, None]
-    turn = np.abs(np.arctan2(np.cross(d[:-1], d[1:]), (d[:-1] * d[1:]).sum(-1)))
+    cross = d[:-1, 0] * d[1:, 1] - d[:-1, 1] * d[1:, 0]
+    turn = np.abs(np.arctan2(cross, (d[:-1] * d[1:]).sum(-1)))
     if np.any(turn >= math.radians(120)):
         raise TaskError(f"{source}: centerline bends by more than 120 deg at vertex {int(turn.argmax()) + 1}")
     left = _offset_polyline(centerline, width / 2)
     right = _offset_polyline(centerline, -width / 2)
     for wall, side in ((left, "left"), (right, "right")):
+        k = _folded_segment(wall, d)
+        if k is not None:
+            a, b = centerline[k].tolist(), centerline[k + 1].tolist()
+            raise TaskError(
+                f"{source}: centerline segment {k} ({a} -> {b}) is too short for the bends at its ends: "
+                f"the {side} wall folds back and the walls overlap; lengthen the centerline segments or "
+                "widen bends"
+            )
         if _polyline_self_intersects(wall):
-            raise TaskError(f"{source}: the {side} wall overlaps itself; lengthen the centerline segments or widen bends")
+            raise TaskError(
+                f"{source}: the {side} wall overlaps itself; lengthen the centerline segments or widen bends"
+            )
     if _polylines_intersect(left, right):
         raise TaskError(f"{source}: the left and right walls overlap; lengthen the centerline segments")
 
@@ -205,21 +253,24 @@ def task_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Task:
             raise TaskError(f"{source}: {name} needs center, length, width (and heading_deg), got {o!r}")
         if float(o["length"]) <= 0 or float(o["width"]) <= 0:
             raise TaskError(f"{source}: {name} length and width must be > 0")
-        c = _vec2(o["center"], f"{name}.center")
+        c = _vec2(o["center"], f"{name}.center", source)
         obstacles.append(
             Obstacle((float(c[0]), float(c[1])), float(o["length"]), float(o["width"]),
                      math.radians(float(o.get("heading_deg", 0.0))))
         )
 
-    def inside(p: np.ndarray) -> bool:
-        return bool(project_on_polyline(p[None], centerline)[1][0] < width / 2)
+    pipe = np.concatenate([left, right[::-1]])
 
-    goal = _vec2(raw["goal"], "goal")
-    leader, follower = _pose(raw["leader_start"], "leader_start"), _pose(raw["follower_start"], "follower_start")
+    def inside(p: np.ndarray) -> bool:
+        return _inside_polygon(p, pipe)
+
+    goal = _vec2(raw["goal"], "goal", source)
+    leader = _pose(raw["leader_start"], "leader_start", source)
+    follower = _pose(raw["follower_start"], "follower_start", source)
     for p, name in ((goal, "goal"), (np.asarray(leader.position), "leader_start.position"),
                     (np.asarray(follower.position), "follower_start.position")):
         if not inside(p):
-            raise TaskError(f"{source}: {name} {p.tolist()} lies outside the pipe (width {width} m)")
+            raise TaskError(f"{source}: {name} {p.tolist()} lies outside the pipe's walls (width {width} m)")
     for k, o in enumerate(obstacles):
         if not any(inside(c) for c in o.corners()):
             raise TaskError(f"{source}: obstacles[{k}] lies entirely outside the pipe")
@@ -242,7 +293,9 @@ def load_task(task: str | Path) -> Task:
     if str(task) in BUILTIN_TASKS or (not path.suffix and not path.exists()):
         path = TASK_DIR / f"{task}.yaml"
         if not path.exists():
-            raise TaskError(f"unknown task {task!r}: use one of {list(BUILTIN_TASKS)} or the path of a task YAML")
+            raise TaskError(
+                f"unknown task {task!r}: use one of {list(BUILTIN_TASKS)} or the path of a task YAML"
+            )
     if not path.exists():
         raise TaskError(f"task file {str(path)!r} does not exist")
     try:

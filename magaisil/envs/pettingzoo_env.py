@@ -31,57 +31,68 @@ class FormationParallelEnv(ParallelEnv):
         self.possible_agents = ["leader_0"] + [f"follower_{i}" for i in range(cfg.num_followers)]
         self.agents: list[str] = []
         r = cfg.sonar.max_range
-        sonar_low, sonar_high = np.zeros(cfg.sonar.sectors), np.full(cfg.sonar.sectors, r)
+        sonar_low = np.zeros(cfg.sonar.sectors, np.float32)  # float32 bounds: float64 ones make gym warn
+        sonar_high = np.full(cfg.sonar.sectors, r, np.float32)
         self._obs_spaces = {"leader_0": spaces.Box(sonar_low, sonar_high, dtype=np.float32)}
         follower_low = np.concatenate([[0.0, -np.pi], sonar_low]).astype(np.float32)
         follower_high = np.concatenate([[np.inf, np.pi], sonar_high]).astype(np.float32)
         for name in self.possible_agents[1:]:
             self._obs_spaces[name] = spaces.Box(follower_low, follower_high, dtype=np.float32)
         self._n_actions = self.core.dynamics.n_actions
+        # Layout of the one array each step brings back from the device: leader obs, follower obs, rewards.
+        n_leader, n_follower = cfg.sonar.sectors, cfg.sonar.sectors + 2
+        bounds = np.cumsum([0, n_leader] + [n_follower] * cfg.num_followers)
+        self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self._reward_at = int(bounds[-1])
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - PettingZoo's documented pattern; one env per instance
+    @functools.cache  # noqa: B019 - PettingZoo's documented pattern; one env per instance
     def observation_space(self, agent: str) -> spaces.Space:
         return self._obs_spaces[agent]
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
+    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Space:
         return spaces.Discrete(self._n_actions)
 
-    def _observations(self) -> dict[str, np.ndarray]:
-        leader = self.core.leader_obs[0, 0].cpu().numpy()
-        followers = self.core.follower_obs[0].cpu().numpy()
-        obs = {"leader_0": leader}
-        obs.update({name: followers[i] for i, name in enumerate(self.possible_agents[1:])})
-        return obs
+    def _unpack(self, leader_obs: torch.Tensor, follower_obs: torch.Tensor,
+                *extra: torch.Tensor) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """Observations per agent and the ``extra`` values, from one packed device-to-host transfer.
+
+        The arrays are views of a fresh array each call, so earlier observations are never overwritten.
+        """
+        parts = [leader_obs.reshape(-1), follower_obs.reshape(-1), *(e.reshape(-1) for e in extra)]
+        packed = torch.cat(parts).cpu().numpy()
+        obs = {name: packed[sl] for name, sl in zip(self.possible_agents, self._slices)}
+        return obs, packed[self._reward_at:]
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:
             self.core.seed(seed)
         self.core.reset()
         self.agents = list(self.possible_agents)
-        return self._observations(), {a: {} for a in self.agents}
+        obs, _ = self._unpack(self.core.leader_obs, self.core.follower_obs)
+        return obs, {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, int]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        missing = set(self.agents) - set(actions)
-        if missing:
-            raise ValueError(f"actions missing for agents {sorted(missing)}")
-        act = torch.tensor([[int(actions[a]) for a in self.possible_agents]], device=self.core.device)
-        out = self.core.step(act)
-        obs = self._observations()
-        reward = out.eval_reward[0].cpu().numpy()
-        terminated, truncated = bool(out.terminated[0]), bool(out.truncated[0])
-        rewards = {a: float(reward[i]) for i, a in enumerate(self.possible_agents)}
-        info: dict[str, Any] = {}
-        if terminated or truncated:
-            info = {"end_reason": END_REASONS[int(out.end_reason[0])], "success": bool(out.success[0])}
+        try:
+            act = [[int(actions[a]) for a in self.possible_agents]]
+        except KeyError:
+            missing = sorted(set(self.agents) - set(actions))
+            raise ValueError(f"actions missing for agents {missing}") from None
+        out = self.core.step(torch.tensor(act, device=self.core.device))
+        obs, extra = self._unpack(out.leader_obs, out.follower_obs, out.eval_reward, out.end_reason.float())
+        reason = END_REASONS[int(extra[-1])]
+        rewards = {a: float(r) for a, r in zip(self.possible_agents, extra[:-1])}
+        terminated, truncated = reason not in ("running", "truncated"), reason == "truncated"
         agents = self.agents
-        terms = {a: terminated for a in agents}
-        truncs = {a: truncated for a in agents}
-        infos = {a: dict(info) for a in agents}
+        terms = dict.fromkeys(agents, terminated)
+        truncs = dict.fromkeys(agents, truncated)
         if terminated or truncated:
+            infos = {a: {"end_reason": reason, "success": reason == "success"} for a in agents}
             self.agents = []
+        else:
+            infos = {a: {} for a in agents}
         return obs, rewards, terms, truncs, infos
 
     def render(self) -> np.ndarray | None:
@@ -89,7 +100,8 @@ class FormationParallelEnv(ParallelEnv):
             return None
         from magaisil.plotting import render_frame
 
-        return render_frame(self.task, self.core.position[0].cpu().numpy(), self.core.heading[0].cpu().numpy())
+        c = self.core
+        return render_frame(self.task, c.position[0].cpu().numpy(), c.heading[0].cpu().numpy())
 
     def state(self) -> np.ndarray:
         """Global state: every AUV's (x, y, heading)."""

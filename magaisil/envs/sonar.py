@@ -13,6 +13,11 @@ Two casters compute the same numbers:
   segment: O(1) work per (segment, sector) instead of O(beams), and the *same discrete beams* as the
   reference, so it matches it to float precision (a test checks 1 cm on random poses).
 
+The env's core steps one small batch at a time, where each torch op costs microseconds of dispatch
+whatever its size, so the fast caster is built for few ops: :class:`Segments` holds the per-segment
+constants, :func:`proximity` computes the AUV-to-segment geometry once per step for the sonar *and* the
+hull check, and the angles come from one ``atan2`` in the world frame instead of a rotation per AUV.
+
 Beam k points at ``fov[0] + k * (fov[1] - fov[0]) / (beams - 1)``, so the outermost beams lie on the
 detection range's edges: centred in a straight 30 m pipe they hit the walls at 15 / sin(60 deg) = 17.32 m,
 the paper's "safe distance 17.3".
@@ -37,9 +42,13 @@ class SonarSpec:
 
     def __post_init__(self) -> None:
         if self.beams % self.sectors:
-            raise ValueError(f"sonar.beams ({self.beams}) must be a multiple of sonar.sectors ({self.sectors})")
+            raise ValueError(
+                f"sonar.beams ({self.beams}) must be a multiple of sonar.sectors ({self.sectors})"
+            )
         if not (-math.pi < self.fov[0] < self.fov[1] < math.pi and self.fov[1] - self.fov[0] < math.pi):
-            raise ValueError(f"sonar.fov must lie inside (-180, 180) deg and span less than 180 deg, got {self.fov}")
+            raise ValueError(
+                f"sonar.fov must lie inside (-180, 180) deg and span less than 180 deg, got {self.fov}"
+            )
         if self.max_range <= 0:
             raise ValueError(f"sonar.max_range must be > 0, got {self.max_range}")
 
@@ -47,7 +56,9 @@ class SonarSpec:
     def beam_step(self) -> float:
         return (self.fov[1] - self.fov[0]) / (self.beams - 1)
 
-    def beam_angles(self, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32) -> torch.Tensor:
+    def beam_angles(
+        self, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32
+    ) -> torch.Tensor:
         return self.fov[0] + torch.arange(self.beams, device=device, dtype=dtype) * self.beam_step
 
 
@@ -56,7 +67,9 @@ def _wrap(angle: torch.Tensor) -> torch.Tensor:
     return torch.remainder(angle + math.pi, _TWO_PI) - math.pi
 
 
-def _to_local(position: torch.Tensor, heading: torch.Tensor, segments: torch.Tensor) -> tuple[torch.Tensor, ...]:
+def _to_local(
+    position: torch.Tensor, heading: torch.Tensor, segments: torch.Tensor
+) -> tuple[torch.Tensor, ...]:
     """Segment endpoints in each AUV's frame: x forward, y to port. Shapes [..., S]."""
     c, s = torch.cos(heading)[..., None], torch.sin(heading)[..., None]
     ax = segments[:, 0, 0] - position[..., 0:1]
@@ -66,7 +79,9 @@ def _to_local(position: torch.Tensor, heading: torch.Tensor, segments: torch.Ten
     return c * ax + s * ay, c * ay - s * ax, c * bx + s * by, c * by - s * bx
 
 
-def cast_beams(position: torch.Tensor, heading: torch.Tensor, segments: torch.Tensor, spec: SonarSpec) -> torch.Tensor:
+def cast_beams(
+    position: torch.Tensor, heading: torch.Tensor, segments: torch.Tensor, spec: SonarSpec
+) -> torch.Tensor:
     """Reference caster. position [..., 2], heading [...], segments [S, 2, 2] -> readings [..., sectors]."""
     ax, ay, bx, by = (t[..., None, :] for t in _to_local(position, heading, segments))  # [..., 1, S]
     phi = spec.beam_angles(position.device, position.dtype)[:, None]  # [beams, 1]
@@ -81,52 +96,160 @@ def cast_beams(position: torch.Tensor, heading: torch.Tensor, segments: torch.Te
     return dist.unflatten(-1, (spec.sectors, spec.beams // spec.sectors)).amin(dim=-1)
 
 
+def _scalar(x: float, like: torch.Tensor) -> torch.Tensor:
+    """A 0-dim operand on ``like``'s device: a Python number costs a conversion in every op it enters."""
+    return torch.tensor(x, device=like.device, dtype=like.dtype)
+
+
+class Segments:
+    """A world's segments [S, 2, 2] with their per-segment constants, computed once, not sliced every cast."""
+
+    def __init__(self, segments: torch.Tensor) -> None:
+        self.segments = segments
+        self.start = segments[:, 0].contiguous()  # [S, 2]
+        self.edge = (segments[:, 1] - segments[:, 0]).contiguous()  # [S, 2]
+        self.neg_edge = -self.edge
+        length = self.edge.norm(dim=-1).clamp(min=1e-12)
+        self.inv_len2 = 1.0 / (length * length)  # [S]
+        # (w[..., None] * frame).sum(-2) = (w . e, (w x e) / |e|): projection and signed line distance.
+        normal = torch.stack([self.edge[:, 1], -self.edge[:, 0]], dim=-1) / length[:, None]
+        self.frame = torch.stack([self.edge, normal], dim=-1)  # [S, 2, 2]
+        self.direction = torch.atan2(self.edge[:, 1], self.edge[:, 0])  # [S], world angle of each segment
+        self.zero, self.neg_one = _scalar(0.0, segments), _scalar(-1.0, segments)
+
+    def __len__(self) -> int:
+        return int(self.start.shape[0])
+
+
+@dataclass
+class Proximity:
+    """N AUVs against S segments in the world frame: what the sonar and the hull check share."""
+
+    w: torch.Tensor  # [N, S, 2] from the AUV to the segment's start
+    proj: torch.Tensor  # [N, S] (w . e) / |e|^2; the foot of the AUV on the segment's line is at -proj
+    line: torch.Tensor  # [N, S] signed distance from the AUV to the segment's line, (w x e) / |e|
+    distance: torch.Tensor  # [N, S] distance from the AUV to the segment (its closest point)
+
+
+def proximity(position: torch.Tensor, segs: Segments) -> Proximity:
+    """AUV-segment geometry for positions [N, 2]; rotation-free, so the same for every heading."""
+    w = segs.start - position[:, None, :]
+    dots = (w[..., None] * segs.frame).sum(-2)  # [N, S, 2]; cheaper than a broadcast matmul at small N
+    proj = dots[..., 0] * segs.inv_len2
+    closest = torch.addcmul(w, proj.clamp(segs.neg_one, segs.zero)[..., None], segs.neg_edge)
+    return Proximity(w, proj, dots[..., 1], torch.linalg.vector_norm(closest, dim=-1))
+
+
+class SectorCaster:
+    """:func:`cast_sectors` bound to one world and one sonar, with every constant tensor made once.
+
+    ``prune_above``: past this many (AUV, segment) pairs only the pairs within range are processed
+    (a ``nonzero`` and a scatter, worth it for big batches or worlds); below it every pair is, with no
+    data-dependent shapes, which costs far fewer ops. Both give the same readings, except that a segment
+    lying within float rounding of ``max_range`` may read ``max_range`` minus a rounding error densely.
+    """
+
+    def __init__(
+        self, segments: torch.Tensor | Segments, spec: SonarSpec, prune_above: int = 1 << 16
+    ) -> None:
+        self.segs = segments if isinstance(segments, Segments) else Segments(segments)
+        self.spec, self.prune_above = spec, prune_above
+        like = self.segs.start
+        f0, f1 = spec.fov
+        per_sector = spec.beams // spec.sectors
+        sectors = torch.arange(spec.sectors, device=like.device, dtype=like.dtype)
+        self.first = sectors * per_sector  # [sectors], index of each sector's first beam
+        self.last = self.first + (per_sector - 1)
+        self.centre = _scalar((f0 + f1) / 2 - math.pi, like)  # the detection bisector, minus pi
+        self.inv_step, self.neg_step = _scalar(1.0 / spec.beam_step, like), _scalar(-spec.beam_step, like)
+        self.half, self.neg_half = _scalar(0.5, like), _scalar(-0.5, like)
+        self.half_inv_step = _scalar(0.5 / spec.beam_step, like)
+        self.centre_index = _scalar((spec.beams - 1) / 2, like)  # beam index of the bisector
+        self.centre_index_pi = _scalar((spec.beams - 1) / 2 - math.pi / spec.beam_step, like)
+        self.pi, self.two_pi = _scalar(math.pi, like), _scalar(_TWO_PI, like)
+        self.max_range, self.zero = _scalar(spec.max_range, like), self.segs.zero
+        self.direction_from_f0 = self.segs.direction - f0  # [S]
+
+    def _distances(self, w: torch.Tensor, edge: torch.Tensor, neg_edge: torch.Tensor, proj: torch.Tensor,
+                   line: torch.Tensor, centre: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+        """Each pair's closest-beam distance per sector, [..., sectors]; the pair's leading dims broadcast.
+
+        ``centre``: world angle of each AUV's detection bisector minus pi; ``psi``: the segment's direction
+        minus the AUV's heading and ``fov[0]``, so that ``psi - k * step`` is its angle to beam k.
+        """
+        end = w + edge
+        foot = torch.addcmul(w, proj[..., None], neg_edge)
+        vec = torch.stack([w, end, foot], dim=-2)  # [..., 3, 2]
+        ang = torch.atan2(vec[..., 1], vec[..., 0])  # [..., 3]: world angles of start, end and foot
+        start = ang[..., 0]
+        rel = torch.remainder(ang[..., 1:] - start[..., None] + self.pi, self.two_pi) - self.pi
+        sweep, to_foot = rel[..., 0], rel[..., 1]  # the angles from the start to the end and to the foot
+        # The bisector of the segment's angular interval, taken in the 2 pi branch nearest the detection
+        # range's bisector: the only branch that can overlap the range, whose half-width is below pi / 2.
+        # (The wrap's "+ pi" sits in ``centre`` and its "- pi" in ``centre_index_pi``.)
+        mid = torch.remainder(torch.addcmul(start, sweep, self.half) - centre, self.two_pi)
+        mid = torch.addcmul(self.centre_index_pi, mid, self.inv_step)  # in beam-index units from here on
+        half = sweep.abs() * self.half_inv_step
+        k_lo = torch.ceil(mid - half)[..., None].clamp(min=self.first)  # [..., sectors]
+        k_hi = torch.floor(mid + half)[..., None].clamp(max=self.last)
+        k_foot = torch.round(torch.addcmul(mid, torch.addcmul(to_foot, sweep, self.neg_half), self.inv_step))
+        k_best = torch.clamp(k_foot[..., None], k_lo, k_hi)
+        # The beam is chosen by angle; its distance comes from the ray-line intersection p / sin(psi - theta),
+        # well conditioned at grazing incidence, where p / cos(phi - phi_n) would not be in float32.
+        dist = line[..., None] / torch.sin(torch.addcmul(psi[..., None], k_best, self.neg_step))
+        return torch.where((k_lo <= k_hi) & (dist >= self.zero), dist, self.max_range)
+
+    def readings(
+        self, position: torch.Tensor, heading: torch.Tensor, prox: Proximity | None = None
+    ) -> torch.Tensor:
+        """Readings [N, sectors] for position [N, 2] and heading [N]; ``prox`` if already computed."""
+        if prox is None:
+            prox = proximity(position, self.segs)
+        centre = heading + self.centre  # [N]
+        n, s = prox.proj.shape
+        if n * s <= self.prune_above:
+            dist = self._distances(prox.w, self.segs.edge, self.segs.neg_edge, prox.proj, prox.line,
+                                   centre[:, None], self.direction_from_f0 - heading[:, None])
+            return dist.amin(dim=1).clamp(max=self.max_range)
+        auv, seg = (prox.distance < self.max_range).nonzero(as_tuple=True)
+        segs, sectors = self.segs, self.spec.sectors
+        dist = self._distances(prox.w[auv, seg], segs.edge[seg], segs.neg_edge[seg], prox.proj[auv, seg],
+                               prox.line[auv, seg], centre[auv], self.direction_from_f0[seg] - heading[auv])
+        out = torch.full((n, sectors), self.spec.max_range, device=dist.device, dtype=dist.dtype)
+        index = auv[:, None].expand(-1, sectors)
+        return out.scatter_reduce_(0, index, dist.clamp(max=self.max_range), reduce="amin")
+
+    def __call__(self, position: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
+        """Readings [..., sectors] for position [..., 2] and heading [...]."""
+        out = self.readings(position.reshape(-1, 2), heading.reshape(-1))
+        return out.reshape(*heading.shape, self.spec.sectors)
+
+
+class BeamCaster:
+    """:func:`cast_beams` with the interface of :class:`SectorCaster` (it needs no shared geometry)."""
+
+    def __init__(self, segments: torch.Tensor | Segments, spec: SonarSpec) -> None:
+        self.segs = segments if isinstance(segments, Segments) else Segments(segments)
+        self.spec = spec
+
+    def readings(
+        self, position: torch.Tensor, heading: torch.Tensor, prox: Proximity | None = None
+    ) -> torch.Tensor:
+        return cast_beams(position, heading, self.segs.segments, self.spec)
+
+    def __call__(self, position: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
+        return cast_beams(position, heading, self.segs.segments, self.spec)
+
+
 def cast_sectors(
     position: torch.Tensor, heading: torch.Tensor, segments: torch.Tensor, spec: SonarSpec
 ) -> torch.Tensor:
     """Fast exact caster, same contract and same beams as :func:`cast_beams`.
 
-    Only (AUV, segment) pairs whose closest point lies within range are processed: in a 30 m pipe that
-    is a handful of the segments, so the per-sector work shrinks with the size of the world.
+    One-off calls build a :class:`SectorCaster`; the env keeps one per world.
     """
-    lead = position.shape[:-1]
-    ax, ay, bx, by = (t.reshape(-1, segments.shape[0]) for t in _to_local(position, heading, segments))
-    ex, ey = bx - ax, by - ay
-    e2 = (ex * ex + ey * ey).clamp(min=1e-12)
-    proj = (ax * ex + ay * ey) / e2
-    t = (-proj).clamp(0.0, 1.0)
-    near = (ax + t * ex) ** 2 + (ay + t * ey) ** 2 < spec.max_range**2
-    auv, seg = near.nonzero(as_tuple=True)
-    ax, ay, ex, ey, proj = ax[auv, seg], ay[auv, seg], ex[auv, seg], ey[auv, seg], proj[auv, seg]
-
-    f0, f1, step = spec.fov[0], spec.fov[1], spec.beam_step
-    alpha_a = torch.atan2(ay, ax)
-    sweep = _wrap(torch.atan2(ay + ey, ax + ex) - alpha_a)  # signed angle subtended, |sweep| < pi
-    # Intervals of length < pi live in (-2pi, 2pi); bring the one aliasing the detection range onto it.
-    lo = alpha_a + sweep.clamp(max=0)
-    hi = alpha_a + sweep.clamp(min=0)
-    shift = torch.where(hi > f0 + _TWO_PI, -_TWO_PI, 0.0) + torch.where(lo < f1 - _TWO_PI, _TWO_PI, 0.0)
-    lo, hi = lo + shift, hi + shift
-    nx, ny = ax - proj * ex, ay - proj * ey  # foot of the perpendicular from the AUV to the segment's line
-    phi_n = alpha_a + shift + _wrap(torch.atan2(ny, nx) - alpha_a)
-
-    per_sector = spec.beams // spec.sectors
-    first = torch.arange(spec.sectors, device=position.device, dtype=position.dtype) * per_sector  # [sectors]
-    k_lo = torch.ceil((lo - f0) / step)[:, None].clamp(min=first)  # [pairs, sectors]
-    k_hi = torch.floor((hi - f0) / step)[:, None].clamp(max=first + per_sector - 1)
-    k_star = torch.round((phi_n - f0) / step)[:, None]
-    k_best = torch.minimum(torch.maximum(k_star, k_lo), k_hi)
-    # The beam is chosen by angle; its distance comes from the ray-line intersection, which stays well
-    # conditioned at grazing incidence where p / cos(phi - phi_n) would not be in float32.
-    theta = f0 + k_best * step
-    ex, ey = ex[:, None], ey[:, None]
-    denom = torch.cos(theta) * ey - torch.sin(theta) * ex
-    valid = (k_lo <= k_hi) & (denom.abs() > 1e-12)
-    dist = (ax[:, None] * ey - ay[:, None] * ex) / torch.where(valid, denom, torch.ones_like(denom))
-    dist = torch.where(valid & (dist >= 0), dist, spec.max_range).clamp(max=spec.max_range)
-    out = torch.full((near.shape[0], spec.sectors), spec.max_range, device=position.device, dtype=position.dtype)
-    out.scatter_reduce_(0, auv[:, None].expand(-1, spec.sectors), dist, reduce="amin")
-    return out.reshape(*lead, spec.sectors)
+    return SectorCaster(segments, spec)(position, heading)
 
 
 CASTERS = {"sector": cast_sectors, "beams": cast_beams}
+CASTER_CLASSES = {"sector": SectorCaster, "beams": BeamCaster}

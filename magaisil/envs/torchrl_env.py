@@ -32,8 +32,10 @@ class FormationEnv(EnvBase):
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.task, self.cfg = task, cfg
         self.core = FormationCore(task, cfg, num_envs, device)
-        self.group_map = {"leader": ["leader_0"], "follower": [f"follower_{i}" for i in range(cfg.num_followers)]}
+        followers = [f"follower_{i}" for i in range(cfg.num_followers)]
+        self.group_map = {"leader": ["leader_0"], "follower": followers}
         self.end_reasons = END_REASONS
+        self._group_batch = {g: torch.Size([num_envs, n]) for g, (n, _) in self._group_sizes().items()}
         self._make_specs()
         if seed is not None:
             self.set_seed(seed)
@@ -56,7 +58,8 @@ class FormationEnv(EnvBase):
                 shape=(b, n),
                 device=dev,
             )
-            act[group] = Composite(action=Categorical(self.n_actions, (b, n), device=dev), shape=(b, n), device=dev)
+            action = Categorical(self.n_actions, (b, n), device=dev)
+            act[group] = Composite(action=action, shape=(b, n), device=dev)
             rew[group] = Composite(eval_reward=Unbounded((b, n, 1), device=dev), shape=(b, n), device=dev)
         self.observation_spec = Composite(
             **obs,
@@ -68,43 +71,52 @@ class FormationEnv(EnvBase):
         self.action_spec = Composite(**act, shape=(b,), device=dev)
         self.reward_spec = Composite(**rew, shape=(b,), device=dev)
         flag = Categorical(2, (b, 1), dtype=torch.bool, device=dev)
-        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(), shape=(b,),
-                                   device=dev)
+        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(),
+                                   shape=(b,), device=dev)
 
-    def _observation(self) -> dict[str, TensorDict]:
-        c, nf = self.core, self.core.n_followers
-        b = self.batch_size[0]
-        return {
-            "leader": TensorDict(
-                {"observation": c.leader_obs, "position": c.position[:, :1], "heading": c.heading[:, :1]},
-                batch_size=(b, 1), device=self.device),
-            "follower": TensorDict(
-                {"observation": c.follower_obs, "position": c.position[:, 1:], "heading": c.heading[:, 1:]},
-                batch_size=(b, nf), device=self.device),
-        }
+    def _groups(self, leader_obs: torch.Tensor, follower_obs: torch.Tensor,
+                reward: torch.Tensor | None = None) -> dict[str, TensorDict]:
+        """The two group sub-tensordicts of the current state (with ``eval_reward`` from [B, A] after a step).
+
+        Built unchecked (``TensorDict._new_unsafe``, as TorchRL's own wrappers do): every entry is made here
+        with its spec's shape and device, and the checks of ``TensorDict(...)`` would cost more than the
+        physics at B=1.
+        """
+        pos, head = self.core.position, self.core.heading
+        leader = {"observation": leader_obs, "position": pos[:, :1], "heading": head[:, :1]}
+        follower = {"observation": follower_obs, "position": pos[:, 1:], "heading": head[:, 1:]}
+        if reward is not None:
+            reward = reward[..., None]
+            leader["eval_reward"], follower["eval_reward"] = reward[:, :1], reward[:, 1:]
+        new, dev, sizes = TensorDict._new_unsafe, self.device, self._group_batch
+        return {"leader": new(leader, batch_size=sizes["leader"], device=dev, nested=False),
+                "follower": new(follower, batch_size=sizes["follower"], device=dev, nested=False)}
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
-        self.core.reset(None if mask is None else mask.reshape(-1))
+        c = self.core
+        c.reset(None if mask is None else mask.reshape(-1))
         b = self.batch_size[0]
         false = torch.zeros(b, 1, dtype=torch.bool, device=self.device)
-        return TensorDict(
-            {**self._observation(), "success": false, "end_reason": torch.zeros(b, 1, dtype=torch.int64,
-                                                                                device=self.device),
-             "done": false, "terminated": false.clone(), "truncated": false.clone()},
-            batch_size=self.batch_size, device=self.device)
+        out = self._groups(c.leader_obs, c.follower_obs)
+        out["end_reason"] = torch.zeros(b, 1, dtype=torch.int64, device=self.device)
+        out.update(success=false, done=false.clone(), terminated=false.clone(), truncated=false.clone())
+        return TensorDict._new_unsafe(out, batch_size=self.batch_size, device=self.device, nested=False)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
-        action = torch.cat([tensordict.get(("leader", "action")), tensordict.get(("follower", "action"))], dim=-1)
-        out = self.core.step(action)
-        obs = self._observation()
-        obs["leader"].set("eval_reward", out.eval_reward[:, :1, None])
-        obs["follower"].set("eval_reward", out.eval_reward[:, 1:, None])
-        term, trunc = out.terminated[:, None], out.truncated[:, None]
-        return TensorDict(
-            {**obs, "success": out.success[:, None], "end_reason": out.end_reason[:, None],
-             "done": term | trunc, "terminated": term, "truncated": trunc},
-            batch_size=self.batch_size, device=self.device)
+        leader, follower = tensordict.get(("leader", "action")), tensordict.get(("follower", "action"))
+        out = self.core.step(torch.cat([leader, follower], dim=-1))
+        data = self._groups(out.leader_obs, out.follower_obs, out.eval_reward)
+        data.update(success=out.success[:, None], end_reason=out.end_reason[:, None], done=out.done[:, None],
+                    terminated=out.terminated[:, None], truncated=out.truncated[:, None])
+        return TensorDict._new_unsafe(data, batch_size=self.batch_size, device=self.device, nested=False)
+
+    def _step_proc_data(self, next_tensordict_out: TensorDictBase) -> TensorDictBase:
+        """Skip EnvBase's reward reshaping and done completion: ``_step`` already writes every reward and
+        done entry at its spec's shape, and those no-op checks cost a tenth of a step at B=1."""
+        if self.run_type_checks:
+            return super()._step_proc_data(next_tensordict_out)
+        return next_tensordict_out
 
     def _set_seed(self, seed: int | None) -> None:
         self.core.seed(0 if seed is None else seed)

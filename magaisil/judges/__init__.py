@@ -6,10 +6,12 @@ import inspect
 from typing import Any
 
 from magaisil.judges.base import Decision, DecisionLog, Judge, Offer, QueuedJudge, make_offers
+from magaisil.judges.browser import BrowserJudge
 from magaisil.judges.console import ConsoleJudge
 from magaisil.judges.simulated import SimulatedJudge
 
 JUDGES: dict[str, type[Judge]] = {"simulated": SimulatedJudge, "console": ConsoleJudge}
+JUDGES["browser"] = BrowserJudge
 
 
 def make_judge(name: str, **kwargs: Any) -> Judge:

@@ -179,6 +179,10 @@ class Judge:
     def close(self) -> None:
         """Stop taking offers; decisions still owed become available to a last :meth:`poll`."""
 
+    def report_progress(self, status: dict[str, Any]) -> None:
+        """Training's progress after each batch (episodes, pool fill, swaps, learning curve) for judges
+        that show it to the person; ignored by default."""
+
     def state_dict(self) -> dict[str, Any]:
         return {}
 

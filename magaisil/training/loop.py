@@ -11,9 +11,12 @@ crash neither loses nor duplicates a point of the learning curve.
 
 from __future__ import annotations
 
+import json
 import logging
+import os
 import random
 import time
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -33,7 +36,7 @@ from magaisil.envs.config import env_config
 from magaisil.envs.core import END_REASONS, FOLLOWER_OBS, LEADER_OBS
 from magaisil.envs.geometry import CONF_DIR, task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.judges import make_judge
+from magaisil.judges import SimulatedJudge, make_judge
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 from magaisil.training.tracking import Tracker, flatten
 
@@ -140,11 +143,14 @@ class Trainer:
                 collect_s = time.perf_counter() - t_batch
                 metrics = self._iteration(batch)
                 metrics["time/env_steps_per_s"] = batch.numel() / max(collect_s, 1e-9)
+                metrics["time/collect_s"] = collect_s
                 self.batches += 1
                 self.frames += batch.numel()
                 self.wall_time += time.perf_counter() - t_batch
                 metrics["time/wall_s"] = self.wall_time
                 self.pending_rows.append((self.episodes, metrics))
+                if self.judge is not None:
+                    self.judge.report_progress(self._progress_status(metrics))
                 bar.update(min(self.episodes, cfg.episodes) - bar.n)
                 bar.set_postfix(self._postfix(metrics), refresh=False)
                 done = self.episodes >= cfg.episodes
@@ -175,17 +181,26 @@ class Trainer:
         algo = self.algorithm
         mean_len = float(np.mean(self.recent_lengths[-100:])) if self.recent_lengths else self.demo_length
         episodes_worth = batch.numel() / mean_len
+        laps = [time.perf_counter()]  # phase durations go to MLflow as time/<phase>_s (benchmarks read them)
         metrics = dict(algo.update_reward_model(batch, episodes_worth))
+        laps.append(time.perf_counter())
         algo.relabel(batch)
+        laps.append(time.perf_counter())
         metrics |= algo.update_policy(batch, episodes_worth)
+        laps.append(time.perf_counter())
         first = self.episodes
         finished = self.tracker.process(batch)  # numbered from the run's episode counter
         for ep in finished:
             self._record_episode(ep)
+        laps.append(time.perf_counter())
         metrics |= algo.on_episodes(finished)
+        laps.append(time.perf_counter())
         every = self.cfg.plot_every
         if finished and every and first // every != self.episodes // every:
             self._plot_episode(finished[-1], self.run_dir / "plots" / f"episode_{finished[-1].episode:06d}.png")
+        laps.append(time.perf_counter())
+        phases = ("discriminator", "relabel", "ppo", "episodes", "judge_pool", "plots")
+        metrics |= {f"time/{p}_s": b - a for p, a, b in zip(phases, laps[:-1], laps[1:])}
         metrics |= {f"end/{r}": float(n) for r, n in self.end_reasons.items()}
         return metrics
 
@@ -203,6 +218,18 @@ class Trainer:
         self.recent_lengths.append(ep.length)
         self.pending_rows.append((ep.episode, row))
         self.episodes += 1
+
+    def _progress_status(self, metrics: dict[str, float]) -> dict[str, Any]:
+        return {
+            "episodes": self.episodes,
+            "budget": self.cfg.episodes,
+            "pool_capacity": self.cfg.algo.pool_capacity,
+            "pool_fill": {g: metrics.get(f"pool/fill_{g}", 0.0) for g in self.env.group_map},
+            "swaps": metrics.get("pool/swaps", 0.0),
+            "accepted": metrics.get("judge/accepted", 0.0),
+            "demo_returns": {g: self.store.mean_episode_return(g) for g in self.env.group_map},
+            "learning_curve": {a: self.history[f"eval_return/{a}"] for a in self.agents},
+        }
 
     def _postfix(self, metrics: dict[str, float]) -> dict[str, str]:
         window = 20
@@ -271,9 +298,27 @@ class Trainer:
         self.initial_demo_returns = state["initial_demo_returns"]
         self.recent_lengths = list(state["recent_lengths"])
         self.tracker.finished = self.episodes
+        if isinstance(self.algorithm, MAGAISIL) and self.judge.decision_log is not None:
+            if isinstance(self.judge, SimulatedJudge):
+                self._forget_decisions_after(self.algorithm.next_offer_id)
+            else:
+                self.algorithm.resume_from_log(self.judge.decision_log.read())
         self.env.core.generator.set_state(state["env_generator"])
         _set_rng_state(state["rng"])
         self.collector.reset()
+
+    def _forget_decisions_after(self, next_offer_id: int) -> None:
+        """Cut a simulated trainer's decisions on offers made after the checkpoint from its log.
+
+        They follow from its checkpointed generator, so it re-decides the regenerated offers as before.
+        Replaying them from the log instead (right for a person, who must not be asked twice) would leave its
+        generator behind an uninterrupted run's, and every later noisy (beta, epsilon) decision would differ.
+        """
+        log = self.judge.decision_log
+        kept = [d for d in log.read() if d.offer_id < next_offer_id]
+        tmp = log.path.with_name(log.path.name + ".tmp")
+        tmp.write_text("".join(json.dumps(asdict(d)) + "\n" for d in kept), encoding="utf-8")
+        os.replace(tmp, log.path)
 
     def summary(self, status: str) -> dict[str, Any]:
         last = {k: float(np.mean(v[-50:])) if v else float("nan") for k, v in self.history.items()}

@@ -1,0 +1,36 @@
+# The two set-up commands of the README: `make train` (the main job) and `make test` (the whole suite).
+# Both create the virtual environment when it is missing. torch is pinned here and only here: the CPU
+# wheel is installed before the package, so that pip never resolves a multi-GB CUDA build.
+TORCH_PIN := torch==2.13.0
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+
+.PHONY: venv train test demos benchmark experiment report
+
+$(VENV)/.installed: pyproject.toml Makefile
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet $(TORCH_PIN)
+	$(PY) -m pip install --quiet -e '.[dev]'
+	touch $@
+
+venv: $(VENV)/.installed
+
+# Main job: MAGAISIL from sub-optimal demonstrations on Task I with the simulated trainer, then a greedy
+# evaluation on Tasks I-III. MLflow store: outputs/mlflow.db (open with the `mlflow ui` line printed).
+train: venv
+	$(PY) -m magaisil.train task=task1 algo=magaisil demos=suboptimal trainer=simulated seed=0 \
+		run_dir=outputs/runs/main
+	for t in task1 task2 task3; do $(PY) -m magaisil.evaluate checkpoint=outputs/runs/main task=$$t; done
+	@echo "MLflow: $(VENV)/bin/mlflow ui --backend-store-uri sqlite:///outputs/mlflow.db  (then http://127.0.0.1:5000)"
+
+test: venv
+	$(PY) -m pytest -q
+
+demos: venv
+	$(PY) -m magaisil.demos --multirun task=task1,task2,task3 expert=optimal,suboptimal
+
+benchmark: venv
+	$(PY) benchmarks/env_throughput.py
+	$(PY) benchmarks/train_speed.py

@@ -1,0 +1,165 @@
+"""Training speed of the main job: MAGAISIL on Task I with the simulated trainer, `make train`'s config.
+
+    python benchmarks/train_speed.py                 # 1000 episodes, the paper's budget
+    python benchmarks/train_speed.py --episodes 300 --profile 25
+
+Prints wall time, env steps/s, frames, episodes, where the time went (collection, discriminator, reward
+relabel, PPO, episode bookkeeping, judge + pool, plots, checkpoints, MLflow writes, setup, final plots) and
+the peak RSS. The loop reports its own phases as ``time/<phase>_s`` metrics; checkpoints, MLflow writes and
+setup are timed here by wrapping the methods. MLflow and the run directory live in a temporary folder, so
+the repository's outputs/ stays untouched. It measures, it never asserts: the target is 1000 episodes in
+under 5 minutes on a 2-core CPU, and the load average is printed because other processes skew the numbers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import functools
+import io
+import os
+import pstats
+import resource
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from hydra import compose, initialize_config_dir
+
+REPO = Path(__file__).resolve().parents[1]
+MAKE_TRAIN = ["task=task1", "algo=magaisil", "demos=suboptimal", "trainer=simulated", "seed=0"]
+LOOP_PHASES = ("collect", "discriminator", "relabel", "ppo", "episodes", "judge_pool", "plots")
+
+
+def timed(owner: Any, name: str, totals: dict[str, float], key: str) -> None:
+    """Replace ``owner.name`` by a wrapper adding its wall time to ``totals[key]``."""
+    fn: Callable = getattr(owner, name)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        t = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            totals[key] += time.perf_counter() - t
+
+    setattr(owner, name, wrapper)
+
+
+def counted(owner: Any, name: str, counts: dict[str, int], key: str) -> None:
+    fn: Callable = getattr(owner, name)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        counts[key] += 1
+        return fn(*args, **kwargs)
+
+    setattr(owner, name, wrapper)
+
+
+def run(episodes: int, overrides: list[str], profile: int) -> None:
+    import torch
+
+    from magaisil.train import CONF_DIR
+    from magaisil.training.loop import Trainer
+    from magaisil.training.tracking import Tracker
+
+    totals: dict[str, float] = defaultdict(float)
+    counts: dict[str, int] = defaultdict(int)
+    phase_sums: dict[str, float] = defaultdict(float)
+    log_metrics = Tracker.log_metrics
+
+    def log_and_sum(self, rows):
+        for _, m in rows:
+            for p in LOOP_PHASES:
+                phase_sums[p] += m.get(f"time/{p}_s", 0.0)
+            counts["ppo_minibatches"] += int(m.get("ppo/updates", 0))
+        t = time.perf_counter()
+        log_metrics(self, rows)
+        totals["mlflow_metrics"] += time.perf_counter() - t
+
+    Tracker.log_metrics = log_and_sum  # type: ignore[method-assign]
+    timed(Trainer, "checkpoint", totals, "checkpoint")
+    timed(Trainer, "_finish", totals, "finish")
+
+    load_before, cwd = os.getloadavg(), Path.cwd()
+    with tempfile.TemporaryDirectory(prefix="magaisil-bench-") as tmp:
+        os.chdir(tmp)  # MLflow's artifact root (outputs/mlartifacts) is relative to the working directory
+        with initialize_config_dir(CONF_DIR, version_base="1.3"):
+            cfg = compose("train", overrides=[*MAKE_TRAIN, f"episodes={episodes}", f"run_dir={tmp}/run",
+                                              f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db", "progress=false",
+                                              *overrides])
+        t0 = time.perf_counter()
+        trainer = Trainer(cfg)
+        setup_s = time.perf_counter() - t0
+        counted(trainer.algorithm.disc_optimizer, "step", counts, "disc_steps")
+        profiler = cProfile.Profile() if profile else None
+        t1 = time.perf_counter()
+        if profiler:
+            profiler.enable()
+        result = trainer.run()
+        if profiler:
+            profiler.disable()
+        run_s = time.perf_counter() - t1
+        os.chdir(cwd)
+    load_after = os.getloadavg()
+    peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+    checkpoint_only = totals["checkpoint"] - totals["mlflow_metrics"]
+    split = {
+        "collection (env + policy)": phase_sums["collect"],
+        "discriminator updates": phase_sums["discriminator"],
+        "reward relabel": phase_sums["relabel"],
+        "PPO (GAE + updates)": phase_sums["ppo"],
+        "episode bookkeeping": phase_sums["episodes"],
+        "judge + pool": phase_sums["judge_pool"],
+        "trajectory plots": phase_sums["plots"],
+        "checkpoints (+ env reset)": checkpoint_only,
+        "MLflow metric writes": totals["mlflow_metrics"],
+        "final plots + artifacts": totals["finish"],
+    }
+    other = run_s - sum(split.values())
+    frames, eps, batches = result["frames"], result["episodes"], result["batches"]
+    print(f"MAGAISIL Task I, {' '.join(MAKE_TRAIN)} {' '.join(overrides)}")
+    print(f"  config: num_envs={cfg.num_envs} rollout_steps={cfg.rollout_steps} torch_threads={cfg.torch_threads} "
+          f"device={cfg.device}; torch threads in use: {torch.get_num_threads()}")
+    print(f"  load average (1 min) before/after: {load_before[0]:.2f} / {load_after[0]:.2f} on {os.cpu_count()} CPUs")
+    print(f"  status {result['status']}: {eps} episodes, {batches} batches, {frames} frames "
+          f"(mean episode length {frames / max(eps, 1):.1f} incl. steps cut by checkpoint resets)")
+    print(f"  wall time: training loop {run_s:.1f} s + setup {setup_s:.1f} s = {run_s + setup_s:.1f} s")
+    print(f"  throughput: {frames / run_s:.0f} env steps/s overall, {frames / max(phase_sums['collect'], 1e-9):.0f} "
+          f"env steps/s in collection, {eps / run_s * 60:.0f} episodes/min")
+    print(f"  projected 1000 episodes: {1000 / max(eps, 1) * run_s + setup_s:.0f} s (target < 300 s)")
+    print("  time split of the training loop:")
+    for name, seconds in [*split.items(), ("other (bar, progress report, loop)", other)]:
+        print(f"    {name:<36s} {seconds:8.1f} s  {100 * seconds / run_s:5.1f} %")
+    ppo_mb, disc = counts["ppo_minibatches"], counts["disc_steps"]
+    print(f"  PPO: {ppo_mb} minibatch steps, {1000 * phase_sums['ppo'] / max(ppo_mb, 1):.1f} ms each "
+          f"(~{frames / max(ppo_mb / 9, 1):.0f} frames per minibatch)")
+    print(f"  discriminator: {disc} steps, {1000 * phase_sums['discriminator'] / max(disc, 1):.1f} ms each")
+    n_ckpt = batches // cfg.checkpoint_every + (batches % cfg.checkpoint_every > 0)
+    print(f"  checkpoints: {n_ckpt} x {1000 * checkpoint_only / max(n_ckpt, 1):.0f} ms")
+    print(f"  peak RSS: {peak_mb:.0f} MB")
+    if profiler:
+        out = io.StringIO()
+        pstats.Stats(profiler, stream=out).sort_stats("cumulative").print_stats(profile)
+        print("\n".join(line for line in out.getvalue().splitlines() if line.strip())[:20000])
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--episodes", type=int, default=1000, help="finished training episodes (default 1000)")
+    parser.add_argument("--profile", type=int, default=0, metavar="N",
+                        help="also cProfile the loop and print its N most expensive calls (cumulative)")
+    parser.add_argument("overrides", nargs="*", help="extra Hydra overrides, e.g. num_envs=16 torch_threads=1")
+    args = parser.parse_args(argv)
+    run(args.episodes, args.overrides, args.profile)
+
+
+if __name__ == "__main__":
+    sys.path.insert(0, str(REPO))
+    main()

@@ -1,0 +1,21 @@
+# python -m magaisil.evaluate checkpoint=<run dir or checkpoint.pt> task=task2
+defaults:
+  - evaluate_schema
+  - task: task1
+  - _self_
+
+checkpoint: ???
+env: null           # null: the training run's env config
+episodes: 3         # episodes run in parallel (identical when greedy and without disturbances)
+greedy: true        # most likely action instead of sampling
+reference: auto     # auto: this task's sub-optimal demonstrations if present; optimal | suboptimal | none | a path
+out_dir: null       # default: <run dir>/eval/<task>
+device: cpu
+seed: 0
+
+hydra:
+  run:
+    dir: outputs/eval
+  output_subdir: null
+  job:
+    chdir: false

@@ -1,0 +1,142 @@
+"""Evaluate a trained policy: ``python -m magaisil.evaluate checkpoint=<run dir> task=task2``.
+
+Runs the policy (greedy by default) on any task, and writes the paper's plots (trajectories, distance
+to the wall per AUV, leader-follower distance, follower heading deviation), against a demonstration
+when one is given, plus ``metrics.json``. :func:`evaluate_checkpoint` is what reports reuse.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import hydra
+import numpy as np
+import torch
+from omegaconf import DictConfig, OmegaConf
+from torch import nn
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from magaisil.config import register_configs
+from magaisil.data.episode import Episode, load_episodes
+from magaisil.data.rollout import EpisodeTracker
+from magaisil.envs.config import env_config
+from magaisil.envs.geometry import Task, task_from_dict
+from magaisil.envs.torchrl_env import FormationEnv
+from magaisil.models import ObservationNormalizer, make_actor, make_policy
+from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
+from magaisil.training.loop import demo_paths
+
+register_configs()
+
+
+def load_policy(state: dict[str, Any], env: FormationEnv, device: torch.device | str = "cpu") -> nn.Module:
+    """The actors of a checkpoint, rebuilt for ``env`` (which may be another task or follower count)."""
+    cfg = state["config"]
+    actors = {}
+    for g, names in env.group_map.items():
+        obs_dim = env.observation_spec[g, "observation"].shape[-1]
+        actors[g] = make_actor(g, obs_dim, len(names), env.n_actions, ObservationNormalizer(obs_dim),
+                               cfg["model"]["hidden"], cfg["model"]["share_followers"],
+                               env.full_action_spec[g, "action"], device)
+    module = nn.ModuleDict(actors)
+    module.load_state_dict(state["algorithm"]["actors"])
+    return make_policy(actors)
+
+
+def run_policy(policy: nn.Module, env: FormationEnv, episodes: int, greedy: bool = True) -> list[Episode]:
+    """The first episode of each of the env's ``num_envs`` environments, until ``episodes`` finished."""
+    tracker = EpisodeTracker(env.task.name, env.group_map, env.batch_size[0], env.cfg.sonar.sectors)
+    out: list[Episode] = []
+    td = env.reset()
+    kind = ExplorationType.DETERMINISTIC if greedy else ExplorationType.RANDOM
+    steps = []
+    with torch.no_grad(), set_exploration_type(kind):
+        for _ in range(env.cfg.max_steps):
+            step, td = env.step_and_maybe_reset(policy(td))
+            steps.append(step)
+            if step.get(("next", "done")).all():
+                break
+    out = tracker.process(torch.stack(steps, dim=1))
+    return out[:episodes]
+
+
+def evaluate_checkpoint(checkpoint: str | Path, task: Task, *, episodes: int = 3, greedy: bool = True,
+                        env_overrides: dict | None = None, device: str = "cpu", seed: int = 0) -> list[Episode]:
+    state = load_checkpoint(Path(checkpoint), map_location=device)
+    env_cfg = env_config(env_overrides if env_overrides is not None else state["config"]["env"])
+    env = FormationEnv(task, env_cfg, num_envs=episodes, device=device, seed=seed)
+    return run_policy(load_policy(state, env, device), env, episodes, greedy)
+
+
+def episode_metrics(episodes: list[Episode]) -> dict[str, Any]:
+    agents = list(episodes[0].agents)
+    per = [{"episode": i, "end_reason": ep.end_reason, "success": ep.success, "length": ep.length,
+            "eval_return": ep.eval_returns()} for i, ep in enumerate(episodes)]
+    return {
+        "episodes": per,
+        "mean_eval_return": {a: float(np.mean([ep.agents[a].eval_return for ep in episodes])) for a in agents},
+        "success_rate": float(np.mean([ep.success for ep in episodes])),
+        "mean_length": float(np.mean([ep.length for ep in episodes])),
+    }
+
+
+def reference_episode(task_name: str, reference: str | None) -> Episode | None:
+    if reference in (None, "none"):
+        return None
+    if reference == "auto":
+        path = demo_paths(task_name, "suboptimal")[1]
+        return load_episodes(path)[0] if path.exists() else None
+    path = Path(reference) if Path(reference).suffix else demo_paths(task_name, reference)[1]
+    if not path.exists():
+        raise FileNotFoundError(f"reference={reference!r}: no reference episodes at {path}")
+    return load_episodes(path)[0]
+
+
+def write_plots(task: Task, episodes: dict[str, Episode], out_dir: Path, reference: Episode | None) -> list[Path]:
+    """The paper's figures for one task: trajectories and the three time series, one PNG each."""
+    from magaisil.plotting import plot_episode_panel, plot_time_series, plot_trajectories, save_figure
+
+    paths = [save_figure(plot_trajectories(task, episodes, reference=reference, title=task.name),
+                         out_dir / "trajectories.png")]
+    first = next(iter(episodes.values()))
+    for agent in first.agents:
+        paths.append(save_figure(plot_time_series(episodes, quantity="wall_distance", agent=agent,
+                                                  reference=reference), out_dir / f"wall_distance_{agent}.png"))
+    for agent in [a for a in first.agents if a.startswith("follower")]:
+        for q in ("leader_distance", "heading_deviation"):
+            paths.append(save_figure(plot_time_series(episodes, quantity=q, agent=agent, reference=reference),
+                                     out_dir / f"{q}_{agent}.png"))
+    paths.append(save_figure(plot_episode_panel(task, first, reference=reference), out_dir / "panel.png"))
+    return paths
+
+
+def evaluate(cfg: DictConfig) -> dict[str, Any]:
+    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), f"task {cfg.task.name}")
+    ckpt = Path(cfg.checkpoint)
+    run_dir = ckpt if ckpt.is_dir() else ckpt.parent
+    out_dir = Path(cfg.out_dir) if cfg.out_dir else run_dir / "eval" / task.name
+    overrides = OmegaConf.to_container(cfg.env, resolve=True) if cfg.env is not None else None
+    episodes = evaluate_checkpoint(ckpt if ckpt.suffix else ckpt / CHECKPOINT_NAME, task, episodes=cfg.episodes,
+                                   greedy=cfg.greedy, env_overrides=overrides, device=cfg.device, seed=cfg.seed)
+    reference = reference_episode(task.name, cfg.reference)
+    metrics = episode_metrics(episodes)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
+    plots = write_plots(task, {f"episode {i}": ep for i, ep in enumerate(episodes)}, out_dir, reference)
+    returns = ", ".join(f"{a} {r:.1f}" for a, r in metrics["mean_eval_return"].items())
+    print(f"{task.name}: success {metrics['success_rate']:.0%}, mean eval return {returns}, "
+          f"mean length {metrics['mean_length']:.0f}; ends: {[e['end_reason'] for e in metrics['episodes']]}\n"
+          f"  metrics and {len(plots)} plots in {out_dir}")
+    return metrics
+
+
+@hydra.main(config_path=str(Path(__file__).resolve().parents[1] / "conf"), config_name="evaluate",
+            version_base="1.3")
+def main(cfg: DictConfig) -> None:
+    evaluate(cfg)
+
+
+if __name__ == "__main__":
+    main()

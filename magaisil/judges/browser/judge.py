@@ -1,0 +1,493 @@
+"""A person judges each episode's agents on a local web page while training goes on.
+
+The page (see :mod:`magaisil.judges.browser.server`) shows the oldest waiting episode with one
+accept / reject / skip choice per agent, so a leader and its followers are judged side by side. Offers
+queue while the person thinks. The episode on screen is never dropped and does not count towards
+``max_pending``; when the episodes behind it hold ``max_pending`` offers, ``on_full="drop_oldest"`` drops
+the oldest waiting episode whole (``source="dropped"``) and ``on_full="wait"`` makes :meth:`offer` block, so
+training pauses until the person catches up. An episode is never split, so one episode with more agents
+than ``max_pending`` still waits whole.
+
+A decision is written to the decision log (fsync) before the page is told it was taken and before
+training can :meth:`poll` it: a crash right after a click loses nothing, and since the judge remembers
+every offer it has settled, pressing twice, reloading or a stale tab cannot label an offer twice.
+Decisions made up at :meth:`close` (``source="closed"``) are not logged: they say nothing about the
+trajectory, and leaving them out lets a resumed run offer those trajectories again.
+"""
+
+from __future__ import annotations
+
+import io
+import logging
+import math
+import re
+import secrets
+import socket
+import threading
+import time
+from collections import Counter, deque
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from magaisil.judges.base import ON_FULL, Decision, Judge, Offer
+from magaisil.judges.browser.server import ReviewServer, create_app, is_loopback
+
+log = logging.getLogger(__name__)
+
+CHOICES: dict[str, bool | None] = {"accept": True, "reject": False, "skip": None}
+TOKEN_PATTERN = re.compile(r"[A-Za-z0-9_-]{16,}")
+HISTORY_SHOWN = 15  # recent decisions listed on the page
+CURVE_MIN_INTERVAL_S = 5.0  # the learning curve is redrawn at most this often
+
+
+def outcome(decision: Decision) -> str:
+    """One word for the page and the counts: accepted, rejected, skipped, timeout, dropped or closed."""
+    if decision.accepted is True:
+        return "accepted"
+    if decision.accepted is False:
+        return "rejected"
+    return decision.source if decision.source in ("timeout", "dropped", "closed") else "skipped"
+
+
+def _num(value: Any) -> float | None:
+    """A JSON-safe float: JavaScript's JSON.parse rejects NaN and infinities."""
+    x = float(value)
+    return x if math.isfinite(x) else None
+
+
+def _agent_facts(offer: Offer) -> dict[str, Any]:
+    """What the page lists about one agent beside the plot."""
+    traj = offer.trajectory
+    facts: dict[str, Any] = {
+        "offer_id": offer.offer_id,
+        "agent": offer.agent,
+        "group": offer.group,
+        "steps": traj.length,
+        "eval_return": _num(traj.eval_return),
+        "demo_return": _num(offer.demo_return),
+        "min_wall_distance": _num(np.min(traj.wall_distance)) if traj.length else None,
+    }
+    if traj.leader_distance is not None and traj.length:
+        facts["mean_leader_distance"] = _num(np.mean(traj.leader_distance))
+    if traj.heading_deviation is not None and traj.length:
+        facts["max_heading_deviation_deg"] = _num(np.degrees(np.max(np.abs(traj.heading_deviation))))
+    return facts
+
+
+class BrowserJudge(Judge):
+    """Serves the review page on ``http://host:port/?token=...`` from construction until :meth:`close`.
+
+    ``port=0`` picks a free port; ``token=None`` draws a random one (URL-safe, >= 16 characters when given).
+    Binding to anything but a loopback address needs ``allow_remote=True`` and logs a warning. ``timeout_s``
+    (None: wait for the person) turns the episode on screen into no-answer decisions (``source="timeout"``)
+    after that many seconds. Plot images are served only from ``offers_dir`` (default: ``offers`` beside
+    the decision log, where the training loop draws them).
+    """
+
+    source = "browser"
+
+    def __init__(
+        self,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        token: str | None = None,
+        allow_remote: bool = False,
+        max_pending: int = 16,
+        on_full: str = "drop_oldest",
+        timeout_s: float | None = None,
+        offers_dir: str | Path | None = None,
+        decision_log: str | Path | None = None,
+    ) -> None:
+        if not isinstance(max_pending, int) or isinstance(max_pending, bool) or max_pending < 1:
+            raise ValueError(f"BrowserJudge: max_pending must be a positive int, got {max_pending!r}")
+        if on_full not in ON_FULL:
+            raise ValueError(f"BrowserJudge: on_full must be one of {list(ON_FULL)}, got {on_full!r}")
+        if timeout_s is not None and not timeout_s > 0:
+            raise ValueError(f"BrowserJudge: timeout_s must be > 0 or None, got {timeout_s!r}")
+        if not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ValueError(f"BrowserJudge: port must be an int in [0, 65535] (0 = any free), got {port!r}")
+        if token is not None and not TOKEN_PATTERN.fullmatch(str(token)):
+            raise ValueError("BrowserJudge: token must be >= 16 characters of A-Z a-z 0-9 _ -")
+        if not is_loopback(host) and not allow_remote:
+            raise ValueError(
+                f"BrowserJudge: host {host!r} is not a loopback address; binding there exposes the page to "
+                f"the network and needs allow_remote=true (an SSH tunnel to 127.0.0.1 is safer)"
+            )
+        super().__init__(decision_log=decision_log)
+        self.host, self.max_pending, self.on_full = host, max_pending, on_full
+        self.timeout_s = None if timeout_s is None else float(timeout_s)
+        self.token = str(token) if token is not None else secrets.token_urlsafe(24)
+        if offers_dir is not None:
+            self.offers_dir: Path | None = Path(offers_dir).resolve()
+        elif decision_log is not None:
+            self.offers_dir = (Path(decision_log).parent / "offers").resolve()
+        else:
+            self.offers_dir = None
+
+        self._pending: dict[int, Offer] = {}  # not yet decided, in arrival order
+        self._episodes: dict[int, list[Offer]] = {}  # every offer of each episode with a pending offer
+        self._facts: dict[int, dict[str, Any]] = {}  # offer id -> what the page lists about the agent
+        self._plots: dict[int, str] = {}  # offer id -> its plot, while its episode is shown or waiting
+        self._decided: dict[int, Decision] = {}  # every settled offer: answers repeats without acting
+        self._history: deque[Decision] = deque(maxlen=HISTORY_SHOWN)
+        self._counts: Counter[str] = Counter()
+        self._head: int | None = None  # the episode on screen
+        self._head_since = 0.0
+        self._closed = False
+        self._offer_waiting = False  # training is blocked in offer() (on_full="wait")
+        self._version = 0  # bumped on every change the page shows
+        self._progress: dict[str, Any] | None = None
+        self._progress_version = 0
+        self._curve_lock = threading.Lock()
+        self._curve: tuple[int, float, bytes | None] = (-1, 0.0, None)  # (progress version, drawn at, png)
+        self._unserved_warned = False
+
+        self.app = create_app(self)  # the Flask app; its test_client() reaches the judge without a socket
+        self._server = ReviewServer(self.app, host, port)
+        self.port = self._server.port
+        shown = socket.gethostname() if host in ("0.0.0.0", "::", "") else host
+        shown = f"[{shown}]" if ":" in shown else shown
+        self.url = f"http://{shown}:{self.port}/?token={self.token}"
+        if allow_remote and not is_loopback(host):
+            log.warning(
+                "review page bound to %s, reachable from the network: anyone with the token can label "
+                "trajectories, and plain HTTP shows the token to anyone on the path",
+                host,
+            )
+        self._server.start()
+        policy = (
+            "drops the oldest waiting episode"
+            if on_full == "drop_oldest"
+            else "pauses training until you decide"
+        )
+        print(f"[trainer] review page: {self.url}", flush=True)
+        log.info(
+            "review page at %s; when %d offers wait behind the one on screen, training %s",
+            self.url,
+            max_pending,
+            policy,
+        )
+        if is_loopback(host):
+            log.info(
+                "from another machine: ssh -N -L %d:127.0.0.1:%d <this host>, then open the address there",
+                self.port,
+                self.port,
+            )
+
+    # ------------------------------------------------------------------------------------ Judge protocol
+    def offer(self, offers: list[Offer]) -> None:
+        with self._lock:
+            self._check_open()
+            self._expire()
+            for episode, items in self._by_episode(offers):
+                fresh = []
+                for item in items:
+                    if item.offer_id in self._pending:
+                        continue
+                    if item.offer_id in self._decided:  # asked again: the same answer, nothing re-logged
+                        self._ready.append(self._decided[item.offer_id])
+                        continue
+                    fresh.append(item)
+                if not fresh:
+                    continue
+                self._make_room(episode, len(fresh))
+                for item in fresh:
+                    self._pending[item.offer_id] = item
+                    self._episodes.setdefault(item.episode, []).append(item)
+                    self._facts[item.offer_id] = _agent_facts(item)
+                    if item.plot_path:
+                        self._plots[item.offer_id] = item.plot_path
+                    if item.plot_path and self.offers_dir is None and not self._unserved_warned:
+                        self._unserved_warned = True
+                        log.warning("review page: offers have plots but no offers_dir is set; none are shown")
+                if self._head is None:
+                    self._head, self._head_since = episode, time.monotonic()
+                self._changed()
+
+    def poll(self) -> list[Decision]:
+        """Decisions settled since the last poll; each was logged when it was made."""
+        with self._lock:
+            self._expire()
+            ready, self._ready = self._ready, []
+        return ready
+
+    def pending(self) -> int:
+        with self._lock:
+            return len(self._pending) + len(self._ready)
+
+    def close(self) -> None:
+        """Stop the server; offers still waiting come back from the next poll as ``source="closed"``."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            closing = [Decision.for_offer(o, None, "closed") for o in self._pending.values()]
+            self._settle(closing, write=False)
+            self._lock.notify_all()
+        self._server.stop()
+
+    def report_progress(self, status: dict[str, Any]) -> None:
+        """Keep a copy of training's progress for the status panel and the learning curve."""
+        copy = {k: v for k, v in status.items() if k != "learning_curve"}
+        copy["learning_curve"] = {a: list(v) for a, v in status.get("learning_curve", {}).items()}
+        with self._lock:
+            self._progress = copy
+            self._progress_version += 1
+            self._changed()
+
+    # --------------------------------------------------------------------------------- used by the server
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    def decide(self, offer_id: int, choice: str) -> tuple[int, dict[str, Any]]:
+        """Settle one offer from the page: ``(200, ...)`` once; ``(409, message)`` if it is not pending."""
+        accepted = CHOICES[choice]
+        with self._lock:
+            self._expire()
+            if self._closed:
+                return 409, {"error": "closed", "message": "Training has ended; no more decisions are taken."}
+            offer = self._pending.get(offer_id)
+            if offer is None:
+                prior = self._decided.get(offer_id)
+                if prior is None:
+                    return 409, {
+                        "error": "not_pending",
+                        "message": f"Offer {offer_id} is not waiting for a decision in this run "
+                        f"(it may have been decided before a restart); nothing changed.",
+                    }
+                return 409, {
+                    "error": "already_decided",
+                    "message": f"{prior.agent} of episode {prior.episode} was already {outcome(prior)} "
+                    f"({prior.source}); nothing changed.",
+                    "decision": asdict(prior),
+                }
+            decision = Decision.for_offer(offer, accepted, self.source)
+            self._settle([decision])
+            return 200, {"decision": asdict(decision), "outcome": outcome(decision)}
+
+    def plot_file(self, offer_id: int) -> Path | None:
+        """The PNG of an offer of the episode on screen or waiting, only if it lies inside ``offers_dir``."""
+        with self._lock:
+            plot = self._plots.get(offer_id)
+        if plot is None or self.offers_dir is None:
+            return None
+        path = Path(plot).resolve()
+        if path.suffix.lower() == ".png" and path.is_relative_to(self.offers_dir) and path.is_file():
+            return path
+        return None
+
+    def snapshot(self) -> dict[str, Any]:
+        """Everything the page shows, as JSON-ready data."""
+        with self._lock:
+            self._expire()
+            head = None
+            if self._head is not None:
+                offers = self._episodes[self._head]
+                first = offers[0]
+                agents = []
+                shared: dict[str, int] = {}  # agents drawn in one picture name the same image
+                for o in offers:
+                    done = self._decided.get(o.offer_id)
+                    plot_id = None
+                    if o.plot_path and self.offers_dir is not None:
+                        plot_id = shared.setdefault(o.plot_path, o.offer_id)
+                    agents.append(
+                        self._facts[o.offer_id]
+                        | {"outcome": outcome(done) if done else "pending", "plot_id": plot_id}
+                    )
+                left = None
+                if self.timeout_s is not None:
+                    left = max(0.0, self.timeout_s - (time.monotonic() - self._head_since))
+                head = {
+                    "episode": self._head,
+                    "end_reason": first.end_reason,
+                    "success": bool(first.success),
+                    "steps": first.trajectory.length,
+                    "seconds_left": left,
+                    "agents": agents,
+                }
+            waiting = [e for e in self._pending_episodes() if e != self._head]
+            progress = None
+            if self._progress is not None:
+                progress = {k: v for k, v in self._progress.items() if k != "learning_curve"}
+                progress["has_curve"] = any(len(v) for v in self._progress["learning_curve"].values())
+            return {
+                "version": self._version,
+                "closed": self._closed,
+                "head": head,
+                "queue": {
+                    "waiting_episodes": waiting,
+                    "waiting_offers": sum(1 for o in self._pending.values() if o.episode != self._head),
+                    "max_pending": self.max_pending,
+                    "on_full": self.on_full,
+                    "timeout_s": self.timeout_s,
+                    "training_waits": self._offer_waiting,
+                },
+                "decisions": {
+                    "counts": dict(self._counts),
+                    "recent": [asdict(d) | {"outcome": outcome(d)} for d in reversed(self._history)],
+                },
+                "progress": _json_safe(progress),
+                "curve_version": self._progress_version,
+            }
+
+    def curve_png(self) -> bytes | None:
+        """The learning curve of the last report, redrawn at most every few seconds; None before any."""
+        with self._lock:
+            version, progress = self._progress_version, self._progress
+        with self._curve_lock:
+            drawn_version, drawn_at, png = self._curve
+            fresh = version == drawn_version or time.monotonic() - drawn_at < CURVE_MIN_INTERVAL_S
+            if png is not None and fresh:
+                return png
+            if progress is None:
+                return None
+            png = _draw_curves(progress)
+            self._curve = (version, time.monotonic(), png)
+            return png
+
+    # ------------------------------------------------------------------------------------------ internals
+    def _check_open(self) -> None:
+        if self._closed:
+            raise RuntimeError("BrowserJudge is closed")
+
+    def _changed(self) -> None:
+        self._version += 1
+        self._lock.notify_all()
+
+    @staticmethod
+    def _by_episode(offers: list[Offer]) -> list[tuple[int, list[Offer]]]:
+        groups: dict[int, list[Offer]] = {}
+        for o in offers:
+            groups.setdefault(o.episode, []).append(o)
+        return list(groups.items())
+
+    def _pending_episodes(self) -> list[int]:
+        return list(dict.fromkeys(o.episode for o in self._pending.values()))
+
+    def _waiting_offers(self) -> int:
+        return sum(1 for o in self._pending.values() if o.episode != self._head)
+
+    def _make_room(self, episode: int, n: int) -> None:
+        """Apply ``on_full`` until ``n`` more offers of ``episode`` fit behind the episode on screen."""
+        paused_at = None
+        while (
+            self._head is not None and episode != self._head and self._waiting_offers() + n > self.max_pending
+        ):
+            waiting = [e for e in self._pending_episodes() if e != self._head]
+            if not waiting:
+                break
+            if self.on_full == "drop_oldest":
+                oldest = waiting[0]
+                dropped = [
+                    Decision.for_offer(o, None, "dropped")
+                    for o in self._pending.values()
+                    if o.episode == oldest
+                ]
+                self._settle(dropped)
+                log.warning(
+                    "review queue full (%d offers waiting): dropped episode %d unseen (on_full=drop_oldest)",
+                    self.max_pending,
+                    oldest,
+                )
+                continue
+            if paused_at is None:
+                paused_at = time.monotonic()
+                self._offer_waiting = True
+                self._changed()
+                log.warning(
+                    "review queue full (%d offers waiting): training waits for the trainer (on_full=wait)",
+                    self.max_pending,
+                )
+            self._lock.wait(timeout=0.5)
+            if self._closed:
+                self._offer_waiting = False
+                raise RuntimeError("BrowserJudge was closed while training waited for the trainer")
+            self._expire()
+        if paused_at is not None:
+            self._offer_waiting = False
+            self._changed()
+            log.info(
+                "review queue has room again: training resumes after %.1f s", time.monotonic() - paused_at
+            )
+
+    def _expire(self) -> None:
+        """Turn the episode on screen into no-answer decisions once its ``timeout_s`` has passed."""
+        if self.timeout_s is None or self._head is None or self._closed:
+            return
+        if time.monotonic() - self._head_since >= self.timeout_s:
+            expired = [
+                Decision.for_offer(o, None, "timeout")
+                for o in self._pending.values()
+                if o.episode == self._head
+            ]
+            self._settle(expired)
+
+    def _settle(self, decisions: list[Decision], write: bool = True) -> None:
+        """Log (durably), then record ``decisions`` and hand them to the next poll; caller holds the lock."""
+        if not decisions:
+            return
+        if write and self.decision_log is not None:
+            self.decision_log.append(decisions)  # raises before anything changes if the disk fails
+        for d in decisions:
+            offer = self._pending.pop(d.offer_id)
+            self._decided[d.offer_id] = d
+            self._ready.append(d)
+            if d.source != "closed":
+                self._history.append(d)
+                self._counts[outcome(d)] += 1
+            if not any(o.episode == offer.episode for o in self._pending.values()):
+                for o in self._episodes.pop(offer.episode, ()):
+                    self._facts.pop(o.offer_id, None)
+                    self._plots.pop(o.offer_id, None)
+        if self._head not in self._episodes:
+            episodes = self._pending_episodes()
+            self._head = episodes[0] if episodes else None
+            self._head_since = time.monotonic()
+        self._changed()
+
+
+def _json_safe(value: Any) -> Any:
+    """Numbers as finite floats or None, containers recursively; what JSON.parse accepts."""
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return value
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return _num(value)
+    return str(value)
+
+
+def _draw_curves(progress: dict[str, Any]) -> bytes | None:
+    """One panel per agent: its per-episode evaluation return against its group's current demonstrations."""
+    from magaisil.plotting import plot_learning_curves
+
+    curves = {
+        a: np.asarray(v, dtype=np.float64) for a, v in progress.get("learning_curve", {}).items() if len(v)
+    }
+    if not curves:
+        return None
+    demo = progress.get("demo_returns", {})
+    fig = Figure(figsize=(4.6, 3.0 * len(curves)), layout="constrained")
+    FigureCanvasAgg(fig)
+    for ax, (agent, curve) in zip(fig.subplots(len(curves), 1, squeeze=False)[:, 0], curves.items()):
+        group = agent.split("_")[0]
+        levels = {"current demonstrations": float(demo[group])} if group in demo else None
+        smooth = 10 if curve.size >= 30 else 1
+        plot_learning_curves(
+            {"this run": curve[None]}, agent_label=agent, levels=levels, smooth=smooth, ax=ax
+        )
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    fig.clear()
+    return buf.getvalue()

@@ -1,0 +1,333 @@
+"""The algorithms' building blocks against hand computations: GAE on multi-agent keys, the GAIL reward
+relabel, PPO and BC updates, IPPO and GASIL, the registry and the paper's per-episode update counts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+import torch.nn.functional as F
+from hydra import compose, initialize_config_dir
+from omegaconf import DictConfig, OmegaConf
+from tensordict import TensorDict, TensorDictBase
+
+from magaisil.algorithms import ALGORITHMS, Algorithm, algorithm_class
+from magaisil.algorithms.gail import GASIL, MAGAIL, OWN_EPISODE_OFFSET
+from magaisil.data.demos import DemoStore, trajectory_id
+from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.envs.config import env_config
+from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS
+from magaisil.envs.geometry import task_from_dict
+from magaisil.envs.torchrl_env import FormationEnv
+from magaisil.train import CONF_DIR
+from magaisil.training.loop import demo_paths
+
+B, T = 2, 5
+
+
+def make_cfg(*overrides: str) -> DictConfig:
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        return compose("train", overrides=[f"num_envs={B}", *overrides])
+
+
+def make_algo(algo: str = "magail", followers: int = 1, *overrides: str) -> tuple[Algorithm, FormationEnv]:
+    """A real algorithm on a real B-environment world with the Task I sub-optimal demonstrations."""
+    cfg = make_cfg(f"algo={algo}", f"env.num_followers={followers}", *overrides)
+    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), "task1")
+    env = FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=B, seed=0)
+    store = DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu")
+    return algorithm_class(algo)(cfg, env, store, torch.device("cpu")), env
+
+
+def rollout(algo: Algorithm, env: FormationEnv, steps: int = T) -> TensorDictBase:
+    """A [B, steps] batch as the collector makes it (without gradients)."""
+    with torch.no_grad():
+        return env.rollout(steps, policy=algo.policy, auto_reset=True, break_when_any_done=False)
+
+
+@pytest.fixture(autouse=True)
+def _seed() -> None:
+    torch.manual_seed(0)
+
+
+# --- GAE on multi-agent keys ------------------------------------------------------------------------------
+def hand_gae(r: np.ndarray, v: np.ndarray, v_next: np.ndarray, done: np.ndarray, term: np.ndarray,
+             gamma: float, lmbda: float) -> np.ndarray:
+    """GAE of one [T] sequence, written as the textbook recursion."""
+    adv = np.zeros_like(r)
+    running = 0.0
+    for t in reversed(range(len(r))):
+        delta = r[t] + gamma * v_next[t] * (1.0 - term[t]) - v[t]
+        running = delta + gamma * lmbda * (1.0 - done[t]) * running
+        adv[t] = running
+    return adv
+
+
+def values(algo: Algorithm, g: str, obs: torch.Tensor) -> torch.Tensor:
+    inner = TensorDict({"observation": obs}, batch_size=obs.shape[:-1])
+    td = TensorDict({g: inner}, batch_size=obs.shape[:2])
+    with torch.no_grad():
+        return algo.critics[g](td).get((g, "state_value"))
+
+
+@pytest.mark.parametrize("followers", [1, 2])
+@pytest.mark.parametrize("lmbda", [1.0, 0.95])
+def test_gae_matches_hand_computation_per_group(followers: int, lmbda: float) -> None:
+    algo, env = make_algo("ippo", followers, f"algo.ppo.lmbda={lmbda}", "algo.ppo.updates_per_episode=0")
+    batch = rollout(algo, env)
+    # Env 0 terminates at t=2 (no bootstrap), env 1 is truncated at t=3 (bootstraps, but GAE stops there).
+    done = torch.zeros(B, T, 1, dtype=torch.bool)
+    term = torch.zeros(B, T, 1, dtype=torch.bool)
+    done[0, 2] = term[0, 2] = True
+    done[1, 3] = True
+    batch.set(("next", "done"), done)
+    batch.set(("next", "terminated"), term)
+    for g in algo.groups:
+        n = algo.n_agents[g]
+        reward = torch.arange(B * T * n, dtype=torch.float32).reshape(B, T, n, 1) / 10 - 1.0
+        batch.set(("next", g, "reward"), reward)
+    assert algo.update_policy(batch, 1.0) == {"ppo/updates": 0.0}
+    for g in algo.groups:
+        n = algo.n_agents[g]
+        assert n == (1 if g == "leader" else followers)
+        for key in ("done", "terminated"):
+            flag = batch.get(("next", g, key))
+            assert flag.shape == (B, T, n, 1)
+            assert torch.equal(flag, batch.get(("next", key)).unsqueeze(-2).expand(B, T, n, 1))
+        v = values(algo, g, batch.get((g, "observation"))).numpy()
+        v_next = values(algo, g, batch.get(("next", g, "observation"))).numpy()
+        r = batch.get(("next", g, "reward")).numpy()
+        adv, target = batch.get((g, "advantage")), batch.get((g, "value_target"))
+        assert adv.shape == target.shape == (B, T, n, 1)
+        adv, target = adv[..., 0].numpy(), target[..., 0].numpy()
+        r, v, v_next = r[..., 0], v[..., 0], v_next[..., 0]
+        d, tm = done[..., 0].float().numpy(), term[..., 0].float().numpy()
+        for b in range(B):
+            for i in range(n):
+                expect = hand_gae(r[b, :, i], v[b, :, i], v_next[b, :, i], d[b], tm[b], 0.99, lmbda)
+                np.testing.assert_allclose(adv[b, :, i], expect, rtol=1e-5, atol=1e-5)
+                np.testing.assert_allclose(target[b, :, i], expect + v[b, :, i], rtol=1e-5, atol=1e-5)
+        # The terminal step of env 0 is r - V(s): no bootstrap from the next observation.
+        np.testing.assert_allclose(adv[0, 2], r[0, 2] - v[0, 2], rtol=1e-5, atol=1e-5)
+        # The truncated step of env 1 bootstraps from V(s') but nothing after it flows back.
+        np.testing.assert_allclose(adv[1, 3], r[1, 3] + 0.99 * v_next[1, 3] - v[1, 3], rtol=1e-5, atol=1e-5)
+
+
+# --- reward relabels --------------------------------------------------------------------------------------
+@pytest.mark.parametrize("followers", [1, 2])
+def test_magail_relabel_is_softplus_of_the_discriminator_logit(followers: int) -> None:
+    algo, env = make_algo("magail", followers)
+    assert isinstance(algo, MAGAIL)
+    batch = rollout(algo, env)
+    algo.relabel(batch)
+    for g in algo.groups:
+        n = algo.n_agents[g]
+        reward = batch.get(("next", g, "reward"))
+        assert reward.shape == (B, T, n, 1)
+        obs, act = batch.get((g, "observation")), batch.get((g, "action"))
+        features = torch.cat([obs, F.one_hot(act, algo.n_actions).float()], dim=-1)
+        with torch.no_grad():
+            logits = algo.discriminators[g](features.reshape(-1, features.shape[-1]))
+        expect = F.softplus(logits).reshape(B, T, n, 1)
+        torch.testing.assert_close(reward, expect)
+        assert (reward >= 0).all()
+        assert reward.std() > 0  # a real per-pair reward, not a constant
+
+
+def test_ippo_relabel_copies_the_evaluation_reward() -> None:
+    algo, env = make_algo("ippo", 2)
+    batch = rollout(algo, env)
+    algo.relabel(batch)
+    for g in algo.groups:
+        reward = batch.get(("next", g, "reward"))
+        assert reward.shape == (B, T, algo.n_agents[g], 1)
+        assert torch.equal(reward, batch.get(("next", g, "eval_reward")))
+
+
+def test_bc_relabel_writes_nothing() -> None:
+    algo, env = make_algo("bc")
+    batch = rollout(algo, env)
+    algo.relabel(batch)
+    assert ("next", "leader", "reward") not in batch.keys(include_nested=True)
+
+
+# --- PPO and BC updates -----------------------------------------------------------------------------------
+def ppo_losses(algo: Algorithm, batch: TensorDictBase) -> dict[str, float]:
+    flat = batch.reshape(-1)
+    out = {}
+    with torch.no_grad():
+        for g in algo.groups:
+            loss = algo.ppo_losses[g](flat)
+            out[f"objective_{g}"] = float(loss["loss_objective"])
+            out[f"critic_{g}"] = float(loss["loss_critic"])
+    return out
+
+
+def test_ppo_update_lowers_the_clipped_loss_and_changes_parameters() -> None:
+    algo, env = make_algo("ippo", 1, "algo.ppo.updates_per_episode=0")
+    batch = rollout(algo, env, steps=32)
+    algo.relabel(batch)
+    algo.update_policy(batch, 2.0)  # GAE only: the advantages under the initial critic
+    before = ppo_losses(algo, batch)
+    params = {k: v.clone() for k, v in algo.actors.state_dict().items()}
+    critic_params = {k: v.clone() for k, v in algo.critics.state_dict().items()}
+    algo.algo.ppo.updates_per_episode = 9
+    metrics = algo.update_policy(batch, 2.0)  # recomputes the same advantages, then 9 x 2 minibatches
+    after = ppo_losses(algo, batch)
+    assert metrics["ppo/updates"] == 18
+    for g in algo.groups:
+        # Normalised advantages: the surrogate starts at ~0 (ratio 1) and must fall below it.
+        assert abs(before[f"objective_{g}"]) < 1e-5
+        assert after[f"objective_{g}"] < before[f"objective_{g}"] - 1e-3
+        assert after[f"critic_{g}"] < before[f"critic_{g}"]
+    changed = [k for k, v in algo.actors.state_dict().items() if not torch.equal(v, params[k])]
+    assert any("leader" in k for k in changed) and any("follower" in k for k in changed)
+    assert any(not torch.equal(v, critic_params[k]) for k, v in algo.critics.state_dict().items())
+    # The normalizer is fitted on the demonstrations and never trained.
+    buffers = {k: v for k, v in algo.actors.state_dict().items() if k.endswith(("mean", "std"))}
+    assert buffers and all(torch.equal(v, params[k]) for k, v in buffers.items())
+
+
+def demo_cross_entropy(algo: Algorithm, n: int = 2048) -> dict[str, float]:
+    """Cross-entropy of each group's actor on a fixed demonstration sample (its own generator)."""
+    gen = torch.Generator().manual_seed(123)
+    out = {}
+    with torch.no_grad():
+        for g in algo.groups:
+            demo = algo.store.sample(g, n, gen)
+            k = algo.n_agents[g]
+            obs = demo.get("observation")[:, None].expand(-1, k, -1)
+            td = TensorDict({g: TensorDict({"observation": obs}, batch_size=[n, k])}, batch_size=[n])
+            target = demo.get("action")[:, None].expand(-1, k)
+            out[g] = float(-algo.actors[g].get_dist(td).log_prob(target).mean())
+    return out
+
+
+def test_bc_lowers_cross_entropy_on_the_demonstrations() -> None:
+    algo, _ = make_algo("bc")
+    before = demo_cross_entropy(algo)
+    metrics = algo.update_policy(None, 5.0)  # type: ignore[arg-type]  # BC reads no rollout
+    after = demo_cross_entropy(algo)
+    assert set(metrics) == {"bc/loss_leader", "bc/loss_follower"}
+    for g in algo.groups:
+        assert before[g] > 1.4  # about log(5) = 1.61 for a fresh policy
+        assert after[g] < before[g] - 0.2
+
+
+def test_warm_start_runs_behaviour_cloning_only_when_asked() -> None:
+    algo, _ = make_algo("magail", 1, "algo.bc_warmstart_steps=0")
+    assert algo.warm_start() == {}
+    algo, _ = make_algo("magail", 1, "algo.bc_warmstart_steps=20")
+    before = demo_cross_entropy(algo)
+    assert set(algo.warm_start()) == {"warmstart/loss_leader", "warmstart/loss_follower"}
+    assert all(demo_cross_entropy(algo)[g] < before[g] for g in algo.groups)
+
+
+# --- GASIL ------------------------------------------------------------------------------------------------
+def agent_traj(name: str, group: str, length: int, reward: float, obs_value: float) -> AgentTrajectory:
+    dim = LEADER_OBS if group == "leader" else FOLLOWER_OBS
+    return AgentTrajectory(
+        agent=name, group=group, observations=np.full((length, dim), obs_value, dtype=np.float32),
+        actions=np.arange(length, dtype=np.int64) % 5, eval_rewards=np.full(length, reward, dtype=np.float32),
+        positions=np.zeros((length + 1, 2), np.float32), headings=np.zeros(length + 1, np.float32),
+        wall_distance=np.full(length, 10.0, np.float32),
+        leader_distance=None if group == "leader" else np.full(length, 18.0, np.float32),
+        heading_deviation=None if group == "leader" else np.zeros(length, np.float32))
+
+
+def episode(number: int, leader_return: float, follower_return: float, length: int = 4) -> Episode:
+    return Episode(episode=number, task="task1", end_reason="success", success=True, agents={
+        "leader_0": agent_traj("leader_0", "leader", length, leader_return / length, float(number)),
+        "follower_0": agent_traj("follower_0", "follower", length, follower_return / length, float(number)),
+    })
+
+
+def test_gasil_keeps_the_top_k_by_return_and_replaces_the_store() -> None:
+    algo, _ = make_algo("gasil", 1, "algo.top_k=3")
+    assert isinstance(algo, GASIL)
+    demo = {g: sorted(algo.store.episode_returns(g).items(), key=lambda kv: -kv[1]) for g in algo.groups}
+    assert all(len(d) >= 3 for d in demo.values())
+    for g in algo.groups:  # seeded with the 3 best demonstrations
+        assert [e[0] for e in algo.top[g]] == pytest.approx([r for _, r in demo[g][:3]])
+
+    metrics = algo.on_episodes([episode(0, 1e4, -1e4), episode(1, 5e3, 2e4, length=6)])
+    assert metrics["gasil/refreshes"] == 2
+    tid = {(ep, i): trajectory_id(OWN_EPISODE_OFFSET + ep, i) for ep in (0, 1, 2) for i in (0, 1)}
+    leader = algo.store.episode_returns("leader")
+    follower = algo.store.episode_returns("follower")
+    assert leader == pytest.approx({tid[0, 0]: 1e4, tid[1, 0]: 5e3, **dict(demo["leader"][:1])})
+    assert follower == pytest.approx({tid[1, 1]: 2e4, **dict(demo["follower"][:2])})
+    assert algo.store.mean_episode_return("leader") == pytest.approx((1e4 + 5e3 + demo["leader"][0][1]) / 3)
+    assert metrics["demos/mean_return_leader"] == pytest.approx(algo.store.mean_episode_return("leader"))
+    # The store holds exactly the kept trajectories, own ones with their own observations.
+    data = algo.store.data("leader")
+    own = data[data.get("episode") == tid[0, 0]]
+    assert own.shape[0] == 4 and torch.equal(own.get("observation"), torch.zeros(4, LEADER_OBS))
+    assert torch.equal(own.get("step"), torch.arange(4))
+    assert algo.store.size("leader") == 4 + 6 + int((data.get("episode") == demo["leader"][0][0]).sum())
+
+    snapshot = {g: algo.store.data(g).clone() for g in algo.groups}
+    metrics = algo.on_episodes([episode(2, -1e5, -1e5)])  # worse than everything kept: no refresh
+    assert metrics["gasil/refreshes"] == 2
+    assert all(torch.equal(algo.store.data(g).get("observation"), snapshot[g].get("observation"))
+               for g in algo.groups)
+
+
+def test_gasil_state_round_trips() -> None:
+    algo, _ = make_algo("gasil", 1, "algo.top_k=2")
+    algo.on_episodes([episode(0, 1e4, 1e4)])
+    state = algo.state_dict()
+    fresh, _ = make_algo("gasil", 1, "algo.top_k=2")
+    fresh.load_state_dict(state)
+    for g in algo.groups:
+        assert [(r, i) for r, i, _ in fresh.top[g]] == [(r, i) for r, i, _ in algo.top[g]]
+        assert all(torch.equal(a.get("observation"), b.get("observation"))
+                   for (_, _, a), (_, _, b) in zip(fresh.top[g], algo.top[g]))
+
+
+# --- registry and update counts ---------------------------------------------------------------------------
+def test_registry_knows_every_algorithm_and_rejects_an_unknown_name() -> None:
+    assert sorted(ALGORITHMS) == ["bc", "gasil", "ippo", "magail", "magaisil"]
+    assert all(algorithm_class(name).name == name for name in ALGORITHMS)
+    with pytest.raises(ValueError, match=r"algo.name must be one of \['bc', 'gasil', 'ippo', 'magail', "
+                                         r"'magaisil'\], got 'sac'"):
+        algorithm_class("sac")
+
+
+@pytest.mark.parametrize("episodes_worth", [0.2, 1.0, 2.4, 6.0])
+def test_update_counts_follow_the_paper_ratio_per_episode(episodes_worth: float) -> None:
+    """3 discriminator and 9 PPO steps per episode's worth of data (at least one of each per batch)."""
+    algo, env = make_algo("magail", 1, "algo.discriminator.batch_size=16")
+    assert isinstance(algo, MAGAIL)
+    batch = rollout(algo, env)  # B * T = 10 frames: 6 episodes' worth means minibatches under 2 frames
+    steps = 0
+    step = algo.disc_optimizer.step
+
+    def counting_step(*args, **kwargs):
+        nonlocal steps
+        steps += 1
+        return step(*args, **kwargs)
+
+    algo.disc_optimizer.step = counting_step  # type: ignore[method-assign]
+    disc_metrics = algo.update_reward_model(batch, episodes_worth)
+    assert steps == max(1, round(3 * episodes_worth))
+    assert 0.0 <= disc_metrics["disc/accuracy_agent_leader"] <= 1.0
+    algo.relabel(batch)
+    metrics = algo.update_policy(batch, episodes_worth)
+    assert metrics["ppo/updates"] == 9 * max(1, round(episodes_worth))
+    assert np.isfinite([v for v in metrics.values()]).all()
+
+
+def test_bc_update_count_matches_ppo_steps_per_episode() -> None:
+    algo, _ = make_algo("bc")
+    steps = 0
+    step = algo.policy_optimizer.step
+
+    def counting_step(*args, **kwargs):
+        nonlocal steps
+        steps += 1
+        return step(*args, **kwargs)
+
+    algo.policy_optimizer.step = counting_step  # type: ignore[method-assign]
+    algo.update_policy(None, 1.3)  # type: ignore[arg-type]
+    assert steps == round(9 * 1.3)

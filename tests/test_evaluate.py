@@ -1,0 +1,110 @@
+"""Evaluation of a tiny trained checkpoint: metrics.json, the paper's plots, greedy determinism, the CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+
+from magaisil.envs.core import END_REASONS
+from magaisil.envs.geometry import load_task
+from magaisil.evaluate import evaluate, evaluate_checkpoint
+from magaisil.train import CONF_DIR, train
+
+REPO = Path(CONF_DIR).parent
+PNG = b"\x89PNG\r\n\x1a\n"
+PLOTS = ("trajectories.png", "wall_distance_leader_0.png", "wall_distance_follower_0.png",
+         "leader_distance_follower_0.png", "heading_deviation_follower_0.png", "panel.png")
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A MAGAISIL run of one batch (4 episodes) with a BC warm start, so the policy is not uniform."""
+    root = tmp_path_factory.mktemp("trained")
+    overrides = ["num_envs=4", "rollout_steps=16", "episodes=4", "torch_threads=1", "progress=false",
+                 "plot_every=0", "task.goal=[40.0,0.0]", "algo.bc_warmstart_steps=30",
+                 "algo.bc_batch_size=64", "algo.discriminator.batch_size=64", f"run_dir={root / 'run'}",
+                 f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db"]
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        cfg = compose("train", overrides=overrides)
+    old = Path.cwd()
+    os.chdir(root)  # MLflow's artifact root is relative to the working directory
+    try:
+        assert train(cfg)["status"] == "FINISHED"
+    finally:
+        os.chdir(old)
+    return root / "run"
+
+
+def evaluate_cfg(run_dir: Path, task: str, out_dir: Path, *overrides: str):
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        return compose("evaluate", overrides=[f"checkpoint={run_dir}", f"task={task}", f"out_dir={out_dir}",
+                                              *overrides])
+
+
+def check_outputs(out: Path, episodes: int) -> dict:
+    """metrics.json with each episode's end reason and returns, and every plot as a drawn PNG."""
+    saved = json.loads((out / "metrics.json").read_text())
+    assert len(saved["episodes"]) == episodes
+    for i, ep in enumerate(saved["episodes"]):
+        assert ep["episode"] == i
+        assert ep["end_reason"] in END_REASONS[1:]
+        assert ep["success"] == (ep["end_reason"] == "success")
+        assert 1 <= ep["length"] <= 600
+        assert set(ep["eval_return"]) == {"leader_0", "follower_0"}
+        assert all(np.isfinite(v) for v in ep["eval_return"].values())
+    assert saved["mean_eval_return"]["leader_0"] == pytest.approx(
+        np.mean([ep["eval_return"]["leader_0"] for ep in saved["episodes"]]))
+    assert saved["mean_length"] == pytest.approx(np.mean([ep["length"] for ep in saved["episodes"]]))
+    assert 0.0 <= saved["success_rate"] <= 1.0
+    for name in PLOTS:
+        path = out / name
+        assert path.is_file(), name
+        assert path.read_bytes()[:8] == PNG, name
+        assert path.stat().st_size > 5_000, name  # a drawn figure, not an empty canvas
+    assert sorted(p.name for p in out.glob("*.png")) == sorted(PLOTS)
+    return saved
+
+
+def test_evaluation_on_task1_writes_metrics_and_the_papers_plots(run_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "task1"
+    metrics = evaluate(evaluate_cfg(run_dir, "task1", out))
+    assert check_outputs(out, 3) == json.loads(json.dumps(metrics))
+
+
+def test_evaluate_cli_on_task2(run_dir: Path, tmp_path: Path) -> None:
+    """The README's command on a task the policy was not trained on."""
+    out = tmp_path / "task2"
+    proc = subprocess.run(
+        [sys.executable, "-m", "magaisil.evaluate", f"checkpoint={run_dir}", "task=task2", f"out_dir={out}",
+         "episodes=2"], cwd=tmp_path, capture_output=True, text=True, timeout=300,
+        env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "task2: success" in proc.stdout
+    check_outputs(out, 2)
+
+
+def test_greedy_evaluation_is_deterministic(run_dir: Path) -> None:
+    task = load_task("task2")
+    first = evaluate_checkpoint(run_dir / "checkpoint.pt", task, episodes=3, seed=0)
+    again = evaluate_checkpoint(run_dir / "checkpoint.pt", task, episodes=3, seed=7)
+    for ep in first[1:] + again:  # parallel greedy episodes without disturbances are identical
+        assert ep.end_reason == first[0].end_reason and ep.length == first[0].length
+        for name, traj in ep.agents.items():
+            ref = first[0].agents[name]
+            np.testing.assert_array_equal(traj.actions, ref.actions)
+            np.testing.assert_array_equal(traj.positions, ref.positions)
+            np.testing.assert_array_equal(traj.eval_rewards, ref.eval_rewards)
+
+
+def test_sampling_evaluation_differs_between_episodes(run_dir: Path) -> None:
+    episodes = evaluate_checkpoint(run_dir, load_task("task1"), episodes=3, greedy=False, seed=0)
+    actions = [ep.agents["leader_0"].actions for ep in episodes]
+    assert any(len(a) != len(actions[0]) or not np.array_equal(a, actions[0]) for a in actions[1:])
+

@@ -1,0 +1,611 @@
+"""The review page's judge and server without a browser: the log, idempotence, guards, queue, resume."""
+
+from __future__ import annotations
+
+import copy
+import json
+import logging
+import socket
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from magaisil.algorithms.gail import MAGAISIL
+from magaisil.data.demos import DemoStore
+from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.envs.config import env_config
+from magaisil.envs.geometry import task_from_dict
+from magaisil.envs.torchrl_env import FormationEnv
+from magaisil.judges import Decision, DecisionLog, make_judge, make_offers
+from magaisil.judges.browser import TOKEN_HEADER, BrowserJudge
+from magaisil.train import CONF_DIR
+
+DEMOS = Path(CONF_DIR).parent / "datasets" / "task1_suboptimal.pt"
+TOKEN = "test-token-0123456789abcdef"
+PNG = b"\x89PNG\r\n\x1a\n" + b"\x00" * 32  # enough for the server, which never decodes it
+
+
+def trajectory(agent: str, steps: int, reward: float) -> AgentTrajectory:
+    follower = agent.startswith("follower")
+    return AgentTrajectory(
+        agent=agent,
+        group="follower" if follower else "leader",
+        observations=np.zeros((steps, 8 if follower else 6), np.float32),
+        actions=np.zeros(steps, np.int64),
+        eval_rewards=np.full(steps, reward, np.float32),
+        positions=np.zeros((steps + 1, 2), np.float32),
+        headings=np.zeros(steps + 1, np.float32),
+        wall_distance=np.full(steps, 15.0, np.float32),
+        leader_distance=np.full(steps, 18.0, np.float32) if follower else None,
+        heading_deviation=np.zeros(steps, np.float32) if follower else None,
+    )
+
+
+def episode(number: int, steps: int = 5, followers: int = 1, reward: float = 1.0) -> Episode:
+    agents = {"leader_0": trajectory("leader_0", steps, reward)}
+    agents |= {f"follower_{i}": trajectory(f"follower_{i}", steps, reward) for i in range(followers)}
+    return Episode(number, "task1", "success", True, agents)
+
+
+def store() -> DemoStore:
+    return DemoStore.from_episodes(
+        [episode(0, steps=4, reward=0.5)],
+        task="task1",
+        expert="suboptimal",
+        obs_dims={"leader": 6, "follower": 8},
+    )
+
+
+def make_magaisil(judge: BrowserJudge, plot_offer=None) -> MAGAISIL:
+    """A real MAGAISIL (2 environments, Task I sub-optimal demonstrations) with ``judge`` attached."""
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        cfg = compose("train", overrides=["num_envs=2", "algo=magaisil"])
+    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), "task1")
+    env = FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=2, seed=0)
+    demos = DemoStore.load(DEMOS, device="cpu")
+    algo = MAGAISIL(cfg, env, demos, torch.device("cpu"))
+    algo.attach_judge(judge, plot_offer)
+    return algo
+
+
+@pytest.fixture
+def judge(tmp_path):
+    j = BrowserJudge(token=TOKEN, decision_log=tmp_path / "decisions.jsonl")
+    yield j
+    j.close()
+
+
+def offers_of(*numbers: int, first_id: int = 0, plot: str | None = None, followers: int = 1):
+    out, next_id, s = [], first_id, store()
+    for n in numbers:
+        made = make_offers(episode(n, followers=followers), s, next_id, plot)
+        next_id += len(made)
+        out.append(made)
+    return out
+
+
+def post(client, offer_id: int, decision: str, **headers):
+    base = {TOKEN_HEADER: TOKEN, "Origin": "http://localhost", "Sec-Fetch-Site": "same-origin"}
+    return client.post(
+        "/api/decide", json={"offer_id": offer_id, "decision": decision}, headers=base | headers
+    )
+
+
+def state(client) -> dict:
+    response = client.get("/api/state", headers={TOKEN_HEADER: TOKEN})
+    assert response.status_code == 200
+    return response.get_json()
+
+
+def log_lines(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines()] if path.exists() else []
+
+
+# -------------------------------------------------------------------------------------- decisions and log
+
+
+def test_decision_is_logged_before_training_sees_it(judge, tmp_path):
+    (ep0,) = offers_of(0)
+    judge.offer(ep0)
+    client = judge.app.test_client()
+    assert post(client, 1, "reject").status_code == 200
+    assert post(client, 0, "accept").status_code == 200
+    # on disk, in click order, before any poll
+    assert [(d["offer_id"], d["accepted"], d["source"]) for d in log_lines(tmp_path / "decisions.jsonl")] == [
+        (1, False, "browser"),
+        (0, True, "browser"),
+    ]
+    decisions = judge.poll()
+    assert [(d.offer_id, d.accepted) for d in decisions] == [(1, False), (0, True)]
+    assert len(log_lines(tmp_path / "decisions.jsonl")) == 2  # poll does not write them again
+    assert judge.poll() == [] and judge.pending() == 0
+
+
+def test_double_press_and_reload_apply_once(judge, tmp_path):
+    wired = make_magaisil(judge)
+    wired.on_episodes([episode(0)])
+    client = judge.app.test_client()
+    first = post(client, 0, "accept")
+    second = post(client, 0, "accept")
+    assert first.status_code == 200 and first.get_json()["outcome"] == "accepted"
+    assert second.status_code == 409
+    body = second.get_json()
+    assert body["error"] == "already_decided" and "already accepted" in body["message"]
+    assert body["decision"]["accepted"] is True
+    assert post(client, 0, "reject").status_code == 409  # a changed mind on a stale page changes nothing
+    wired.on_episodes([])
+    assert wired.pool.fill("leader") == 5 and wired.accepted == 1
+    # a reload: the page is served again and shows the offer as decided, and a press is refused
+    assert client.get(f"/?token={TOKEN}").status_code == 200
+    head = state(client)["head"]
+    assert [(a["offer_id"], a["outcome"]) for a in head["agents"]] == [(0, "accepted"), (1, "pending")]
+    assert post(client, 0, "accept").status_code == 409
+    wired.on_episodes([])
+    assert wired.pool.fill("leader") == 5 and wired.accepted == 1
+    assert [d["offer_id"] for d in log_lines(tmp_path / "decisions.jsonl")] == [0]
+
+
+def test_unknown_offer_and_bad_bodies(judge):
+    client = judge.app.test_client()
+    response = post(client, 99, "accept")
+    assert response.status_code == 409 and response.get_json()["error"] == "not_pending"
+    bad = {TOKEN_HEADER: TOKEN}
+    assert (
+        client.post("/api/decide", json={"offer_id": "0", "decision": "accept"}, headers=bad).status_code
+        == 400
+    )
+    assert (
+        client.post("/api/decide", json={"offer_id": 0, "decision": "maybe"}, headers=bad).status_code == 400
+    )
+    assert client.post("/api/decide", json=[0], headers=bad).status_code == 400
+    response = client.post("/api/decide", data="{", content_type="application/json", headers=bad)
+    assert response.status_code == 400 and response.is_json
+
+
+# ---------------------------------------------------------------------------------------- token and origin
+
+
+@pytest.mark.parametrize("path", ["/", "/api/state", "/api/plot/0", "/api/curve.png", "/static/app.js"])
+def test_every_get_needs_the_token(judge, path):
+    client = judge.app.test_client()
+    assert client.get(path).status_code == 401
+    assert client.get(f"{path}?token=wrong-token-0123456789").status_code == 401
+    assert client.get(path, headers={TOKEN_HEADER: "x" * 30}).status_code == 401
+    assert client.get(f"{path}?token={TOKEN}").status_code in (200, 404)  # 404: no plot or curve yet
+    assert client.get(path, headers={TOKEN_HEADER: TOKEN}).status_code in (200, 404)
+
+
+def test_post_needs_the_token_header(judge):
+    (ep0,) = offers_of(0)
+    judge.offer(ep0)
+    client = judge.app.test_client()
+    body = {"offer_id": 0, "decision": "accept"}
+    assert client.post("/api/decide", json=body).status_code == 401
+    assert client.post(f"/api/decide?token={TOKEN}", json=body).status_code == 401  # the query is not enough
+    assert client.post("/api/decide", json=body, headers={TOKEN_HEADER: "y" * 30}).status_code == 401
+    assert judge.pending() == 2
+
+
+@pytest.mark.parametrize(
+    "headers, status",
+    [
+        ({"Origin": "http://evil.example"}, 403),
+        ({"Origin": "http://localhost:9999"}, 403),  # another port is another origin
+        ({"Origin": "null"}, 403),
+        ({"Sec-Fetch-Site": "cross-site"}, 403),
+        ({"Sec-Fetch-Site": "same-site"}, 403),
+        ({"Sec-Fetch-Site": "none"}, 403),
+    ],
+)
+def test_cross_origin_post_is_refused(judge, headers, status):
+    (ep0,) = offers_of(0)
+    judge.offer(ep0)
+    client = judge.app.test_client()
+    base = {TOKEN_HEADER: TOKEN}
+    response = client.post("/api/decide", json={"offer_id": 0, "decision": "accept"}, headers=base | headers)
+    assert response.status_code == status and response.is_json
+    assert judge.pending() == 2 and judge.poll() == []
+
+
+def test_post_must_be_json(judge):
+    (ep0,) = offers_of(0)
+    judge.offer(ep0)
+    client = judge.app.test_client()
+    headers = {TOKEN_HEADER: TOKEN}
+    # the two encodings a cross-site <form> can send without a preflight
+    form = client.post("/api/decide", data={"offer_id": "0", "decision": "accept"}, headers=headers)
+    text = client.post(
+        "/api/decide",
+        data='{"offer_id": 0, "decision": "accept"}',
+        content_type="text/plain",
+        headers=headers,
+    )
+    assert form.status_code == 415 and text.status_code == 415
+    assert judge.pending() == 2
+
+
+def test_foreign_host_header_is_refused(judge):
+    """DNS rebinding: a name that resolves to 127.0.0.1 but is not a loopback name."""
+    client = judge.app.test_client()
+    response = client.get("/api/state", headers={TOKEN_HEADER: TOKEN, "Host": "evil.example:8000"})
+    assert response.status_code == 403
+    assert (
+        client.get("/api/state", headers={TOKEN_HEADER: TOKEN, "Host": "127.0.0.1:1234"}).status_code == 200
+    )
+
+
+def test_cross_site_get_of_the_api_is_refused_but_navigation_is_not(judge):
+    client = judge.app.test_client()
+    cross = {TOKEN_HEADER: TOKEN, "Sec-Fetch-Site": "cross-site"}
+    assert client.get("/api/state", headers=cross).status_code == 403
+    assert client.get(f"/?token={TOKEN}", headers={"Sec-Fetch-Site": "cross-site"}).status_code == 200
+
+
+def test_responses_are_hardened(judge):
+    response = judge.app.test_client().get(f"/?token={TOKEN}")
+    assert "frame-ancestors 'none'" in response.headers["Content-Security-Policy"]
+    assert response.headers["X-Frame-Options"] == "DENY"
+    assert response.headers["Referrer-Policy"] == "no-referrer"
+    assert response.headers["Cache-Control"] == "no-store"
+    assert TOKEN in response.get_data(as_text=True)  # the page's scripts and assets carry it
+    assert "http" not in response.get_data(as_text=True)  # nothing from elsewhere
+
+
+def test_no_cors_preflight_is_granted(judge):
+    response = judge.app.test_client().options(
+        "/api/decide",
+        headers={"Origin": "http://evil.example", "Access-Control-Request-Method": "POST"},
+    )
+    assert response.status_code in (401, 403, 405)
+    assert "Access-Control-Allow-Origin" not in response.headers
+
+
+# ------------------------------------------------------------------------------------------- plot files
+
+
+def test_plots_are_served_only_from_the_offers_dir(tmp_path):
+    offers_dir = tmp_path / "run" / "offers"
+    offers_dir.mkdir(parents=True)
+    (offers_dir / "episode_000000.png").write_bytes(PNG)
+    secret = tmp_path / "secret.png"
+    secret.write_bytes(PNG)
+    judge = BrowserJudge(token=TOKEN, decision_log=tmp_path / "run" / "decisions.jsonl")
+    try:
+        assert judge.offers_dir == offers_dir.resolve()
+        (inside,) = offers_of(0, plot=str(offers_dir / "episode_000000.png"))
+        (outside,) = offers_of(1, first_id=2, plot=str(offers_dir / ".." / ".." / "secret.png"))
+        judge.offer(inside + outside)
+        client = judge.app.test_client()
+        response = client.get(f"/api/plot/0?token={TOKEN}")
+        assert response.status_code == 200 and response.mimetype == "image/png" and response.data == PNG
+        assert [a["plot_id"] for a in state(client)["head"]["agents"]] == [0, 0]  # one picture for both
+        assert client.get(f"/api/plot/1?token={TOKEN}").status_code == 200
+        assert client.get(f"/api/plot/2?token={TOKEN}").status_code == 404  # outside the offers dir
+        assert client.get(f"/api/plot/9?token={TOKEN}").status_code == 404  # no such offer
+        post(client, 0, "accept")
+        post(client, 1, "accept")
+        assert client.get(f"/api/plot/0?token={TOKEN}").status_code == 404  # decided: no longer served
+        for path in (
+            "/api/plot/..%2F..%2Fsecret.png",
+            "/api/plot/-1",
+            "/static/..%2Fjudge.py",
+            "/static/index.html",
+        ):
+            assert client.get(f"{path}?token={TOKEN}").status_code == 404, path
+        assert client.get(f"/static/app.js?token={TOKEN}").mimetype == "text/javascript"
+    finally:
+        judge.close()
+
+
+def test_agents_drawn_apart_get_their_own_picture(tmp_path):
+    offers_dir = tmp_path / "offers"
+    offers_dir.mkdir()
+    judge = BrowserJudge(token=TOKEN, offers_dir=offers_dir)
+    try:
+        (ep0,) = offers_of(0)
+        for o in ep0:
+            o.plot_path = str(offers_dir / f"episode_000000_{o.agent}.png")
+            Path(o.plot_path).write_bytes(PNG + o.agent.encode())
+        judge.offer(ep0)
+        client = judge.app.test_client()
+        assert [a["plot_id"] for a in state(client)["head"]["agents"]] == [0, 1]
+        assert client.get(f"/api/plot/1?token={TOKEN}").data.endswith(b"follower_0")
+    finally:
+        judge.close()
+
+
+def test_learning_curve_is_drawn_from_the_last_report_and_cached(judge):
+    client = judge.app.test_client()
+    assert client.get(f"/api/curve.png?token={TOKEN}").status_code == 404
+    report = {
+        "episodes": 3,
+        "budget": 10,
+        "pool_capacity": 2000,
+        "pool_fill": {"leader": 5.0, "follower": 0.0},
+        "swaps": 0.0,
+        "accepted": 1.0,
+        "demo_returns": {"leader": 2.0, "follower": float("nan")},
+        "learning_curve": {"leader_0": [1.0, 2.0, 3.0], "follower_0": [0.5, 1.0, 1.5]},
+    }
+    judge.report_progress(report)
+    report["learning_curve"]["leader_0"].append(99.0)  # the judge keeps its own copy
+    first = client.get(f"/api/curve.png?token={TOKEN}")
+    assert first.status_code == 200 and first.data.startswith(b"\x89PNG")
+    judge.report_progress(report)
+    assert client.get(f"/api/curve.png?token={TOKEN}").data == first.data  # redrawn at most every few s
+    progress = state(client)["progress"]
+    assert progress["pool_fill"] == {"leader": 5.0, "follower": 0.0} and progress["has_curve"]
+    assert progress["demo_returns"]["follower"] is None  # NaN is not JSON
+
+
+# ------------------------------------------------------------------------------------------------- queue
+
+
+def test_drop_oldest_drops_whole_waiting_episodes_never_the_one_on_screen(tmp_path, caplog):
+    judge = BrowserJudge(token=TOKEN, max_pending=2, decision_log=tmp_path / "decisions.jsonl")
+    try:
+        ep0, ep1, ep2, ep3 = offers_of(0, 1, 2, 3)
+        with caplog.at_level(logging.WARNING, logger="magaisil.judges.browser.judge"):
+            for offers in (ep0, ep1, ep2, ep3):
+                judge.offer(offers)
+        assert "dropped episode 1" in caplog.text and "dropped episode 2" in caplog.text
+        client = judge.app.test_client()
+        s = state(client)
+        assert s["head"]["episode"] == 0 and s["queue"]["waiting_episodes"] == [3]
+        dropped = [(d.offer_id, d.source) for d in judge.poll()]
+        assert dropped == [(2, "dropped"), (3, "dropped"), (4, "dropped"), (5, "dropped")]
+        assert [d["source"] for d in log_lines(tmp_path / "decisions.jsonl")] == ["dropped"] * 4
+        assert post(client, 2, "accept").get_json()["error"] == "already_decided"
+    finally:
+        judge.close()
+
+
+def test_an_episode_is_never_split_by_the_bound(judge):
+    small = BrowserJudge(token=TOKEN, max_pending=2)
+    try:
+        ep0, ep1 = offers_of(0, 1, followers=3)  # 4 offers each
+        small.offer(ep0)
+        small.offer(ep1)  # nothing older waits: admitted whole although it exceeds max_pending
+        assert state(small.app.test_client())["queue"]["waiting_offers"] == 4
+        assert small.poll() == []
+    finally:
+        small.close()
+
+
+def test_wait_blocks_offer_until_the_person_decides(tmp_path, caplog):
+    judge = BrowserJudge(token=TOKEN, max_pending=2, on_full="wait")
+    try:
+        ep0, ep1, ep2 = offers_of(0, 1, 2)
+        judge.offer(ep0)
+        judge.offer(ep1)
+        done = threading.Event()
+        with caplog.at_level(logging.WARNING, logger="magaisil.judges.browser.judge"):
+            worker = threading.Thread(target=lambda: (judge.offer(ep2), done.set()), daemon=True)
+            worker.start()
+            client = judge.app.test_client()
+            time.sleep(0.3)
+            assert not done.is_set() and state(client)["queue"]["training_waits"]
+            assert post(client, 0, "accept").status_code == 200
+            time.sleep(0.2)
+            assert not done.is_set()  # episode 0 is still on screen: its follower is undecided
+            assert post(client, 1, "skip").status_code == 200
+            assert done.wait(2.0)
+        assert "training waits for the trainer (on_full=wait)" in caplog.text
+        s = state(client)
+        assert s["head"]["episode"] == 1 and s["queue"]["waiting_episodes"] == [2]
+        assert not s["queue"]["training_waits"]
+        assert [(d.offer_id, d.accepted, d.source) for d in judge.poll()] == [
+            (0, True, "browser"),
+            (1, None, "browser"),
+        ]
+    finally:
+        judge.close()
+
+
+def test_wait_gives_up_when_the_judge_closes(tmp_path):
+    judge = BrowserJudge(token=TOKEN, max_pending=2, on_full="wait")
+    ep0, ep1, ep2 = offers_of(0, 1, 2)
+    judge.offer(ep0)
+    judge.offer(ep1)
+    errors: list[BaseException] = []
+
+    def blocked() -> None:
+        try:
+            judge.offer(ep2)
+        except RuntimeError as err:
+            errors.append(err)
+
+    worker = threading.Thread(target=blocked, daemon=True)
+    worker.start()
+    time.sleep(0.2)
+    judge.close()
+    worker.join(2.0)
+    assert not worker.is_alive() and "closed" in str(errors[0])
+
+
+def test_timeout_turns_the_episode_on_screen_into_no_answer(tmp_path):
+    judge = BrowserJudge(token=TOKEN, timeout_s=0.2, decision_log=tmp_path / "decisions.jsonl")
+    try:
+        ep0, ep1 = offers_of(0, 1)
+        judge.offer(ep0 + ep1)
+        client = judge.app.test_client()
+        assert post(client, 0, "accept").status_code == 200
+        assert 0 < state(client)["head"]["seconds_left"] <= 0.2
+        time.sleep(0.25)
+        assert state(client)["head"]["episode"] == 1  # episode 1 got a fresh deadline
+        assert [(d.offer_id, d.accepted, d.source) for d in judge.poll()] == [
+            (0, True, "browser"),
+            (1, None, "timeout"),
+        ]
+        assert post(client, 1, "accept").get_json()["error"] == "already_decided"
+        assert [d["source"] for d in log_lines(tmp_path / "decisions.jsonl")] == ["browser", "timeout"]
+    finally:
+        judge.close()
+
+
+def test_several_followers_are_one_episode(judge):
+    (ep0,) = offers_of(0, followers=3)
+    judge.offer(ep0)
+    client = judge.app.test_client()
+    head = state(client)["head"]
+    assert [a["agent"] for a in head["agents"]] == ["leader_0", "follower_0", "follower_1", "follower_2"]
+    assert head["agents"][2]["mean_leader_distance"] == 18.0
+    for offer_id, choice in ((2, "accept"), (0, "reject"), (3, "skip"), (1, "accept")):
+        assert post(client, offer_id, choice).status_code == 200
+    assert state(client)["head"] is None
+    assert [(d.agent, d.accepted) for d in judge.poll()] == [
+        ("follower_1", True),
+        ("leader_0", False),
+        ("follower_2", None),
+        ("follower_0", True),
+    ]
+
+
+def test_offering_a_decided_offer_again_returns_the_same_answer(judge, tmp_path):
+    (ep0,) = offers_of(0)
+    judge.offer(ep0)
+    client = judge.app.test_client()
+    post(client, 0, "accept")
+    post(client, 1, "reject")
+    judge.poll()
+    judge.offer(ep0)
+    assert [(d.offer_id, d.accepted) for d in judge.poll()] == [(0, True), (1, False)]
+    assert state(client)["head"] is None and len(log_lines(tmp_path / "decisions.jsonl")) == 2
+
+
+# ------------------------------------------------------------------------------------------------ resume
+
+
+def test_resume_loses_no_label_and_replays_none(tmp_path):
+    """Decisions made after the checkpoint are replayed once after a crash; nothing is asked again."""
+    log_path = tmp_path / "decisions.jsonl"
+    first = BrowserJudge(token=TOKEN, decision_log=log_path)
+    wired = make_magaisil(first)
+    wired.on_episodes([episode(0), episode(1)])  # offers 0-3
+    checkpoint = copy.deepcopy({"algorithm": wired.state_dict(), "store": wired.store.state_dict()})
+    client = first.app.test_client()
+    assert post(client, 0, "accept").status_code == 200  # a pending offer of the checkpoint
+    wired.on_episodes([episode(2)])  # offers 4, 5: made after the checkpoint
+    assert post(client, 1, "reject").status_code == 200
+    assert post(client, 4, "accept").status_code == 200
+    wired.on_episodes([])
+    assert wired.pool.fill("leader") == 10  # applied before the crash, then lost with it
+    first.close()  # the crash: nothing after the checkpoint survives but the decision log
+
+    second = BrowserJudge(token=TOKEN, decision_log=log_path)
+    try:
+        resumed = make_magaisil(second)  # as Trainer._load: store, algorithm, then the log
+        resumed.store.load_state_dict(checkpoint["store"])
+        resumed.load_state_dict(checkpoint["algorithm"])
+        resumed.resume_from_log(second.decision_log.read())
+        assert resumed.pool.fill("leader") == 5  # offer 0, once
+        resumed.on_episodes([episode(2)])  # the resumed run regenerates episode 2: offer 4 from the log
+        assert resumed.pool.fill("leader") == 10
+        client = second.app.test_client()
+        s = state(client)
+        assert s["head"]["episode"] == 1 and s["queue"]["waiting_episodes"] == [2]  # offers 2, 3 and 5
+        assert [a["offer_id"] for a in s["head"]["agents"]] == [2, 3]
+        for offer_id in (0, 1, 4):
+            assert post(client, offer_id, "accept").get_json()["error"] == "not_pending"
+        assert post(client, 2, "accept").status_code == 200
+        resumed.on_episodes([])
+        assert resumed.pool.fill("leader") == 15 and resumed.accepted == 3 and resumed.decided == 4
+        assert [d.offer_id for d in DecisionLog(log_path).read()] == [0, 1, 4, 2]
+    finally:
+        second.close()
+
+
+def test_closed_offers_are_not_logged(tmp_path):
+    judge = BrowserJudge(token=TOKEN, decision_log=tmp_path / "decisions.jsonl")
+    (ep0,) = offers_of(0)
+    judge.offer(ep0)
+    judge.close()
+    assert [(d.offer_id, d.source) for d in judge.poll()] == [(0, "closed"), (1, "closed")]
+    assert not (tmp_path / "decisions.jsonl").exists() or log_lines(tmp_path / "decisions.jsonl") == []
+    with pytest.raises(RuntimeError, match="closed"):
+        judge.offer(ep0)
+
+
+# --------------------------------------------------------------------------------------- real HTTP, close
+
+
+def http(url: str, token: str | None = None, data: bytes | None = None) -> tuple[int, dict]:
+    headers = {"Content-Type": "application/json"} if data is not None else {}
+    if token is not None:
+        headers[TOKEN_HEADER] = token
+    try:
+        with urllib.request.urlopen(urllib.request.Request(url, data=data, headers=headers), timeout=5) as r:
+            return r.status, json.loads(r.read())
+    except urllib.error.HTTPError as err:
+        return err.code, json.loads(err.read())
+
+
+def test_real_server_on_loopback_and_close_stops_it(capsys):
+    judge = BrowserJudge(token=TOKEN)
+    assert judge.url == f"http://127.0.0.1:{judge.port}/?token={TOKEN}"
+    assert judge.url in capsys.readouterr().out
+    base = f"http://127.0.0.1:{judge.port}"
+    (ep0,) = offers_of(0)
+    judge.offer(ep0)
+    assert http(f"{base}/api/state")[0] == 401
+    assert http(f"{base}/api/state", TOKEN)[1]["head"]["episode"] == 0
+    body = json.dumps({"offer_id": 0, "decision": "accept"}).encode()
+    assert http(f"{base}/api/decide", TOKEN, body)[0] == 200
+    assert http(f"{base}/api/decide", TOKEN, body)[0] == 409
+    start = time.monotonic()
+    judge.close()
+    judge.close()  # twice is harmless
+    assert time.monotonic() - start < 3.0
+    with pytest.raises(OSError):
+        socket.create_connection(("127.0.0.1", judge.port), timeout=1).close()
+    assert [d.offer_id for d in judge.poll()] == [0, 1]
+
+
+def test_binding_beyond_loopback_needs_allow_remote(caplog):
+    with pytest.raises(ValueError, match="allow_remote"):
+        BrowserJudge(host="0.0.0.0")
+    with caplog.at_level(logging.WARNING, logger="magaisil.judges.browser.judge"):
+        judge = BrowserJudge(host="0.0.0.0", allow_remote=True)
+    judge.close()
+    assert "reachable from the network" in caplog.text
+
+
+def test_arguments_are_validated():
+    for kwargs, match in [
+        ({"max_pending": 0}, "max_pending"),
+        ({"on_full": "block"}, "on_full"),
+        ({"timeout_s": 0}, "timeout_s"),
+        ({"token": "short"}, "token"),
+        ({"token": "has spaces in it and more"}, "token"),
+        ({"port": 70000}, "port"),
+    ]:
+        with pytest.raises(ValueError, match=match):
+            BrowserJudge(**kwargs)
+
+
+def test_busy_port_raises_naming_it():
+    taken = BrowserJudge(token=TOKEN)
+    try:
+        with pytest.raises(OSError, match=f"127.0.0.1:{taken.port}"):
+            BrowserJudge(port=taken.port)
+    finally:
+        taken.close()
+
+
+def test_make_judge_builds_the_browser_judge(tmp_path):
+    judge = make_judge("browser", max_pending=4, decision_log=str(tmp_path / "d.jsonl"))
+    try:
+        assert isinstance(judge, BrowserJudge) and judge.max_pending == 4
+        assert judge.offers_dir == (tmp_path / "offers").resolve()
+        assert isinstance(judge.poll(), list)
+        assert Decision  # re-exported for the loop
+    finally:
+        judge.close()

@@ -1,0 +1,244 @@
+"""The review page in a real headless Chromium (Selenium + Debian's chromium and chromium-driver).
+
+A BrowserJudge is attached to a real MAGAISIL (and so its self-imitation pool); the test sees
+the candidate's plot, accepts the leader by button and rejects the follower by keyboard, checks the pool
+and the decision log, then reloads, presses again and double-clicks, and checks nothing happened twice.
+Skipped, with the reason, when selenium or the browser binaries are missing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+
+from magaisil.algorithms.gail import MAGAISIL
+from magaisil.data.demos import DemoStore
+from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.envs.config import env_config
+from magaisil.envs.geometry import load_task
+from magaisil.envs.torchrl_env import FormationEnv
+from magaisil.judges.browser import BrowserJudge
+from magaisil.plotting import plot_episode_panel, save_figure
+from magaisil.train import CONF_DIR
+
+webdriver = pytest.importorskip(
+    "selenium.webdriver", reason="selenium is not installed (pip install selenium)"
+)
+from selenium.common.exceptions import StaleElementReferenceException  # noqa: E402
+from selenium.webdriver.chrome.service import Service  # noqa: E402
+from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.common.keys import Keys  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+
+CHROMIUM = os.environ.get("MAGAISIL_CHROMIUM", "/usr/bin/chromium")
+CHROMEDRIVER = os.environ.get("MAGAISIL_CHROMEDRIVER", "/usr/bin/chromedriver")
+# Without these Chromium reaches for the network at start-up and hangs on a machine that has none.
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+    "--window-size=1400,1200",
+)
+STEPS = 30
+DEMOS = Path(CONF_DIR).parent / "datasets" / "task1_suboptimal.pt"
+
+missing = [p for p in (CHROMIUM, CHROMEDRIVER) if shutil.which(p) is None]
+if missing:
+    pytest.skip(
+        f"browser binaries missing: {missing} (apt-get install chromium chromium-driver)",
+        allow_module_level=True,
+    )
+
+
+def trajectory(agent: str, x0: float) -> AgentTrajectory:
+    """A straight run along task1's first pipe section."""
+    follower = agent.startswith("follower")
+    t = np.arange(STEPS + 1, dtype=np.float32)
+    return AgentTrajectory(
+        agent=agent,
+        group="follower" if follower else "leader",
+        observations=np.zeros((STEPS, 8 if follower else 6), np.float32),
+        actions=np.full(STEPS, 2, np.int64),
+        eval_rewards=np.full(STEPS, 0.9, np.float32),
+        positions=np.stack([x0 + 1.5 * t, np.zeros_like(t)], axis=1),
+        headings=np.zeros(STEPS + 1, np.float32),
+        wall_distance=np.full(STEPS, 15.0, np.float32),
+        leader_distance=np.full(STEPS, 18.0, np.float32) if follower else None,
+        heading_deviation=np.full(STEPS, 0.05, np.float32) if follower else None,
+    )
+
+
+def episode(number: int) -> Episode:
+    agents = {"leader_0": trajectory("leader_0", 18.0), "follower_0": trajectory("follower_0", 0.0)}
+    return Episode(number, "task1", "truncated", False, agents)
+
+
+def report(algo: MAGAISIL) -> None:
+    """What the training loop reports to the judge after each batch."""
+    algo.judge.report_progress(
+        {
+            "episodes": 2,
+            "budget": 10,
+            "pool_capacity": algo.pool.capacity,
+            "pool_fill": {g: float(algo.pool.fill(g)) for g in algo.groups},
+            "swaps": float(len(algo.swaps)),
+            "accepted": float(algo.accepted),
+            "demo_returns": {g: algo.store.mean_episode_return(g) for g in algo.groups},
+            "learning_curve": {"leader_0": [20.0, 27.0], "follower_0": [19.0, 27.0]},
+        }
+    )
+
+
+@pytest.fixture(scope="module")
+def driver():
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    profile = tempfile.mkdtemp(prefix="magaisil-chromium-")
+    for flag in (*CHROMIUM_FLAGS, f"--user-data-dir={profile}"):
+        options.add_argument(flag)
+    try:
+        browser = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+    except Exception as err:  # a browser that cannot start is an environment problem, reported as such
+        shutil.rmtree(profile, ignore_errors=True)
+        pytest.skip(f"headless Chromium did not start: {err}")
+    browser.set_page_load_timeout(20)
+    browser.set_script_timeout(10)
+    yield browser
+    browser.quit()
+    shutil.rmtree(profile, ignore_errors=True)
+
+
+@pytest.fixture
+def run(tmp_path):
+    """A real MAGAISIL (2 environments, Task I sub-optimal demonstrations) judged on the page."""
+    task = load_task("task1")
+    reference = episode(0)
+
+    def plot_offer(ep: Episode) -> Path:
+        fig = plot_episode_panel(task, ep, reference=reference)
+        return save_figure(fig, tmp_path / "offers" / f"episode_{ep.episode:06d}.png", dpi=50)
+
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        cfg = compose("train", overrides=["num_envs=2", "algo=magaisil"])
+    env = FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=2, seed=0)
+    store = DemoStore.load(DEMOS, device="cpu")
+    algo = MAGAISIL(cfg, env, store, torch.device("cpu"))
+    judge = BrowserJudge(decision_log=tmp_path / "decisions.jsonl")
+    algo.attach_judge(judge, plot_offer)
+    yield algo, tmp_path / "decisions.jsonl"
+    judge.close()
+
+
+def wait(driver, condition, timeout: float = 10.0):
+    """Until ``condition`` holds; the page re-renders as it polls, so an element may go stale meanwhile."""
+    waiter = WebDriverWait(
+        driver, timeout, poll_frequency=0.05, ignored_exceptions=[StaleElementReferenceException]
+    )
+    return waiter.until(condition)
+
+
+def attr(driver, selector: str, name: str) -> str | None:
+    """An attribute read in one step, immune to a re-render between finding and reading."""
+    return driver.execute_script(
+        "const e = document.querySelector(arguments[0]); return e ? e.getAttribute(arguments[1]) : null;",
+        selector,
+        name,
+    )
+
+
+def button(driver, agent: str, choice: str):
+    return wait(
+        driver,
+        lambda d: d.find_element(
+            By.CSS_SELECTOR, f'.agent[data-agent="{agent}"] button[data-choice="{choice}"]'
+        ),
+    )
+
+
+def plot_loaded(driver) -> bool:
+    return driver.execute_script(
+        "const i = document.getElementById('plot'); return i.complete && i.naturalWidth > 0"
+    )
+
+
+def title(driver) -> str:
+    return driver.find_element(By.ID, "cand-title").text
+
+
+def log_entries(path: Path) -> list[tuple[int, bool | None]]:
+    return [(d["offer_id"], d["accepted"]) for d in map(json.loads, path.read_text().splitlines())]
+
+
+def test_review_page_in_chromium(driver, run):
+    wired, log_path = run
+    wired.on_episodes([episode(5), episode(6)])  # offers 0, 1 (episode 5) and 2, 3 (episode 6), with plots
+    report(wired)
+
+    driver.get(wired.judge.url)
+    wait(driver, lambda d: title(d) == "Episode 5" and plot_loaded(d))
+    assert driver.execute_script("return document.getElementById('plot').naturalWidth") > 300
+    cards = driver.find_elements(By.CSS_SELECTOR, ".agent")
+    assert [c.get_attribute("data-agent") for c in cards] == ["leader_0", "follower_0"]
+    assert "ended: truncated" in driver.find_element(By.ID, "cand-end").text
+    assert attr(driver, ".agent.selected", "data-agent") == "leader_0"
+
+    # accept the leader with its button, reject the follower with the keyboard
+    button(driver, "leader_0", "accept").click()
+    wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, '.agent.done.accepted[data-agent="leader_0"]'))
+    assert attr(driver, ".agent.selected", "data-agent") == "follower_0"
+    ActionChains(driver).send_keys("r").perform()
+    wait(driver, lambda d: title(d) == "Episode 6" and plot_loaded(d))
+    assert log_entries(log_path) == [(0, True), (1, False)]  # logged before training applies it
+
+    wired.on_episodes([])  # the next batch polls and fills the pool
+    report(wired)
+    assert wired.pool.fill("leader") == STEPS and wired.pool.fill("follower") == 0
+    wait(driver, lambda d: attr(d, '.pool[data-group="leader"]', "data-fill") == str(STEPS))
+    assert attr(driver, '.pool[data-group="follower"]', "data-fill") == "0"
+    wait(
+        driver,
+        lambda d: d.execute_script(
+            "const i = document.getElementById('curve'); return !i.hidden && i.complete && i.naturalWidth > 0"
+        ),
+    )
+
+    # reload, then press again for the decided leader as a stale page would: a clear answer, no change
+    driver.refresh()
+    wait(driver, lambda d: title(d) == "Episode 6" and plot_loaded(d))
+    history = driver.execute_script("return document.getElementById('history').innerText")
+    assert "episode 5 leader_0 accepted" in history and "episode 5 follower_0 rejected" in history
+    result = driver.execute_async_script(
+        "const done = arguments[arguments.length - 1]; window.magaisil.decide(0, 'reject').then(done);"
+    )
+    assert result["status"] == 409 and result["body"]["error"] == "already_decided"
+    toast = driver.execute_script("return document.getElementById('toast').textContent")
+    assert "already accepted" in toast and "nothing changed" in toast
+
+    # a double click on episode 6's leader is one decision; the arrow key reaches the follower
+    ActionChains(driver).double_click(button(driver, "leader_0", "accept")).perform()
+    wait(driver, lambda d: d.find_elements(By.CSS_SELECTOR, '.agent.done.accepted[data-agent="leader_0"]'))
+    ActionChains(driver).send_keys(Keys.ARROW_LEFT).send_keys("s").perform()
+    wait(driver, lambda d: title(d) == "No candidate waiting")
+
+    wired.on_episodes([])
+    assert log_entries(log_path) == [(0, True), (1, False), (2, True), (3, None)]
+    assert wired.pool.fill("leader") == 2 * STEPS and wired.pool.fill("follower") == 0
+    assert wired.accepted == 2 and wired.decided == 3 and not wired.pending
+    errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE" and "409" not in e["message"]]
+    assert errors == []

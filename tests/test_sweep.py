@@ -1,0 +1,123 @@
+"""Sweeps through the real CLI: parallel jobs share one sqlite MLflow store and each logs one complete run.
+
+Jobs run with the working directory in a temporary folder, so their default run directories and MLflow
+artifacts (both relative paths) stay out of the repository.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from mlflow.tracking import MlflowClient
+
+from magaisil.train import CONF_DIR
+
+REPO = Path(CONF_DIR).parent
+TINY = ["num_envs=4", "rollout_steps=16", "episodes=4", "torch_threads=1", "progress=false", "plot_every=0",
+        "task.goal=[40.0,0.0]", "algo.discriminator.batch_size=64", "algo.pool_capacity=40"]
+EPISODE_METRICS = ("eval_return.leader_0", "eval_return.follower_0", "episode.length", "episode.success",
+                   "episode.end_reason")
+
+
+def env() -> dict[str, str]:
+    return {**os.environ, "PYTHONPATH": str(REPO)}
+
+
+@pytest.fixture(scope="module")
+def empty_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An initialised MLflow sqlite store (creating its schema takes ~10 s); each sweep gets a copy."""
+    path = tmp_path_factory.mktemp("mlflow") / "mlflow.db"
+    MlflowClient(f"sqlite:///{path}").search_experiments()
+    return path
+
+
+def sweep(tmp: Path, empty_db: Path, *launcher: str) -> subprocess.CompletedProcess:
+    shutil.copy(empty_db, tmp / "mlflow.db")
+    cmd = [sys.executable, "-m", "magaisil.train", "--multirun", *launcher, "seed=0,1", *TINY,
+           f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db", f"hydra.sweep.dir={tmp}/sweep"]
+    proc = subprocess.run(cmd, cwd=tmp, env=env(), capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    return proc
+
+
+def check_two_complete_runs(tmp: Path) -> None:
+    c = MlflowClient(f"sqlite:///{tmp}/mlflow.db")
+    runs = c.search_runs([c.get_experiment_by_name("task1").experiment_id])
+    assert len(runs) == 2
+    assert sorted(r.data.params["seed"] for r in runs) == ["0", "1"]
+    assert sorted(r.info.run_name for r in runs) == ["magaisil-suboptimal-seed0", "magaisil-suboptimal-seed1"]
+    for r in runs:
+        assert r.info.status == "FINISHED"
+        run_dir = Path(r.data.tags["run_dir"])
+        assert run_dir == (tmp / "outputs" / "runs" / "task1" / "magaisil-suboptimal" / f"seed{r.data.params['seed']}")
+        assert (run_dir / "checkpoint.pt").is_file()
+        lengths = c.get_metric_history(r.info.run_id, "episode.length")
+        n = len(lengths)
+        assert n >= 4
+        for metric in EPISODE_METRICS:
+            steps = sorted(m.step for m in c.get_metric_history(r.info.run_id, metric))
+            assert steps == list(range(n)), metric
+        assert "ppo.updates" in r.data.metrics and "judge.accepted" in r.data.metrics
+        job = tmp / "sweep" / "task1" / "magaisil-suboptimal" / f"seed{r.data.params['seed']}"
+        assert (job / ".hydra" / "config.yaml").is_file()
+    assert (tmp / "sweep" / "multirun.yaml").is_file()
+
+
+def test_joblib_sweep_runs_two_jobs_in_parallel(tmp_path: Path, empty_db: Path) -> None:
+    proc = sweep(tmp_path, empty_db, "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
+    assert "Joblib.Parallel(n_jobs=2" in proc.stdout + proc.stderr
+    check_two_complete_runs(tmp_path)
+
+
+def test_submitit_local_sweep(tmp_path: Path, empty_db: Path) -> None:
+    """conf/hydra/launcher/local.yaml: submitit's job submission path, executed on this machine."""
+    proc = sweep(tmp_path, empty_db, "hydra/launcher=local")
+    assert "Submitit 'local' sweep output dir" in proc.stdout + proc.stderr
+    check_two_complete_runs(tmp_path)
+    assert len(list((tmp_path / "sweep" / ".submitit").glob("*/*_result.pkl"))) == 2
+
+
+@pytest.mark.xfail(strict=False, reason="magaisil/training/tracking.py builds MlflowClient, whose constructor "
+                                        "creates the sqlite schema, before taking the file lock: two jobs "
+                                        "starting on a fresh store race on CREATE TABLE / alembic migrations")
+def test_two_jobs_create_a_fresh_store_safely(tmp_path: Path) -> None:
+    """Two processes open a Tracker on a store that does not exist yet, at the same moment."""
+    start_at = time.time() + 15  # after both have imported mlflow
+    script = textwrap.dedent(f"""
+        import sys, time
+        from magaisil.training.tracking import Tracker
+        time.sleep(max(0.0, {start_at} - time.time()))
+        Tracker("sqlite:///{tmp_path}/mlflow.db", "race", "job" + sys.argv[1], artifact_root="{tmp_path}/art")
+    """)
+    procs = [subprocess.Popen([sys.executable, "-c", script, str(i)], cwd=tmp_path, env=env(),
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(2)]
+    errors = [p.communicate(timeout=300)[1] for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], "\n".join(e[-1500:] for e in errors)
+    c = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    assert len(c.search_runs([c.get_experiment_by_name("race").experiment_id])) == 2
+
+
+@pytest.mark.parametrize(("launcher", "target", "values"), [
+    ("parallel", "joblib_launcher.JoblibLauncher", {"n_jobs": 2}),
+    ("local", "submitit_launcher.LocalLauncher", {"timeout_min": 60, "cpus_per_task": 1, "mem_gb": 4,
+                                                  "gpus_per_node": 0}),
+    ("slurm", "submitit_launcher.SlurmLauncher", {"partition": None, "timeout_min": 120, "cpus_per_task": 2,
+                                                  "mem_gb": 8, "gpus_per_node": 0, "max_num_timeout": 0}),
+])
+def test_launcher_configs_extend_the_plugins(launcher: str, target: str, values: dict) -> None:
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        cfg = compose("train", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
+    node = cfg.hydra.launcher
+    assert node._target_ == f"hydra_plugins.hydra_{target.split('.')[0]}.{target}"
+    assert {k: node[k] for k in values} == values
+    if launcher != "parallel":  # the plugin's own fields are all still there, overridable from the CLI
+        assert node.submitit_folder == "${hydra.sweep.dir}/.submitit/%j" and node.tasks_per_node == 1
+
