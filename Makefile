@@ -6,11 +6,10 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: venv train test demos benchmark experiment report
+.PHONY: venv browser-deps train test demos benchmark experiment report
 
 $(VENV)/.installed: pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet $(TORCH_PIN)
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $@
@@ -25,7 +24,18 @@ train: venv
 	for t in task1 task2 task3; do $(PY) -m magaisil.evaluate checkpoint=outputs/runs/main task=$$t; done
 	@echo "MLflow: $(VENV)/bin/mlflow ui --backend-store-uri sqlite:///outputs/mlflow.db  (then http://127.0.0.1:5000)"
 
-test: venv
+# The review page's end-to-end tests drive Debian's chromium through chromium-driver. Best effort: when
+# they cannot be installed, those tests are reported as skipped with the reason.
+browser-deps:
+	@if ! command -v chromium >/dev/null 2>&1 || ! command -v chromedriver >/dev/null 2>&1; then \
+		SUDO=""; [ "$$(id -u)" -eq 0 ] || SUDO="sudo"; \
+		{ command -v apt-get >/dev/null 2>&1 \
+			&& timeout 900 $$SUDO apt-get update -qq \
+			&& DEBIAN_FRONTEND=noninteractive timeout 900 $$SUDO apt-get install -y -qq chromium chromium-driver; } \
+		|| echo "warning: chromium/chromium-driver not installed; the browser tests will be skipped" >&2; \
+	fi
+
+test: venv browser-deps
 	$(PY) -m pytest -q
 
 demos: venv

@@ -20,8 +20,13 @@ def _task(task):
     return task_from_dict(dict(task)) if isinstance(task, dict) else load_task(task)
 
 
-def make_env(task: str | Path = "task1", num_envs: int = 1, device: str = "cpu", seed: int | None = None,
-             **overrides: Any):
+def make_env(
+    task: str | Path = "task1",
+    num_envs: int = 1,
+    device: str = "cpu",
+    seed: int | None = None,
+    **overrides: Any,
+):
     """TorchRL env over ``num_envs`` formations; ``task`` is a built-in name, a task YAML path, a mapping
     with a task's fields or a :class:`~magaisil.envs.geometry.Task`.
 
@@ -34,8 +39,9 @@ def make_env(task: str | Path = "task1", num_envs: int = 1, device: str = "cpu",
     return FormationEnv(_task(task), env_config(overrides), num_envs=num_envs, device=device, seed=seed)
 
 
-def make_parallel_env(task: str | Path = "task1", render_mode: str | None = None, device: str = "cpu",
-                      **overrides: Any):
+def make_parallel_env(
+    task: str | Path = "task1", render_mode: str | None = None, device: str = "cpu", **overrides: Any
+):
     """PettingZoo ``ParallelEnv`` (agents ``leader_0``, ``follower_0``, ...) over one formation."""
     from magaisil.envs.config import env_config
     from magaisil.envs.pettingzoo_env import FormationParallelEnv

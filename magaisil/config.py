@@ -148,12 +148,15 @@ def validate_train(cfg: TrainConfig) -> None:
     check_positive("algo.pool_capacity", a.pool_capacity)
     check_positive("algo.top_k", a.top_k)
     check_positive("algo.ppo.updates_per_episode", a.ppo.updates_per_episode, strict=False)
-    check_positive("algo.discriminator.updates_per_episode", a.discriminator.updates_per_episode, strict=False)
+    check_positive(
+        "algo.discriminator.updates_per_episode", a.discriminator.updates_per_episode, strict=False
+    )
     check_positive("algo.discriminator.batch_size", a.discriminator.batch_size)
     check_positive("algo.ppo.lr", a.ppo.lr)
     if not 0 < a.ppo.gamma <= 1 or not 0 <= a.ppo.lmbda <= 1:
-        raise ValueError(f"algo.ppo.gamma must be in (0, 1] and algo.ppo.lmbda in [0, 1], got {a.ppo.gamma}, "
-                         f"{a.ppo.lmbda}")
+        raise ValueError(
+            f"algo.ppo.gamma must be in (0, 1] and algo.ppo.lmbda in [0, 1], got {a.ppo.gamma}, {a.ppo.lmbda}"
+        )
     if not cfg.device.startswith(("cpu", "cuda")):
         raise ValueError(f"device must be 'cpu', 'cuda' or 'cuda:N', got {cfg.device!r}")
 

@@ -7,6 +7,7 @@ datasets: ``python -m magaisil.demos --multirun task=task1,task2,task3 expert=op
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 
 import hydra
@@ -24,37 +25,57 @@ from magaisil.plotting import plot_episode_panel, plot_trajectories, save_figure
 from magaisil.training.loop import demo_paths
 
 register_configs()
+logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown the progress bar
 
 
 def record(cfg: DictConfig) -> dict[str, float]:
     task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), f"task {cfg.task.name}")
-    expert: ExpertConfig = OmegaConf.to_object(OmegaConf.merge(OmegaConf.structured(ExpertConfig), cfg.expert))
+    expert: ExpertConfig = OmegaConf.to_object(
+        OmegaConf.merge(OmegaConf.structured(ExpertConfig), cfg.expert)
+    )
     env_overrides = OmegaConf.to_container(cfg.env, resolve=True)
-    episodes, success_rate = record_episodes(task, expert, cfg.episodes, num_envs=cfg.num_envs, seed=cfg.seed,
-                                      device=cfg.device, successful_only=True, **env_overrides)
-    store = DemoStore.from_episodes(episodes, task=task.name, expert=expert.name,
-                                    obs_dims={"leader": LEADER_OBS, "follower": FOLLOWER_OBS})
+    episodes, success_rate = record_episodes(
+        task,
+        expert,
+        cfg.episodes,
+        num_envs=cfg.num_envs,
+        seed=cfg.seed,
+        device=cfg.device,
+        successful_only=True,
+        **env_overrides,
+    )
+    store = DemoStore.from_episodes(
+        episodes,
+        task=task.name,
+        expert=expert.name,
+        obs_dims={"leader": LEADER_OBS, "follower": FOLLOWER_OBS},
+    )
     store.metadata["expert_success_rate"] = success_rate
     store_path, episodes_path = demo_paths(task.name, expert.name, cfg.out)
     store.save(store_path)
     save_episodes(episodes_path, episodes[: max(1, cfg.plots)])
     out_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
     if cfg.plots:
-        save_figure(plot_trajectories(task, episodes[: cfg.plots], title=f"{task.name}: {expert.name} expert"),
-                    out_dir / "trajectories.png")
+        save_figure(
+            plot_trajectories(task, episodes[: cfg.plots], title=f"{task.name}: {expert.name} expert"),
+            out_dir / "trajectories.png",
+        )
         for ep in episodes[: cfg.plots]:
             save_figure(plot_episode_panel(task, ep), out_dir / f"episode_{ep.episode:03d}.png")
     returns = {g: store.mean_episode_return(g) for g in store.groups}
     lengths = [ep.length for ep in episodes]
-    print(f"{task.name} {expert.name}: {len(episodes)} completed episodes (expert success rate "
-          f"{success_rate:.0%}), mean length {np.mean(lengths):.0f} steps, "
-          f"mean eval return leader {returns['leader']:.1f} follower {returns['follower']:.1f}\n"
-          f"  store: {store_path}\n  plots: {out_dir}")
+    print(
+        f"{task.name} {expert.name}: {len(episodes)} completed episodes (expert success rate "
+        f"{success_rate:.0%}), mean length {np.mean(lengths):.0f} steps, "
+        f"mean eval return leader {returns['leader']:.1f} follower {returns['follower']:.1f}\n"
+        f"  store: {store_path}\n  plots: {out_dir}"
+    )
     return returns
 
 
-@hydra.main(config_path=str(Path(__file__).resolve().parents[1] / "conf"), config_name="demos_app",
-            version_base="1.3")
+@hydra.main(
+    config_path=str(Path(__file__).resolve().parents[1] / "conf"), config_name="demos_app", version_base="1.3"
+)
 def main(cfg: DictConfig) -> None:
     record(cfg)
 

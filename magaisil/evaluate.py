@@ -8,6 +8,7 @@ when one is given, plus ``metrics.json``. :func:`evaluate_checkpoint` is what re
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 from magaisil.training.loop import demo_paths
 
 register_configs()
+logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown the progress bar
 
 
 def load_policy(state: dict[str, Any], env: FormationEnv, device: torch.device | str = "cpu") -> nn.Module:
@@ -37,9 +39,17 @@ def load_policy(state: dict[str, Any], env: FormationEnv, device: torch.device |
     actors = {}
     for g, names in env.group_map.items():
         obs_dim = env.observation_spec[g, "observation"].shape[-1]
-        actors[g] = make_actor(g, obs_dim, len(names), env.n_actions, ObservationNormalizer(obs_dim),
-                               cfg["model"]["hidden"], cfg["model"]["share_followers"],
-                               env.full_action_spec[g, "action"], device)
+        actors[g] = make_actor(
+            g,
+            obs_dim,
+            len(names),
+            env.n_actions,
+            ObservationNormalizer(obs_dim),
+            cfg["model"]["hidden"],
+            cfg["model"]["share_followers"],
+            env.full_action_spec[g, "action"],
+            device,
+        )
     module = nn.ModuleDict(actors)
     module.load_state_dict(state["algorithm"]["actors"])
     return make_policy(actors)
@@ -62,8 +72,16 @@ def run_policy(policy: nn.Module, env: FormationEnv, episodes: int, greedy: bool
     return out[:episodes]
 
 
-def evaluate_checkpoint(checkpoint: str | Path, task: Task, *, episodes: int = 3, greedy: bool = True,
-                        env_overrides: dict | None = None, device: str = "cpu", seed: int = 0) -> list[Episode]:
+def evaluate_checkpoint(
+    checkpoint: str | Path,
+    task: Task,
+    *,
+    episodes: int = 3,
+    greedy: bool = True,
+    env_overrides: dict | None = None,
+    device: str = "cpu",
+    seed: int = 0,
+) -> list[Episode]:
     state = load_checkpoint(Path(checkpoint), map_location=device)
     env_cfg = env_config(env_overrides if env_overrides is not None else state["config"]["env"])
     env = FormationEnv(task, env_cfg, num_envs=episodes, device=device, seed=seed)
@@ -72,11 +90,21 @@ def evaluate_checkpoint(checkpoint: str | Path, task: Task, *, episodes: int = 3
 
 def episode_metrics(episodes: list[Episode]) -> dict[str, Any]:
     agents = list(episodes[0].agents)
-    per = [{"episode": i, "end_reason": ep.end_reason, "success": ep.success, "length": ep.length,
-            "eval_return": ep.eval_returns()} for i, ep in enumerate(episodes)]
+    per = [
+        {
+            "episode": i,
+            "end_reason": ep.end_reason,
+            "success": ep.success,
+            "length": ep.length,
+            "eval_return": ep.eval_returns(),
+        }
+        for i, ep in enumerate(episodes)
+    ]
     return {
         "episodes": per,
-        "mean_eval_return": {a: float(np.mean([ep.agents[a].eval_return for ep in episodes])) for a in agents},
+        "mean_eval_return": {
+            a: float(np.mean([ep.agents[a].eval_return for ep in episodes])) for a in agents
+        },
         "success_rate": float(np.mean([ep.success for ep in episodes])),
         "mean_length": float(np.mean([ep.length for ep in episodes])),
     }
@@ -94,20 +122,34 @@ def reference_episode(task_name: str, reference: str | None) -> Episode | None:
     return load_episodes(path)[0]
 
 
-def write_plots(task: Task, episodes: dict[str, Episode], out_dir: Path, reference: Episode | None) -> list[Path]:
+def write_plots(
+    task: Task, episodes: dict[str, Episode], out_dir: Path, reference: Episode | None
+) -> list[Path]:
     """The paper's figures for one task: trajectories and the three time series, one PNG each."""
     from magaisil.plotting import plot_episode_panel, plot_time_series, plot_trajectories, save_figure
 
-    paths = [save_figure(plot_trajectories(task, episodes, reference=reference, title=task.name),
-                         out_dir / "trajectories.png")]
+    paths = [
+        save_figure(
+            plot_trajectories(task, episodes, reference=reference, title=task.name),
+            out_dir / "trajectories.png",
+        )
+    ]
     first = next(iter(episodes.values()))
     for agent in first.agents:
-        paths.append(save_figure(plot_time_series(episodes, quantity="wall_distance", agent=agent,
-                                                  reference=reference), out_dir / f"wall_distance_{agent}.png"))
+        paths.append(
+            save_figure(
+                plot_time_series(episodes, quantity="wall_distance", agent=agent, reference=reference),
+                out_dir / f"wall_distance_{agent}.png",
+            )
+        )
     for agent in [a for a in first.agents if a.startswith("follower")]:
         for q in ("leader_distance", "heading_deviation"):
-            paths.append(save_figure(plot_time_series(episodes, quantity=q, agent=agent, reference=reference),
-                                     out_dir / f"{q}_{agent}.png"))
+            paths.append(
+                save_figure(
+                    plot_time_series(episodes, quantity=q, agent=agent, reference=reference),
+                    out_dir / f"{q}_{agent}.png",
+                )
+            )
     paths.append(save_figure(plot_episode_panel(task, first, reference=reference), out_dir / "panel.png"))
     return paths
 
@@ -118,22 +160,32 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     run_dir = ckpt if ckpt.is_dir() else ckpt.parent
     out_dir = Path(cfg.out_dir) if cfg.out_dir else run_dir / "eval" / task.name
     overrides = OmegaConf.to_container(cfg.env, resolve=True) if cfg.env is not None else None
-    episodes = evaluate_checkpoint(ckpt if ckpt.suffix else ckpt / CHECKPOINT_NAME, task, episodes=cfg.episodes,
-                                   greedy=cfg.greedy, env_overrides=overrides, device=cfg.device, seed=cfg.seed)
+    episodes = evaluate_checkpoint(
+        ckpt if ckpt.suffix else ckpt / CHECKPOINT_NAME,
+        task,
+        episodes=cfg.episodes,
+        greedy=cfg.greedy,
+        env_overrides=overrides,
+        device=cfg.device,
+        seed=cfg.seed,
+    )
     reference = reference_episode(task.name, cfg.reference)
     metrics = episode_metrics(episodes)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     plots = write_plots(task, {f"episode {i}": ep for i, ep in enumerate(episodes)}, out_dir, reference)
     returns = ", ".join(f"{a} {r:.1f}" for a, r in metrics["mean_eval_return"].items())
-    print(f"{task.name}: success {metrics['success_rate']:.0%}, mean eval return {returns}, "
-          f"mean length {metrics['mean_length']:.0f}; ends: {[e['end_reason'] for e in metrics['episodes']]}\n"
-          f"  metrics and {len(plots)} plots in {out_dir}")
+    print(
+        f"{task.name}: success {metrics['success_rate']:.0%}, mean eval return {returns}, "
+        f"mean length {metrics['mean_length']:.0f}; ends: {[e['end_reason'] for e in metrics['episodes']]}\n"
+        f"  metrics and {len(plots)} plots in {out_dir}"
+    )
     return metrics
 
 
-@hydra.main(config_path=str(Path(__file__).resolve().parents[1] / "conf"), config_name="evaluate",
-            version_base="1.3")
+@hydra.main(
+    config_path=str(Path(__file__).resolve().parents[1] / "conf"), config_name="evaluate", version_base="1.3"
+)
 def main(cfg: DictConfig) -> None:
     evaluate(cfg)
 

@@ -46,7 +46,9 @@ class NormalizedDiscriminator(nn.Module):
         return self.body(torch.cat([self.normalizer(obs), act], dim=-1))
 
 
-def _mlp(obs_dim: int, out_dim: int, n_agents: int, hidden: Sequence[int], share: bool, device) -> MultiAgentMLP:
+def _mlp(
+    obs_dim: int, out_dim: int, n_agents: int, hidden: Sequence[int], share: bool, device
+) -> MultiAgentMLP:
     return MultiAgentMLP(
         n_agent_inputs=obs_dim,
         n_agent_outputs=out_dim,
@@ -60,8 +62,17 @@ def _mlp(obs_dim: int, out_dim: int, n_agents: int, hidden: Sequence[int], share
     )
 
 
-def make_actor(group: str, obs_dim: int, n_agents: int, n_actions: int, normalizer: ObservationNormalizer,
-               hidden: Sequence[int], share: bool, action_spec, device="cpu") -> ProbabilisticActor:
+def make_actor(
+    group: str,
+    obs_dim: int,
+    n_agents: int,
+    n_actions: int,
+    normalizer: ObservationNormalizer,
+    hidden: Sequence[int],
+    share: bool,
+    action_spec,
+    device="cpu",
+) -> ProbabilisticActor:
     """Categorical policy over the rudder actions; writes (group, action) and (group, action_log_prob)."""
     net = nn.Sequential(normalizer, _mlp(obs_dim, n_actions, n_agents, hidden, share, device))
     module = TensorDictModule(net, in_keys=[(group, "observation")], out_keys=[(group, "logits")])
@@ -76,8 +87,15 @@ def make_actor(group: str, obs_dim: int, n_agents: int, n_actions: int, normaliz
     )
 
 
-def make_critic(group: str, obs_dim: int, n_agents: int, normalizer: ObservationNormalizer,
-                hidden: Sequence[int], share: bool, device="cpu") -> TensorDictModule:
+def make_critic(
+    group: str,
+    obs_dim: int,
+    n_agents: int,
+    normalizer: ObservationNormalizer,
+    hidden: Sequence[int],
+    share: bool,
+    device="cpu",
+) -> TensorDictModule:
     """State value from the agent's own observation (decentralised critic: IPPO)."""
     net = nn.Sequential(normalizer, _mlp(obs_dim, 1, n_agents, hidden, share, device))
     return TensorDictModule(net, in_keys=[(group, "observation")], out_keys=[(group, "state_value")])

@@ -655,7 +655,7 @@ def write_markdown(path: Path, *, sweep_dir: Path, runs: Sequence[Run], missing:
 
 
 def report(sweep_dir: Path, out: Path, *, eval_episodes: int = 5, tracking_uri: str | None = None,
-           experiment: str | None = None) -> Path:
+           experiment: str | None = None, tasks: Sequence[str] = TASKS) -> Path:
     """Load, evaluate, aggregate, draw and write; returns the path of ``report.md``."""
     t0 = time.perf_counter()
     jobs = find_jobs(sweep_dir)
@@ -664,11 +664,11 @@ def report(sweep_dir: Path, out: Path, *, eval_episodes: int = 5, tracking_uri: 
     levels = demo_levels("task1")
     with tempfile.TemporaryDirectory(prefix="magaisil-report-") as tmp:
         runs, missing = load_runs(jobs, Path(tmp), tracking_uri=tracking_uri, experiment=experiment)
-        evaluate_runs(runs, eval_episodes)
-    rows = aggregate(runs, levels)
+        evaluate_runs(runs, eval_episodes, tasks)
+    rows = aggregate(runs, levels, tasks)
     out.mkdir(parents=True, exist_ok=True)
     curves = write_learning_curves(runs, levels, out)
-    task_figures = write_task_figures(runs, out)
+    task_figures = write_task_figures(runs, out, tasks)
     return write_markdown(out / "report.md", sweep_dir=sweep_dir, runs=runs, missing=missing, rows=rows,
                           levels=levels, eval_episodes=eval_episodes, curves=curves,
                           task_figures=task_figures, report_s=time.perf_counter() - t0)

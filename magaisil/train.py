@@ -17,6 +17,7 @@ from magaisil.config import TrainConfig, register_configs
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
 register_configs()
+logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown the progress bar
 log = logging.getLogger(__name__)
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
@@ -39,10 +40,17 @@ def train(cfg: DictConfig) -> dict:
     result = Trainer(resolve_resume(cfg)).run()
     r = result["last50"]
     agents = [k.split("/")[1] for k in r if k.startswith("eval_return/")]
-    log.info("%s after %d episodes (%.0f s): %s; success %.2f. Run dir %s, MLflow %s (run %s)", result["status"],
-             result["episodes"], result["wall_time_s"],
-             ", ".join(f"{a} {r['eval_return/' + a]:.1f}" for a in agents), r["episode/success"],
-             result["run_dir"], result["tracking_uri"], result["mlflow_run_id"])
+    log.info(
+        "%s after %d episodes (%.0f s): %s; success %.2f. Run dir %s, MLflow %s (run %s)",
+        result["status"],
+        result["episodes"],
+        result["wall_time_s"],
+        ", ".join(f"{a} {r['eval_return/' + a]:.1f}" for a in agents),
+        r["episode/success"],
+        result["run_dir"],
+        result["tracking_uri"],
+        result["mlflow_run_id"],
+    )
     return result
 
 

@@ -359,9 +359,10 @@ def test_console_judge_end_of_input():
 def test_make_judge_names_and_arguments():
     assert isinstance(make_judge("simulated", epsilon=0.1), SimulatedJudge)
     with pytest.raises(
-        ValueError, match=r"trainer name 'browser' is unknown; allowed: \['console', 'simulated'\]"
+        ValueError,
+        match=r"trainer name 'oracle' is unknown; allowed: \['browser', 'console', 'simulated'\]",
     ):
-        make_judge("browser")
+        make_judge("oracle")
     with pytest.raises(ValueError, match=r"unknown argument\(s\) \['temperature'\]; allowed: \['beta'"):
         make_judge("simulated", temperature=1.0)
 

@@ -173,6 +173,9 @@ class MAGAISIL(MAGAIL):
                 self._apply(d, metrics)
         self.logged = later
         self.to_reoffer = [offer for offer, _ in self.pending.values()]
+        if self.judge is not None and self.to_reoffer:  # show them again right away, not after a batch
+            self.judge.offer(self.to_reoffer)
+            self.to_reoffer = []
 
     def state_dict(self) -> dict[str, Any]:
         return super().state_dict() | {

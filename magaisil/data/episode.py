@@ -73,8 +73,15 @@ def save_episodes(path: str | Path, episodes: list[Episode]) -> Path:
                     arrays[key] = np.asarray(value)
                     fields[f] = key
             agents[name] = {"group": traj.group, "fields": fields}
-        index.append({"episode": ep.episode, "task": ep.task, "end_reason": ep.end_reason, "success": ep.success,
-                      "agents": agents})
+        index.append(
+            {
+                "episode": ep.episode,
+                "task": ep.task,
+                "end_reason": ep.end_reason,
+                "success": ep.success,
+                "agents": agents,
+            }
+        )
     arrays["index"] = np.frombuffer(json.dumps(index).encode(), dtype=np.uint8)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -95,11 +102,21 @@ def load_episodes(path: str | Path) -> list[Episode]:
                 for name, a in item["agents"].items():
                     kw = {f: data[key] for f, key in a["fields"].items()}
                     agents[name] = AgentTrajectory(agent=name, group=a["group"], **kw)
-                episodes.append(Episode(item["episode"], item["task"], item["end_reason"], item["success"], agents))
+                episodes.append(
+                    Episode(item["episode"], item["task"], item["end_reason"], item["success"], agents)
+                )
     except (OSError, KeyError, ValueError, json.JSONDecodeError, zipfile.BadZipFile) as err:
         raise ValueError(f"cannot read episodes from {path}: {err}") from err
     return episodes
 
 
-_ARRAY_FIELDS = ("observations", "actions", "eval_rewards", "positions", "headings", "wall_distance",
-                 "leader_distance", "heading_deviation")
+_ARRAY_FIELDS = (
+    "observations",
+    "actions",
+    "eval_rewards",
+    "positions",
+    "headings",
+    "wall_distance",
+    "leader_distance",
+    "heading_deviation",
+)

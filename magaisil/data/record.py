@@ -13,9 +13,18 @@ from magaisil.data.rollout import EpisodeTracker
 from magaisil.envs.experts import ExpertConfig, PipeExpert
 
 
-def record_episodes(task: str | Path, expert: ExpertConfig, episodes: int, *, num_envs: int = 8, seed: int = 0,
-                    device: str = "cpu", max_batches: int = 50, successful_only: bool = False,
-                  **env_overrides: Any) -> tuple[list[Episode], float]:
+def record_episodes(
+    task: str | Path,
+    expert: ExpertConfig,
+    episodes: int,
+    *,
+    num_envs: int = 8,
+    seed: int = 0,
+    device: str = "cpu",
+    max_batches: int = 50,
+    successful_only: bool = False,
+    **env_overrides: Any,
+) -> tuple[list[Episode], float]:
     """Run ``expert`` until ``episodes`` episodes finished (completed ones only if ``successful_only``).
 
     Returns the episodes in the order they ended and the expert's success rate over every episode run.

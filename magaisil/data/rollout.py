@@ -49,7 +49,9 @@ class EpisodeTracker:
             start = 0
             for t in np.flatnonzero(done[b]):
                 self._parts[b].append(self._slice(arrays, b, start, t + 1))
-                ended.append((int(t), b, self._finish(self._parts[b], END_REASONS[reason[b, t]], bool(success[b, t]))))
+                ended.append(
+                    (int(t), b, self._finish(self._parts[b], END_REASONS[reason[b, t]], bool(success[b, t])))
+                )
                 self._parts[b] = []
                 start = t + 1
             if start < done.shape[1]:
@@ -77,9 +79,13 @@ class EpisodeTracker:
                     observations=obs,
                     actions=cat["action"][:, i].astype(np.int64),
                     eval_rewards=cat["eval_reward"][:, i].astype(np.float32),
-                    positions=np.concatenate([cat["position"][:, i], cat["next_position"][-1:, i]]).astype(np.float32),
-                    headings=np.concatenate([cat["heading"][:, i], cat["next_heading"][-1:, i]]).astype(np.float32),
-                    wall_distance=obs[:, -self.sectors:].min(axis=1),
+                    positions=np.concatenate([cat["position"][:, i], cat["next_position"][-1:, i]]).astype(
+                        np.float32
+                    ),
+                    headings=np.concatenate([cat["heading"][:, i], cat["next_heading"][-1:, i]]).astype(
+                        np.float32
+                    ),
+                    wall_distance=obs[:, -self.sectors :].min(axis=1),
                     leader_distance=obs[:, 0].copy() if follower else None,
                     heading_deviation=obs[:, 1].copy() if follower else None,
                 )

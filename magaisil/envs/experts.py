@@ -103,6 +103,9 @@ class PipeExpert:
         normal = torch.stack([-direction[..., 1], direction[..., 0]], dim=-1)
         point = point + self._offset(s)[..., None] * normal
         rel = point - c.position
-        error = torch.remainder(torch.atan2(rel[..., 1], rel[..., 0]) - c.heading + math.pi, 2 * math.pi) - math.pi
+        error = (
+            torch.remainder(torch.atan2(rel[..., 1], rel[..., 0]) - c.heading + math.pi, 2 * math.pi)
+            - math.pi
+        )
         desired = self.cfg.gain * error
         return (self.yaw_rates - desired[..., None]).abs().argmin(-1)
