@@ -44,3 +44,13 @@ demos: venv
 benchmark: venv
 	$(PY) benchmarks/env_throughput.py
 	$(PY) benchmarks/train_speed.py
+
+# The paper's experiment (conf/experiment/$(EXPERIMENT).yaml): 6 algorithm/demo pairs x 3 seeds on Task I,
+# two jobs at a time, then the report in outputs/reports/$(EXPERIMENT)/report.md.
+EXPERIMENT ?= paper
+experiment: venv
+	$(PY) -m magaisil.train +experiment=$(EXPERIMENT)
+	$(PY) -m magaisil.report outputs/sweeps/$(EXPERIMENT)
+
+report: venv
+	$(PY) -m magaisil.report outputs/sweeps/$(EXPERIMENT)

@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import Episode
@@ -195,7 +196,7 @@ def job_from_dir(job_dir: Path) -> Job:
     merged.run_dir = raw.replace("${hydra:", "${hydra.")
     try:
         run_dir = Path(str(merged.run_dir))
-    except Exception:  # an interpolation this file cannot resolve: the job directory is the best guess
+    except OmegaConfBaseException:  # an interpolation these files cannot resolve: the job directory it is
         run_dir = output_dir
     run_dir = (run_dir if run_dir.is_absolute() else cwd / run_dir).resolve()
     return Job(overrides=tuple(overrides), job_dir=job_dir, algo=str(cfg.algo.name),
@@ -270,14 +271,15 @@ def load_runs(jobs: Sequence[Job], checkpoint_dir: Path, *, tracking_uri: str | 
         agents = sorted((k.removeprefix("eval_return.") for k in r.data.metrics
                          if k.startswith("eval_return.")), key=lambda a: (group_of(a) != "leader", a))
         rid = r.info.run_id
-        wall = metric_series(client, rid, "time.wall_s")
-        wall = wall[~np.isnan(wall)]
+        # The job's wall time so far, logged once per batch: its largest value is the last one (batches that
+        # finish no episode share a step, so "last by step" would be ambiguous).
+        wall = [m.value for m in client.get_metric_history(rid, "time.wall_s")]
         ckpt, source = fetch_checkpoint(client, rid, job.run_dir, checkpoint_dir / rid)
         runs.append(Run(job=job, run_id=rid,
                         curves={a: metric_series(client, rid, f"eval_return.{a}") for a in agents},
                         success=metric_series(client, rid, "episode.success"),
                         end_reasons=metric_series(client, rid, "episode.end_reason"),
-                        wall_s=float(wall[-1]) if wall.size else float("nan"),
+                        wall_s=max(wall, default=math.nan),
                         start_ms=r.info.start_time, end_ms=r.info.end_time, checkpoint=ckpt,
                         checkpoint_source=source))
     return runs, missing
@@ -310,8 +312,9 @@ def evaluate_runs(runs: Sequence[Run], episodes: int, tasks: Sequence[str] = TAS
 
 def summarize(values: Sequence[float], confidence: float = CONFIDENCE) -> Summary:
     """Mean and Student-t interval of per-seed values (plotting's statistics, so table and bands agree)."""
-    mean, low, high = mean_confidence_interval(np.asarray(values, dtype=np.float64), confidence)
-    return Summary(float(mean), float(low), float(high), int(np.sum(~np.isnan(np.asarray(values, float)))))
+    arr = np.asarray(values, dtype=np.float64)
+    mean, low, high = mean_confidence_interval(arr, confidence)
+    return Summary(float(mean), float(low), float(high), int(np.sum(~np.isnan(arr))))
 
 
 def stack_curves(curves: Sequence[np.ndarray]) -> np.ndarray:
@@ -607,7 +610,8 @@ def write_markdown(path: Path, *, sweep_dir: Path, runs: Sequence[Run], missing:
     lines += [f"| {d} | " + " | ".join(f"{levels[d][g]:.1f}" for g in GROUPS) + " |" for d in DEMOS]
     lines += ["", "## Results", "",
               f"Returns: mean greedy evaluation return over seeds ± the half-width of its {CONFIDENCE:.0%} "
-              f"Student-t interval, each seed's final policy run {eval_episodes} greedy episode(s) per task. "
+              f"Student-t interval, each seed's final policy run {eval_episodes} greedy episode(s) per task "
+              "(identical ones without env disturbances, so the interval is the spread over seeds). "
               "Success and termination reasons count those episodes. Episodes to a level: training episodes "
               f"on Task I until the seed-mean of the {WINDOW}-episode moving average of the training curve "
               "first reaches the demonstrations' level (the curve of the learning-curve figures), or never.",

@@ -243,7 +243,7 @@ def episode(number: int, leader_return: float, follower_return: float, length: i
 
 
 def test_gasil_keeps_the_top_k_by_return_and_replaces_the_store() -> None:
-    algo, _ = make_algo("gasil", 1, "algo.top_k=3")
+    algo, _ = make_algo("gasil", 1, "algo.top_k=3", "algo.bc_on_swap_steps=2")
     assert isinstance(algo, GASIL)
     demo = {g: sorted(algo.store.episode_returns(g).items(), key=lambda kv: -kv[1]) for g in algo.groups}
     assert all(len(d) >= 3 for d in demo.values())
@@ -252,6 +252,7 @@ def test_gasil_keeps_the_top_k_by_return_and_replaces_the_store() -> None:
 
     metrics = algo.on_episodes([episode(0, 1e4, -1e4), episode(1, 5e3, 2e4, length=6)])
     assert metrics["gasil/refreshes"] == 2
+    assert {"bc_on_swap/loss_leader", "bc_on_swap/loss_follower"} <= set(metrics)  # imitation refresh
     tid = {(ep, i): trajectory_id(OWN_EPISODE_OFFSET + ep, i) for ep in (0, 1, 2) for i in (0, 1)}
     leader = algo.store.episode_returns("leader")
     follower = algo.store.episode_returns("follower")
@@ -268,16 +269,16 @@ def test_gasil_keeps_the_top_k_by_return_and_replaces_the_store() -> None:
 
     snapshot = {g: algo.store.data(g).clone() for g in algo.groups}
     metrics = algo.on_episodes([episode(2, -1e5, -1e5)])  # worse than everything kept: no refresh
-    assert metrics["gasil/refreshes"] == 2
+    assert metrics["gasil/refreshes"] == 2 and "bc_on_swap/loss_leader" not in metrics
     assert all(torch.equal(algo.store.data(g).get("observation"), snapshot[g].get("observation"))
                for g in algo.groups)
 
 
 def test_gasil_state_round_trips() -> None:
-    algo, _ = make_algo("gasil", 1, "algo.top_k=2")
+    algo, _ = make_algo("gasil", 1, "algo.top_k=2", "algo.bc_on_swap_steps=0")
     algo.on_episodes([episode(0, 1e4, 1e4)])
     state = algo.state_dict()
-    fresh, _ = make_algo("gasil", 1, "algo.top_k=2")
+    fresh, _ = make_algo("gasil", 1, "algo.top_k=2", "algo.bc_on_swap_steps=0")
     fresh.load_state_dict(state)
     for g in algo.groups:
         assert [(r, i) for r, i, _ in fresh.top[g]] == [(r, i) for r, i, _ in algo.top[g]]
@@ -321,13 +322,13 @@ def test_update_counts_follow_the_paper_ratio_per_episode(episodes_worth: float)
 def test_bc_update_count_matches_ppo_steps_per_episode() -> None:
     algo, _ = make_algo("bc")
     steps = 0
-    step = algo.policy_optimizer.step
+    step = algo.bc_optimizer.step
 
     def counting_step(*args, **kwargs):
         nonlocal steps
         steps += 1
         return step(*args, **kwargs)
 
-    algo.policy_optimizer.step = counting_step  # type: ignore[method-assign]
+    algo.bc_optimizer.step = counting_step  # type: ignore[method-assign]
     algo.update_policy(None, 1.3)  # type: ignore[arg-type]
     assert steps == round(9 * 1.3)

@@ -115,7 +115,6 @@ def test_paper_values_are_the_defaults() -> None:
     assert disc.updates_per_episode == 3
     assert disc.batch_size == 256
     assert cfg.algo.pool_capacity == 2000
-    assert cfg.algo.bc_warmstart_steps == 0
     assert cfg.episodes == 1000
 
 

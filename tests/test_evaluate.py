@@ -29,8 +29,8 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("trained")
     overrides = ["num_envs=4", "rollout_steps=16", "episodes=4", "torch_threads=1", "progress=false",
                  "plot_every=0", "task.goal=[40.0,0.0]", "algo.bc_warmstart_steps=30",
-                 "algo.bc_batch_size=64", "algo.discriminator.batch_size=64", f"run_dir={root / 'run'}",
-                 f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db"]
+                 "algo.bc_batch_size=64", "algo.bc_on_swap_steps=0", "algo.discriminator.batch_size=64",
+                 f"run_dir={root / 'run'}", f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db"]
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose("train", overrides=overrides)
     old = Path.cwd()

@@ -169,7 +169,8 @@ def test_a_missing_or_unfinished_run_is_reported(sweep: Path, tmp_path: Path) ->
     assert re.search(r"- MAGAISIL-suboptimal seed 0 \(.*seed0\): MLflow run \w+ is FAILED, not FINISHED",
                      section)
     assert "2 finished runs, 2 missing" in text
-    assert sorted(ROW.findall(text)) == [("MAGAIL-optimal", "Task I", "1"), ("MAGAISIL-suboptimal", "Task I", "1")]
+    assert sorted(ROW.findall(text)) == [("MAGAIL-optimal", "Task I", "1"),
+                                         ("MAGAISIL-suboptimal", "Task I", "1")]
 
 
 def test_a_job_that_never_started_is_listed(sweep: Path, tmp_path: Path) -> None:

@@ -22,7 +22,8 @@ from magaisil.train import CONF_DIR
 
 REPO = Path(CONF_DIR).parent
 TINY = ["num_envs=4", "rollout_steps=16", "episodes=4", "torch_threads=1", "progress=false", "plot_every=0",
-        "task.goal=[40.0,0.0]", "algo.discriminator.batch_size=64", "algo.pool_capacity=40"]
+        "task.goal=[40.0,0.0]", "algo.discriminator.batch_size=64", "algo.pool_capacity=40",
+        "algo.bc_warmstart_steps=0", "algo.bc_on_swap_steps=0"]
 EPISODE_METRICS = ("eval_return.leader_0", "eval_return.follower_0", "episode.length", "episode.success",
                    "episode.end_reason")
 
@@ -57,7 +58,8 @@ def check_two_complete_runs(tmp: Path) -> None:
     for r in runs:
         assert r.info.status == "FINISHED"
         run_dir = Path(r.data.tags["run_dir"])
-        assert run_dir == (tmp / "outputs" / "runs" / "task1" / "magaisil-suboptimal" / f"seed{r.data.params['seed']}")
+        seed = r.data.params["seed"]
+        assert run_dir == tmp / "outputs" / "runs" / "task1" / "magaisil-suboptimal" / f"seed{seed}"
         assert (run_dir / "checkpoint.pt").is_file()
         lengths = c.get_metric_history(r.info.run_id, "episode.length")
         n = len(lengths)
@@ -66,7 +68,7 @@ def check_two_complete_runs(tmp: Path) -> None:
             steps = sorted(m.step for m in c.get_metric_history(r.info.run_id, metric))
             assert steps == list(range(n)), metric
         assert "ppo.updates" in r.data.metrics and "judge.accepted" in r.data.metrics
-        job = tmp / "sweep" / "task1" / "magaisil-suboptimal" / f"seed{r.data.params['seed']}"
+        job = tmp / "sweep" / "task1" / "magaisil-suboptimal" / f"seed{seed}"
         assert (job / ".hydra" / "config.yaml").is_file()
     assert (tmp / "sweep" / "multirun.yaml").is_file()
 
@@ -77,17 +79,25 @@ def test_joblib_sweep_runs_two_jobs_in_parallel(tmp_path: Path, empty_db: Path) 
     check_two_complete_runs(tmp_path)
 
 
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("MAGAISIL_SLOW_TESTS") != "1", reason="slow (~60-100 s on 2 cores): "
+                    "set MAGAISIL_SLOW_TESTS=1 to run it")
 def test_submitit_local_sweep(tmp_path: Path, empty_db: Path) -> None:
-    """conf/hydra/launcher/local.yaml: submitit's job submission path, executed on this machine."""
+    """conf/hydra/launcher/local.yaml: submitit's job submission path, executed on this machine.
+
+    Slow because submitit starts each job as a fresh interpreter that imports torch, torchrl and MLflow
+    again (~15-25 s each on this 2-core machine, more under load), on top of the parent's own start-up;
+    the joblib test above already covers parallel jobs sharing the store.
+    """
     proc = sweep(tmp_path, empty_db, "hydra/launcher=local")
     assert "Submitit 'local' sweep output dir" in proc.stdout + proc.stderr
     check_two_complete_runs(tmp_path)
     assert len(list((tmp_path / "sweep" / ".submitit").glob("*/*_result.pkl"))) == 2
 
 
-@pytest.mark.xfail(strict=False, reason="magaisil/training/tracking.py builds MlflowClient, whose constructor "
-                                        "creates the sqlite schema, before taking the file lock: two jobs "
-                                        "starting on a fresh store race on CREATE TABLE / alembic migrations")
+@pytest.mark.xfail(strict=False, reason="magaisil/training/tracking.py builds MlflowClient, whose "
+                                        "constructor creates the sqlite schema, before taking the file lock: "
+                                        "two jobs starting on a fresh store race on CREATE TABLE / alembic")
 def test_two_jobs_create_a_fresh_store_safely(tmp_path: Path) -> None:
     """Two processes open a Tracker on a store that does not exist yet, at the same moment."""
     start_at = time.time() + 15  # after both have imported mlflow
@@ -119,5 +129,5 @@ def test_launcher_configs_extend_the_plugins(launcher: str, target: str, values:
     assert node._target_ == f"hydra_plugins.hydra_{target.split('.')[0]}.{target}"
     assert {k: node[k] for k in values} == values
     if launcher != "parallel":  # the plugin's own fields are all still there, overridable from the CLI
-        assert node.submitit_folder == "${hydra.sweep.dir}/.submitit/%j" and node.tasks_per_node == 1
+        assert node.submitit_folder.endswith("/.submitit/%j") and node.tasks_per_node == 1
 

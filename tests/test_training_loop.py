@@ -26,7 +26,8 @@ from magaisil.training.checkpoint import CHECKPOINT_NAME, CheckpointError, load_
 
 TINY = ["num_envs=4", "rollout_steps=16", "checkpoint_every=2", "torch_threads=1", "progress=false",
         "task.goal=[40.0,0.0]", "trainer.beta=0.001", "algo.pool_capacity=40",
-        "algo.discriminator.batch_size=64", "algo.bc_batch_size=64", "plot_every=0"]
+        "algo.discriminator.batch_size=64", "algo.bc_batch_size=64", "algo.bc_warmstart_steps=10",
+        "algo.bc_on_swap_steps=5", "plot_every=0"]
 EPISODE_METRICS = ("eval_return.leader_0", "eval_return.follower_0", "episode.length", "episode.success",
                    "episode.end_reason")
 BUDGET = 16  # episodes: 4 batches of 4 envs x 16 steps with the short goal

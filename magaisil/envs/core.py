@@ -181,7 +181,7 @@ class FormationCore:
         b = position.shape[0]
         flat = position.reshape(-1, 2)
         prox = proximity(flat, self._cast.segs)
-        sonar = self._cast.readings(flat, heading.reshape(-1), prox).view(b, self.n_agents, -1)
+        sonar = self._cast.readings(flat, heading.reshape(-1), prox).reshape(b, self.n_agents, -1)
         rel = position[:, :-1] - position[:, 1:]  # follower i (agent i + 1) to its target, agent i
         g = torch.linalg.vector_norm(rel, dim=-1)
         # a_F = heading minus the bearing from the follower to the leader. The paper writes

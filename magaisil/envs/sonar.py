@@ -102,30 +102,33 @@ def _scalar(x: float, like: torch.Tensor) -> torch.Tensor:
 
 
 class Segments:
-    """A world's segments [S, 2, 2] with their per-segment constants, computed once, not sliced every cast."""
+    """A world's segments [S, 2, 2] with their per-segment constants, computed once, not sliced every cast.
+
+    Vectors are stored component-first ([2, S]: x row, y row) so that every per-component op in a cast
+    reads contiguous memory: at large batches that lets the elementwise kernels vectorise.
+    """
 
     def __init__(self, segments: torch.Tensor) -> None:
         self.segments = segments
-        self.start = segments[:, 0].contiguous()  # [S, 2]
-        self.edge = (segments[:, 1] - segments[:, 0]).contiguous()  # [S, 2]
+        edge = segments[:, 1] - segments[:, 0]
+        length = edge.norm(dim=-1).clamp(min=1e-12)
+        self.start = segments[:, 0].T.contiguous()  # [2, S]
+        self.edge = edge.T.contiguous()  # [2, S]
         self.neg_edge = -self.edge
-        length = self.edge.norm(dim=-1).clamp(min=1e-12)
         self.inv_len2 = 1.0 / (length * length)  # [S]
-        # (w[..., None] * frame).sum(-2) = (w . e, (w x e) / |e|): projection and signed line distance.
-        normal = torch.stack([self.edge[:, 1], -self.edge[:, 0]], dim=-1) / length[:, None]
-        self.frame = torch.stack([self.edge, normal], dim=-1)  # [S, 2, 2]
-        self.direction = torch.atan2(self.edge[:, 1], self.edge[:, 0])  # [S], world angle of each segment
+        self.normal = torch.stack([edge[:, 1], -edge[:, 0]]) / length  # [2, S], unit, to the right of e
+        self.direction = torch.atan2(edge[:, 1], edge[:, 0])  # [S], world angle of each segment
         self.zero, self.neg_one = _scalar(0.0, segments), _scalar(-1.0, segments)
 
     def __len__(self) -> int:
-        return int(self.start.shape[0])
+        return int(self.start.shape[1])
 
 
 @dataclass
 class Proximity:
     """N AUVs against S segments in the world frame: what the sonar and the hull check share."""
 
-    w: torch.Tensor  # [N, S, 2] from the AUV to the segment's start
+    w: torch.Tensor  # [2, N, S] from the AUV to the segment's start, component-first
     proj: torch.Tensor  # [N, S] (w . e) / |e|^2; the foot of the AUV on the segment's line is at -proj
     line: torch.Tensor  # [N, S] signed distance from the AUV to the segment's line, (w x e) / |e|
     distance: torch.Tensor  # [N, S] distance from the AUV to the segment (its closest point)
@@ -133,38 +136,38 @@ class Proximity:
 
 def proximity(position: torch.Tensor, segs: Segments) -> Proximity:
     """AUV-segment geometry for positions [N, 2]; rotation-free, so the same for every heading."""
-    w = segs.start - position[:, None, :]
-    dots = (w[..., None] * segs.frame).sum(-2)  # [N, S, 2]; cheaper than a broadcast matmul at small N
-    proj = dots[..., 0] * segs.inv_len2
-    closest = torch.addcmul(w, proj.clamp(segs.neg_one, segs.zero)[..., None], segs.neg_edge)
-    return Proximity(w, proj, dots[..., 1], torch.linalg.vector_norm(closest, dim=-1))
+    w = segs.start[:, None, :] - position.T[:, :, None]  # [2, N, S]
+    wx, wy = w
+    proj = torch.addcmul(wx * segs.edge[0], wy, segs.edge[1]) * segs.inv_len2
+    line = torch.addcmul(wx * segs.normal[0], wy, segs.normal[1])
+    closest = torch.addcmul(w, proj.clamp(segs.neg_one, segs.zero), segs.neg_edge[:, None, :])
+    return Proximity(w, proj, line, torch.linalg.vector_norm(closest, dim=0))
 
 
 class SectorCaster:
     """:func:`cast_sectors` bound to one world and one sonar, with every constant tensor made once.
 
-    ``prune_above``: past this many (AUV, segment) pairs only the pairs within range are processed
-    (a ``nonzero`` and a scatter, worth it for big batches or worlds); below it every pair is, with no
-    data-dependent shapes, which costs far fewer ops. Both give the same readings, except that a segment
-    lying within float rounding of ``max_range`` may read ``max_range`` minus a rounding error densely.
+    ``prune_above``: past this many (AUV, segment) pairs on the CPU, only the pairs within range are
+    processed (a ``nonzero``, gathers and a scatter, which pay off once the pairs outnumber the ops);
+    below it, and always on accelerators (where ``nonzero`` would synchronise), every pair is, with no
+    data-dependent shapes. Both give the same readings, except that a segment lying within float rounding
+    of ``max_range`` may read ``max_range`` less a rounding error on the dense path.
     """
 
-    def __init__(
-        self, segments: torch.Tensor | Segments, spec: SonarSpec, prune_above: int = 1 << 16
-    ) -> None:
+    def __init__(self, segments: torch.Tensor | Segments, spec: SonarSpec, prune_above: int = 512) -> None:
         self.segs = segments if isinstance(segments, Segments) else Segments(segments)
-        self.spec, self.prune_above = spec, prune_above
+        self.spec = spec
         like = self.segs.start
+        self.prune_above = prune_above if like.device.type == "cpu" else math.inf
         f0, f1 = spec.fov
         per_sector = spec.beams // spec.sectors
-        sectors = torch.arange(spec.sectors, device=like.device, dtype=like.dtype)
-        self.first = sectors * per_sector  # [sectors], index of each sector's first beam
+        sectors = torch.arange(spec.sectors, device=like.device, dtype=like.dtype)[:, None, None]
+        self.first = sectors * per_sector  # [sectors, 1, 1], index of each sector's first beam
         self.last = self.first + (per_sector - 1)
         self.centre = _scalar((f0 + f1) / 2 - math.pi, like)  # the detection bisector, minus pi
         self.inv_step, self.neg_step = _scalar(1.0 / spec.beam_step, like), _scalar(-spec.beam_step, like)
         self.half, self.neg_half = _scalar(0.5, like), _scalar(-0.5, like)
         self.half_inv_step = _scalar(0.5 / spec.beam_step, like)
-        self.centre_index = _scalar((spec.beams - 1) / 2, like)  # beam index of the bisector
         self.centre_index_pi = _scalar((spec.beams - 1) / 2 - math.pi / spec.beam_step, like)
         self.pi, self.two_pi = _scalar(math.pi, like), _scalar(_TWO_PI, like)
         self.max_range, self.zero = _scalar(spec.max_range, like), self.segs.zero
@@ -172,31 +175,32 @@ class SectorCaster:
 
     def _distances(self, w: torch.Tensor, edge: torch.Tensor, neg_edge: torch.Tensor, proj: torch.Tensor,
                    line: torch.Tensor, centre: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
-        """Each pair's closest-beam distance per sector, [..., sectors]; the pair's leading dims broadcast.
+        """Each pair's closest-beam distance per sector, [sectors, *pairs]; the pairs' dims broadcast.
 
-        ``centre``: world angle of each AUV's detection bisector minus pi; ``psi``: the segment's direction
-        minus the AUV's heading and ``fov[0]``, so that ``psi - k * step`` is its angle to beam k.
+        ``w``, ``edge``, ``neg_edge`` are component-first [2, *pairs]. ``centre``: world angle of each AUV's
+        detection bisector minus pi; ``psi``: the segment's direction minus the AUV's heading and
+        ``fov[0]``, so that ``psi - k * step`` is its angle to beam k.
         """
         end = w + edge
-        foot = torch.addcmul(w, proj[..., None], neg_edge)
-        vec = torch.stack([w, end, foot], dim=-2)  # [..., 3, 2]
-        ang = torch.atan2(vec[..., 1], vec[..., 0])  # [..., 3]: world angles of start, end and foot
-        start = ang[..., 0]
-        rel = torch.remainder(ang[..., 1:] - start[..., None] + self.pi, self.two_pi) - self.pi
-        sweep, to_foot = rel[..., 0], rel[..., 1]  # the angles from the start to the end and to the foot
+        foot = torch.addcmul(w, proj, neg_edge)
+        vec = torch.stack([w, end, foot], dim=1)  # [2, 3, *pairs]
+        ang = torch.atan2(vec[1], vec[0])  # [3, *pairs]: world angles of start, end and foot
+        start = ang[0]
+        rel = torch.remainder(ang[1:] - start + self.pi, self.two_pi) - self.pi
+        sweep, to_foot = rel  # the angles from the start to the end and to the foot, each < pi
         # The bisector of the segment's angular interval, taken in the 2 pi branch nearest the detection
         # range's bisector: the only branch that can overlap the range, whose half-width is below pi / 2.
         # (The wrap's "+ pi" sits in ``centre`` and its "- pi" in ``centre_index_pi``.)
         mid = torch.remainder(torch.addcmul(start, sweep, self.half) - centre, self.two_pi)
         mid = torch.addcmul(self.centre_index_pi, mid, self.inv_step)  # in beam-index units from here on
         half = sweep.abs() * self.half_inv_step
-        k_lo = torch.ceil(mid - half)[..., None].clamp(min=self.first)  # [..., sectors]
-        k_hi = torch.floor(mid + half)[..., None].clamp(max=self.last)
+        k_lo = torch.ceil(mid - half).clamp(min=self.first)  # [sectors, *pairs]
+        k_hi = torch.floor(mid + half).clamp(max=self.last)
         k_foot = torch.round(torch.addcmul(mid, torch.addcmul(to_foot, sweep, self.neg_half), self.inv_step))
-        k_best = torch.clamp(k_foot[..., None], k_lo, k_hi)
+        k_best = torch.clamp(k_foot, k_lo, k_hi)
         # The beam is chosen by angle; its distance comes from the ray-line intersection p / sin(psi - theta),
         # well conditioned at grazing incidence, where p / cos(phi - phi_n) would not be in float32.
-        dist = line[..., None] / torch.sin(torch.addcmul(psi[..., None], k_best, self.neg_step))
+        dist = line / torch.sin(torch.addcmul(psi, k_best, self.neg_step))
         return torch.where((k_lo <= k_hi) & (dist >= self.zero), dist, self.max_range)
 
     def readings(
@@ -207,17 +211,18 @@ class SectorCaster:
             prox = proximity(position, self.segs)
         centre = heading + self.centre  # [N]
         n, s = prox.proj.shape
+        segs = self.segs
         if n * s <= self.prune_above:
-            dist = self._distances(prox.w, self.segs.edge, self.segs.neg_edge, prox.proj, prox.line,
-                                   centre[:, None], self.direction_from_f0 - heading[:, None])
-            return dist.amin(dim=1).clamp(max=self.max_range)
+            dist = self._distances(prox.w, segs.edge[:, None, :], segs.neg_edge[:, None, :], prox.proj,
+                                   prox.line, centre[:, None], self.direction_from_f0 - heading[:, None])
+            return dist.amin(dim=-1).clamp(max=self.max_range).T  # [sectors, N, S] -> [N, sectors]
         auv, seg = (prox.distance < self.max_range).nonzero(as_tuple=True)
-        segs, sectors = self.segs, self.spec.sectors
-        dist = self._distances(prox.w[auv, seg], segs.edge[seg], segs.neg_edge[seg], prox.proj[auv, seg],
+        dist = self._distances(prox.w[:, auv, seg], segs.edge[:, seg], segs.neg_edge[:, seg], prox.proj[auv, seg],
                                prox.line[auv, seg], centre[auv], self.direction_from_f0[seg] - heading[auv])
-        out = torch.full((n, sectors), self.spec.max_range, device=dist.device, dtype=dist.dtype)
-        index = auv[:, None].expand(-1, sectors)
-        return out.scatter_reduce_(0, index, dist.clamp(max=self.max_range), reduce="amin")
+        sectors = self.spec.sectors
+        out = torch.full((sectors, n), self.spec.max_range, device=dist.device, dtype=dist.dtype)
+        index = auv.expand(sectors, -1)
+        return out.scatter_reduce_(1, index, dist.clamp(max=self.max_range), reduce="amin").T
 
     def __call__(self, position: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
         """Readings [..., sectors] for position [..., 2] and heading [...]."""
