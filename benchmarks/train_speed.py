@@ -64,6 +64,7 @@ def counted(owner: Any, name: str, counts: dict[str, int], key: str) -> None:
 def run(episodes: int, overrides: list[str], profile: int) -> None:
     import torch
 
+    from magaisil.algorithms.base import Algorithm
     from magaisil.train import CONF_DIR
     from magaisil.training.loop import Trainer
     from magaisil.training.tracking import Tracker
@@ -85,6 +86,8 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
     Tracker.log_metrics = log_and_sum  # type: ignore[method-assign]
     timed(Trainer, "checkpoint", totals, "checkpoint")
     timed(Trainer, "_finish", totals, "finish")
+    timed(Tracker, "__init__", totals, "mlflow_open")
+    timed(Algorithm, "warm_start", totals, "warm_start")
 
     load_before, cwd = os.getloadavg(), Path.cwd()
     with tempfile.TemporaryDirectory(prefix="magaisil-bench-") as tmp:
@@ -97,6 +100,7 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
         trainer = Trainer(cfg)
         setup_s = time.perf_counter() - t0
         counted(trainer.algorithm.disc_optimizer, "step", counts, "disc_steps")
+        counted(trainer.algorithm.bc_optimizer, "step", counts, "bc_steps")  # after the warm start
         profiler = cProfile.Profile() if profile else None
         t1 = time.perf_counter()
         if profiler:
@@ -132,7 +136,9 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
           f"on {os.cpu_count()} CPUs")
     print(f"  status {result['status']}: {eps} episodes, {batches} batches, {frames} frames "
           f"(mean episode length {frames / max(eps, 1):.1f} incl. steps cut by checkpoint resets)")
-    print(f"  wall time: training loop {run_s:.1f} s + setup {setup_s:.1f} s = {run_s + setup_s:.1f} s")
+    print(f"  wall time: training loop {run_s:.1f} s + setup {setup_s:.1f} s = {run_s + setup_s:.1f} s; "
+          f"setup: MLflow store {totals['mlflow_open']:.1f} s, BC warm start {totals['warm_start']:.1f} s "
+          f"({cfg.algo.bc_warmstart_steps} steps)")
     collect_sps = frames / max(phase_sums["collect"], 1e-9)
     print(f"  throughput: {frames / run_s:.0f} env steps/s overall, {collect_sps:.0f} env steps/s in "
           f"collection, {eps / run_s * 60:.0f} episodes/min")
@@ -144,6 +150,9 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
     print(f"  PPO: {ppo_mb} minibatch steps, {1000 * phase_sums['ppo'] / max(ppo_mb, 1):.1f} ms each "
           f"(~{frames / max(ppo_mb / 9, 1):.0f} frames per minibatch)")
     print(f"  discriminator: {disc} steps, {1000 * phase_sums['discriminator'] / max(disc, 1):.1f} ms each")
+    swaps = len(getattr(trainer.algorithm, "swaps", []))
+    print(f"  judge + pool: {swaps} pool swaps, each followed by {cfg.algo.bc_on_swap_steps} BC steps: "
+          f"{counts['bc_steps']} BC steps in all")
     n_ckpt = batches // cfg.checkpoint_every + (batches % cfg.checkpoint_every > 0)
     print(f"  checkpoints: {n_ckpt} x {1000 * checkpoint_only / max(n_ckpt, 1):.0f} ms")
     print(f"  peak RSS: {peak_mb:.0f} MB")

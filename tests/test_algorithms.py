@@ -206,7 +206,7 @@ def demo_cross_entropy(algo: Algorithm, n: int = 2048) -> dict[str, float]:
 def test_bc_lowers_cross_entropy_on_the_demonstrations() -> None:
     algo, _ = make_algo("bc")
     before = demo_cross_entropy(algo)
-    metrics = algo.update_policy(None, 5.0)  # type: ignore[arg-type]  # BC reads no rollout
+    metrics = algo.update_policy(None, 3.0)  # type: ignore[arg-type]  # BC reads no rollout
     after = demo_cross_entropy(algo)
     assert set(metrics) == {"bc/loss_leader", "bc/loss_follower"}
     for g in algo.groups:

@@ -206,6 +206,24 @@ def test_end_reasons_per_env_in_one_batch() -> None:
     assert out.truncated.tolist() == [False, False, False]
 
 
+def test_a_big_batch_steps_each_env_as_a_single_one_would() -> None:
+    # 300 envs x 2 AUVs x 11 segments take the caster's pruned path; one env its dense path.
+    big, one = make_core(num_envs=300), make_core()
+    gen = torch.Generator().manual_seed(0)
+    for _ in range(30):
+        action = torch.randint(5, (300, 2), generator=gen)
+        out = big.step(action)
+        big.reset(out.done)
+    for b in (0, 123, 299):
+        one.position, one.heading = big.position[b:b + 1].clone(), big.heading[b:b + 1].clone()
+        one.yaw_rate, one.steps = big.yaw_rate[b:b + 1].clone(), big.steps[b:b + 1].clone()
+        action = torch.randint(5, (300, 2), generator=gen)
+        single, batched = one.step(action[b:b + 1]), big.step(action)
+        assert torch.allclose(single.leader_obs[0], batched.leader_obs[b], atol=1e-4)
+        assert torch.allclose(single.follower_obs[0], batched.follower_obs[b], atol=1e-4)
+        assert single.end_reason[0] == batched.end_reason[b]
+
+
 # --- rewards ------------------------------------------------------------------------------------------
 def paper_rewards(d_l: float, d_f: float, g: float, a: float) -> tuple[float, float]:
     """r_L and r_F of the paper's Evaluation Metrics, written out."""

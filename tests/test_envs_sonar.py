@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from magaisil.envs.geometry import BUILTIN_TASKS, load_task
-from magaisil.envs.sonar import CASTERS, SonarSpec, cast_beams, cast_sectors
+from magaisil.envs.sonar import CASTERS, SectorCaster, SonarSpec, cast_beams, cast_sectors
 
 SPEC = SonarSpec((math.radians(-60), math.radians(60)), sectors=6, beams=600, max_range=33.0)
 STEP_DEG = 120 / 599  # beam k points at -60 + k * 120/599 deg; sector i holds beams 100 i .. 100 i + 99
@@ -122,6 +122,26 @@ def test_sector_caster_matches_600_beam_reference(task_name: str) -> None:
     assert fast.shape == reference.shape == (2000, 6)
     assert (fast - reference).abs().max().item() < 0.01
     assert (reference < 33).float().mean() > 0.5  # the poses do see walls, the check is not vacuous
+
+
+@pytest.mark.parametrize("task_name", BUILTIN_TASKS)
+def test_pruned_and_dense_paths_agree(task_name: str) -> None:
+    # Big batches process only the (AUV, segment) pairs within range; small ones all pairs.
+    segments = torch.tensor(load_task(task_name).segments, dtype=torch.float32)
+    position, heading = random_poses(task_name, 3000, seed=7)
+    dense = SectorCaster(segments, SPEC, prune_above=10**9)(position, heading)
+    pruned = SectorCaster(segments, SPEC, prune_above=0)(position, heading)
+    assert torch.equal(dense, pruned)
+    assert torch.equal(cast_sectors(position, heading, segments, SPEC), pruned)  # 3000 x S pairs: pruned
+
+
+@pytest.mark.parametrize("caster", CASTERS)
+def test_degenerate_poses_give_finite_readings(caster: str) -> None:
+    # On a wall's line (its end point, its middle, and its extension), facing along it or across it.
+    for position in [(-100.0, 15.0), (0.0, 15.0), (120.0, 15.0), (0.0, -15.0)]:
+        for heading in (0.0, math.pi / 2, math.pi, -math.pi / 3):
+            readings = cast(caster, PIPE, position, heading)
+            assert all(0.0 <= r <= 33.0 for r in readings), (position, heading, readings)
 
 
 def test_batched_leading_dims_are_kept() -> None:

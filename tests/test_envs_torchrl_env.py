@@ -48,6 +48,8 @@ def test_keys_and_shapes() -> None:
     r_l = 1 - abs(15 / math.sin(math.pi / 3) - 17.3) / 8.65
     assert nxt["leader", "eval_reward"][0, 0, 0].item() == pytest.approx(r_l, abs=1e-5)
     assert not nxt["done"].any()
+    # Policy inputs are contiguous: a strided one may take another GEMM path and differ in the last bit.
+    assert nxt["leader", "observation"].is_contiguous() and nxt["follower", "observation"].is_contiguous()
 
 
 def test_done_flags_and_end_reason_through_the_env() -> None:

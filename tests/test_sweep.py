@@ -11,7 +11,6 @@ import shutil
 import subprocess
 import sys
 import textwrap
-import time
 from pathlib import Path
 
 import pytest
@@ -32,12 +31,20 @@ def env() -> dict[str, str]:
     return {**os.environ, "PYTHONPATH": str(REPO)}
 
 
+def initialised_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An empty MLflow sqlite store with its schema, made once per test session (creating the schema takes
+    ~10 s) in the session's temporary root; tests copy it."""
+    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
+    if not path.exists():
+        tmp = path.with_name(f"mlflow-template-{os.getpid()}.db")
+        MlflowClient(f"sqlite:///{tmp}").search_experiments()
+        os.replace(tmp, path)
+    return path
+
+
 @pytest.fixture(scope="module")
 def empty_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An initialised MLflow sqlite store (creating its schema takes ~10 s); each sweep gets a copy."""
-    path = tmp_path_factory.mktemp("mlflow") / "mlflow.db"
-    MlflowClient(f"sqlite:///{path}").search_experiments()
-    return path
+    return initialised_store(tmp_path_factory)
 
 
 def sweep(tmp: Path, empty_db: Path, *launcher: str) -> subprocess.CompletedProcess:
@@ -95,16 +102,14 @@ def test_submitit_local_sweep(tmp_path: Path, empty_db: Path) -> None:
     assert len(list((tmp_path / "sweep" / ".submitit").glob("*/*_result.pkl"))) == 2
 
 
-@pytest.mark.xfail(strict=False, reason="magaisil/training/tracking.py builds MlflowClient, whose "
-                                        "constructor creates the sqlite schema, before taking the file lock: "
-                                        "two jobs starting on a fresh store race on CREATE TABLE / alembic")
 def test_two_jobs_create_a_fresh_store_safely(tmp_path: Path) -> None:
     """Two processes open a Tracker on a store that does not exist yet, at the same moment."""
-    start_at = time.time() + 15  # after both have imported mlflow
     script = textwrap.dedent(f"""
-        import sys, time
+        import pathlib, sys, time
         from magaisil.training.tracking import Tracker
-        time.sleep(max(0.0, {start_at} - time.time()))
+        pathlib.Path("{tmp_path}/ready" + sys.argv[1]).touch()  # both imported mlflow: start together
+        while len(list(pathlib.Path("{tmp_path}").glob("ready*"))) < 2:
+            time.sleep(0.01)
         Tracker("sqlite:///{tmp_path}/mlflow.db", "race", "job" + sys.argv[1], artifact_root="{tmp_path}/art")
     """)
     procs = [subprocess.Popen([sys.executable, "-c", script, str(i)], cwd=tmp_path, env=env(),

@@ -205,7 +205,9 @@ class FormationCore:
 
     @property
     def leader_obs(self) -> torch.Tensor:
-        return self.sonar_readings[:, :1]
+        # Contiguous, like follower_obs: a strided policy input can take another GEMM path in the policy
+        # than a contiguous one and differ in the last bit, which breaks bit-exact resumes of training.
+        return self.sonar_readings[:, :1].contiguous()
 
     @property
     def follower_obs(self) -> torch.Tensor:

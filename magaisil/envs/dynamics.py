@@ -69,8 +69,8 @@ class NomotoDynamics:
         mid = torch.addcmul(torch.addcmul(heading[..., None], r_k, self._mid_h), t_k, self._mid_c)
         # Each sub-step moves along the chord of its arc: length U h sinc, at the arc's middle heading.
         chord = torch.sinc(turned * self._inv_two_pi)  # torch.sinc is sin(pi x)/(pi x)
-        direction = torch.stack([torch.cos(mid), torch.sin(mid)], dim=-1)  # [..., substeps, 2]
-        move = (chord[..., None] * direction).sum(-2)
+        direction = torch.stack([torch.cos(mid), torch.sin(mid)], dim=-2)  # [..., 2, substeps]
+        move = (chord[..., None, :] * direction).sum(-1)
         position = torch.addcmul(position, move, self._chord)
         if current is not None:
             position = torch.addcmul(position, current, self._dt)

@@ -11,12 +11,15 @@ Two casters compute the same numbers:
   to the segment's line, phi_n the direction of its foot), which grows with ``|phi - phi_n|``. So, per
   segment and sector, the closest beam is the beam nearest to phi_n inside the range of beams that hit the
   segment: O(1) work per (segment, sector) instead of O(beams), and the *same discrete beams* as the
-  reference, so it matches it to float precision (a test checks 1 cm on random poses).
+  reference, so it matches it to float32 rounding (within ~1e-4 m of a float64 cast at grazing incidence,
+  as the reference is; a test checks 1 cm on random poses).
 
-The env's core steps one small batch at a time, where each torch op costs microseconds of dispatch
-whatever its size, so the fast caster is built for few ops: :class:`Segments` holds the per-segment
-constants, :func:`proximity` computes the AUV-to-segment geometry once per step for the sonar *and* the
-hull check, and the angles come from one ``atan2`` in the world frame instead of a rotation per AUV.
+At small batches each torch op costs microseconds of dispatch whatever its size, so the fast caster is
+built for few ops: :class:`Segments` holds the per-segment constants, :func:`proximity` computes the
+AUV-to-segment geometry once per step for the sonar *and* the hull check, the angles come from one
+``atan2`` in the world frame instead of a rotation per AUV, and constants are 0-dim tensors (a Python
+number costs a conversion in every op). At large batches the layout is component-first and free of
+``torch.where`` so that the elementwise kernels vectorise. :class:`SectorCaster` keeps all of it per world.
 
 Beam k points at ``fov[0] + k * (fov[1] - fov[0]) / (beams - 1)``, so the outermost beams lie on the
 detection range's edges: centred in a straight 30 m pipe they hit the walls at 15 / sin(60 deg) = 17.32 m,
@@ -140,8 +143,8 @@ def proximity(position: torch.Tensor, segs: Segments) -> Proximity:
     wx, wy = w
     proj = torch.addcmul(wx * segs.edge[0], wy, segs.edge[1]) * segs.inv_len2
     line = torch.addcmul(wx * segs.normal[0], wy, segs.normal[1])
-    closest = torch.addcmul(w, proj.clamp(segs.neg_one, segs.zero), segs.neg_edge[:, None, :])
-    return Proximity(w, proj, line, torch.linalg.vector_norm(closest, dim=0))
+    cx, cy = torch.addcmul(w, proj.clamp(segs.neg_one, segs.zero), segs.neg_edge[:, None, :])
+    return Proximity(w, proj, line, torch.hypot(cx, cy))  # hypot, not a norm over the outer axis: ~10x faster
 
 
 class SectorCaster:
@@ -154,16 +157,17 @@ class SectorCaster:
     of ``max_range`` may read ``max_range`` less a rounding error on the dense path.
     """
 
-    def __init__(self, segments: torch.Tensor | Segments, spec: SonarSpec, prune_above: int = 512) -> None:
+    def __init__(self, segments: torch.Tensor | Segments, spec: SonarSpec, prune_above: int = 2048) -> None:
         self.segs = segments if isinstance(segments, Segments) else Segments(segments)
         self.spec = spec
         like = self.segs.start
         self.prune_above = prune_above if like.device.type == "cpu" else math.inf
         f0, f1 = spec.fov
         per_sector = spec.beams // spec.sectors
-        sectors = torch.arange(spec.sectors, device=like.device, dtype=like.dtype)[:, None, None]
-        self.first = sectors * per_sector  # [sectors, 1, 1], index of each sector's first beam
-        self.last = self.first + (per_sector - 1)
+        first = torch.arange(spec.sectors, device=like.device, dtype=like.dtype) * per_sector
+        # Each sector's first and last beam index, shaped to broadcast over [N, S] pairs or a list of pairs.
+        self.bounds = {2: (first[:, None, None], first[:, None, None] + (per_sector - 1)),
+                       1: (first[:, None], first[:, None] + (per_sector - 1))}
         self.centre = _scalar((f0 + f1) / 2 - math.pi, like)  # the detection bisector, minus pi
         self.inv_step, self.neg_step = _scalar(1.0 / spec.beam_step, like), _scalar(-spec.beam_step, like)
         self.half, self.neg_half = _scalar(0.5, like), _scalar(-0.5, like)
@@ -171,6 +175,7 @@ class SectorCaster:
         self.centre_index_pi = _scalar((spec.beams - 1) / 2 - math.pi / spec.beam_step, like)
         self.pi, self.two_pi = _scalar(math.pi, like), _scalar(_TWO_PI, like)
         self.max_range, self.zero = _scalar(spec.max_range, like), self.segs.zero
+        self.out_of_range = _scalar(2 * spec.max_range + 1e3, like)  # per beam index outside the interval
         self.direction_from_f0 = self.segs.direction - f0  # [S]
 
     def _distances(self, w: torch.Tensor, edge: torch.Tensor, neg_edge: torch.Tensor, proj: torch.Tensor,
@@ -194,14 +199,19 @@ class SectorCaster:
         mid = torch.remainder(torch.addcmul(start, sweep, self.half) - centre, self.two_pi)
         mid = torch.addcmul(self.centre_index_pi, mid, self.inv_step)  # in beam-index units from here on
         half = sweep.abs() * self.half_inv_step
-        k_lo = torch.ceil(mid - half).clamp(min=self.first)  # [sectors, *pairs]
-        k_hi = torch.floor(mid + half).clamp(max=self.last)
+        first, last = self.bounds[mid.dim()]
+        k_lo = torch.ceil(mid - half).clamp(min=first)  # [sectors, *pairs]
+        k_hi = torch.floor(mid + half).clamp(max=last)
         k_foot = torch.round(torch.addcmul(mid, torch.addcmul(to_foot, sweep, self.neg_half), self.inv_step))
         k_best = torch.clamp(k_foot, k_lo, k_hi)
         # The beam is chosen by angle; its distance comes from the ray-line intersection p / sin(psi - theta),
-        # well conditioned at grazing incidence, where p / cos(phi - phi_n) would not be in float32.
-        dist = line / torch.sin(torch.addcmul(psi, k_best, self.neg_step))
-        return torch.where((k_lo <= k_hi) & (dist >= self.zero), dist, self.max_range)
+        # well conditioned at grazing incidence, where p / cos(phi - phi_n) would not be in float32. A beam
+        # inside the segment's angular interval meets it ahead, so p and the sine share their sign: the
+        # absolute values only guard rounding at degenerate poses (the AUV on the segment's line).
+        dist = line.abs() / torch.sin(torch.addcmul(psi, k_best, self.neg_step)).abs_()
+        # No beam of the sector inside the interval (k_lo > k_hi): push the pair out of range. Arithmetic,
+        # not torch.where, which is ~30x slower per element on the CPU at large batches.
+        return torch.addcmul(dist, (k_lo - k_hi).clamp_(min=self.zero), self.out_of_range)
 
     def readings(
         self, position: torch.Tensor, heading: torch.Tensor, prox: Proximity | None = None
@@ -215,14 +225,16 @@ class SectorCaster:
         if n * s <= self.prune_above:
             dist = self._distances(prox.w, segs.edge[:, None, :], segs.neg_edge[:, None, :], prox.proj,
                                    prox.line, centre[:, None], self.direction_from_f0 - heading[:, None])
-            return dist.amin(dim=-1).clamp(max=self.max_range).T  # [sectors, N, S] -> [N, sectors]
+            # fmin: a NaN (0 / 0 at a degenerate pose) reads max_range instead of poisoning the observation.
+            return torch.fmin(dist.amin(dim=-1), self.max_range).T  # [sectors, N, S] -> [N, sectors]
         auv, seg = (prox.distance < self.max_range).nonzero(as_tuple=True)
-        dist = self._distances(prox.w[:, auv, seg], segs.edge[:, seg], segs.neg_edge[:, seg], prox.proj[auv, seg],
-                               prox.line[auv, seg], centre[auv], self.direction_from_f0[seg] - heading[auv])
+        dist = self._distances(prox.w[:, auv, seg], segs.edge[:, seg], segs.neg_edge[:, seg],
+                               prox.proj[auv, seg], prox.line[auv, seg], centre[auv],
+                               self.direction_from_f0[seg] - heading[auv])
         sectors = self.spec.sectors
         out = torch.full((sectors, n), self.spec.max_range, device=dist.device, dtype=dist.dtype)
         index = auv.expand(sectors, -1)
-        return out.scatter_reduce_(1, index, dist.clamp(max=self.max_range), reduce="amin").T
+        return out.scatter_reduce_(1, index, torch.fmin(dist, self.max_range), reduce="amin").T
 
     def __call__(self, position: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
         """Readings [..., sectors] for position [..., 2] and heading [...]."""

@@ -45,9 +45,9 @@ class Tracker:
             db.parent.mkdir(parents=True, exist_ok=True)
             tracking_uri = f"sqlite:///{db}"
         self._lock_path = (db.parent / (db.name + ".lock")) if db else None
-        self.client = MlflowClient(tracking_uri=tracking_uri)
         self.tracking_uri = tracking_uri
-        with self._locked():
+        with self._locked():  # the client's constructor creates the schema of a fresh store: one job at a time
+            self.client = MlflowClient(tracking_uri=tracking_uri)
             exp = self.client.get_experiment_by_name(experiment)
             if exp is None:
                 location = Path(artifact_root).resolve() / experiment
