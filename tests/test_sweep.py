@@ -103,7 +103,9 @@ def test_submitit_local_sweep(tmp_path: Path, empty_db: Path) -> None:
 
 
 def test_two_jobs_create_a_fresh_store_safely(tmp_path: Path) -> None:
-    """Two processes open a Tracker on a store that does not exist yet, at the same moment."""
+    """Two processes open a Tracker on a store that does not exist yet, at the same moment: the schema is
+    created under the store's file lock (MlflowClient's constructor creates it), so neither sees a
+    half-made one ("table ... already exists", "duplicate column name")."""
     script = textwrap.dedent(f"""
         import pathlib, sys, time
         from magaisil.training.tracking import Tracker

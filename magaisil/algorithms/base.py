@@ -37,31 +37,62 @@ class Algorithm:
         self.obs_dim = {g: env.observation_spec[g, "observation"].shape[-1] for g in self.groups}
         self.n_actions = env.n_actions
         hidden, share = list(cfg.model.hidden), cfg.model.share_followers
-        self.normalizers = nn.ModuleDict({g: ObservationNormalizer(self.obs_dim[g]).to(device) for g in self.groups})
+        self.normalizers = nn.ModuleDict(
+            {g: ObservationNormalizer(self.obs_dim[g]).to(device) for g in self.groups}
+        )
         for g in self.groups:
             self.normalizers[g].fit(store.data(g).get("observation").to(device))
-        self.actors = nn.ModuleDict({
-            g: make_actor(g, self.obs_dim[g], self.n_agents[g], self.n_actions, self.normalizers[g], hidden,
-                          share, env.full_action_spec[g, "action"], device)
-            for g in self.groups
-        })
-        self.critics = nn.ModuleDict({
-            g: make_critic(g, self.obs_dim[g], self.n_agents[g], self.normalizers[g], hidden, share, device)
-            for g in self.groups
-        })
+        self.actors = nn.ModuleDict(
+            {
+                g: make_actor(
+                    g,
+                    self.obs_dim[g],
+                    self.n_agents[g],
+                    self.n_actions,
+                    self.normalizers[g],
+                    hidden,
+                    share,
+                    env.full_action_spec[g, "action"],
+                    device,
+                )
+                for g in self.groups
+            }
+        )
+        self.critics = nn.ModuleDict(
+            {
+                g: make_critic(
+                    g, self.obs_dim[g], self.n_agents[g], self.normalizers[g], hidden, share, device
+                )
+                for g in self.groups
+            }
+        )
         self.policy = make_policy(dict(self.actors))
         ppo = self.algo.ppo
         self.ppo_losses: dict[str, ClipPPOLoss] = {}
         for g in self.groups:
-            loss = ClipPPOLoss(self.actors[g], self.critics[g], clip_epsilon=ppo.clip_epsilon,
-                               entropy_coeff=ppo.entropy_coeff, critic_coeff=ppo.critic_coeff,
-                               normalize_advantage=ppo.normalize_advantage)
-            loss.set_keys(reward=(g, "reward"), action=(g, "action"), sample_log_prob=(g, "action_log_prob"),
-                          value=(g, "state_value"), advantage=(g, "advantage"), value_target=(g, "value_target"),
-                          done=(g, "done"), terminated=(g, "terminated"))
+            loss = ClipPPOLoss(
+                self.actors[g],
+                self.critics[g],
+                clip_epsilon=ppo.clip_epsilon,
+                entropy_coeff=ppo.entropy_coeff,
+                critic_coeff=ppo.critic_coeff,
+                normalize_advantage=ppo.normalize_advantage,
+            )
+            loss.set_keys(
+                reward=(g, "reward"),
+                action=(g, "action"),
+                sample_log_prob=(g, "action_log_prob"),
+                value=(g, "state_value"),
+                advantage=(g, "advantage"),
+                value_target=(g, "value_target"),
+                done=(g, "done"),
+                terminated=(g, "terminated"),
+            )
             loss.make_value_estimator(ValueEstimators.GAE, gamma=ppo.gamma, lmbda=ppo.lmbda)
             self.ppo_losses[g] = loss
-        params = [p for g in self.groups for p in (*self.actors[g].parameters(), *self.critics[g].parameters())]
+        params = [
+            p for g in self.groups for p in (*self.actors[g].parameters(), *self.critics[g].parameters())
+        ]
         self.policy_optimizer = torch.optim.Adam(list(dict.fromkeys(params)), lr=ppo.lr)
         actor_params = [p for g in self.groups for p in self.actors[g].parameters()]
         self.bc_optimizer = torch.optim.Adam(list(dict.fromkeys(actor_params)), lr=self.algo.bc_lr)
@@ -93,8 +124,15 @@ class Algorithm:
             for g in self.groups:
                 demo = self.store.sample(g, self.algo.bc_batch_size, self.sample_generator).to(self.device)
                 n = self.n_agents[g]
-                td = TensorDict({g: TensorDict({"observation": demo.get("observation")[:, None].expand(-1, n, -1)},
-                                               batch_size=[len(demo), n])}, batch_size=[len(demo)])
+                td = TensorDict(
+                    {
+                        g: TensorDict(
+                            {"observation": demo.get("observation")[:, None].expand(-1, n, -1)},
+                            batch_size=[len(demo), n],
+                        )
+                    },
+                    batch_size=[len(demo)],
+                )
                 target = demo.get("action")[:, None].expand(-1, n)
                 g_loss = -self.actors[g].get_dist(td).log_prob(target).mean()
                 loss = loss + g_loss
@@ -121,8 +159,9 @@ class Algorithm:
         with torch.no_grad():
             for g in self.groups:
                 loss = self.ppo_losses[g]
-                loss.value_estimator(batch, params=loss.critic_network_params,
-                                     target_params=loss.target_critic_network_params)
+                loss.value_estimator(
+                    batch, params=loss.critic_network_params, target_params=loss.target_critic_network_params
+                )
         flat = batch.reshape(-1)
         n_mb = max(1, round(episodes_worth))
         sums: dict[str, float] = {}

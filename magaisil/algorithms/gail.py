@@ -32,16 +32,21 @@ class MAGAIL(Algorithm):
     def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
         super().__init__(cfg, env, store, device)
         d = self.algo.discriminator
-        self.discriminators = nn.ModuleDict({
-            g: NormalizedDiscriminator(
-                self.normalizers[g],
-                make_discriminator(self.obs_dim[g], self.n_actions, tuple(d.hidden), spectral_norm=d.spectral_norm),
-            ).to(device)
-            for g in self.groups
-        })
+        self.discriminators = nn.ModuleDict(
+            {
+                g: NormalizedDiscriminator(
+                    self.normalizers[g],
+                    make_discriminator(
+                        self.obs_dim[g], self.n_actions, tuple(d.hidden), spectral_norm=d.spectral_norm
+                    ),
+                ).to(device)
+                for g in self.groups
+            }
+        )
         self.gail_losses = {
-            g: GAILDiscriminatorLoss(self.discriminators[g], group=g, n_actions=self.n_actions,
-                                     gradient_penalty=d.gradient_penalty)
+            g: GAILDiscriminatorLoss(
+                self.discriminators[g], group=g, n_actions=self.n_actions, gradient_penalty=d.gradient_penalty
+            )
             for g in self.groups
         }
         params = [p for disc in self.discriminators.values() for p in disc.body.parameters()]
@@ -51,18 +56,30 @@ class MAGAIL(Algorithm):
         d = self.algo.discriminator
         steps = max(1, round(d.updates_per_episode * episodes_worth)) if d.updates_per_episode else 0
         sums: dict[str, float] = {}
-        flat = {g: (batch.get((g, "observation")).reshape(-1, self.obs_dim[g]), batch.get((g, "action")).reshape(-1))
-                for g in self.groups}
+        flat = {
+            g: (
+                batch.get((g, "observation")).reshape(-1, self.obs_dim[g]),
+                batch.get((g, "action")).reshape(-1),
+            )
+            for g in self.groups
+        }
         for _ in range(steps):
             loss = torch.zeros((), device=self.device)
             for g in self.groups:
                 obs, act = flat[g]
-                idx = torch.randint(obs.shape[0], (d.batch_size,), generator=self.sample_generator).to(obs.device)
+                idx = torch.randint(obs.shape[0], (d.batch_size,), generator=self.sample_generator).to(
+                    obs.device
+                )
                 expert = self.store.sample(g, d.batch_size, self.sample_generator).to(self.device)
-                td = TensorDict({
-                    "agent": {g: {"observation": obs[idx], "action": act[idx]}},
-                    "expert": {g: {"observation": expert.get("observation"), "action": expert.get("action")}},
-                }, batch_size=[d.batch_size])
+                td = TensorDict(
+                    {
+                        "agent": {g: {"observation": obs[idx], "action": act[idx]}},
+                        "expert": {
+                            g: {"observation": expert.get("observation"), "action": expert.get("action")}
+                        },
+                    },
+                    batch_size=[d.batch_size],
+                )
                 out = self.gail_losses[g](td)
                 loss = loss + out["loss_discriminator"] + out["loss_gradient_penalty"]
                 for k in ("loss_discriminator", "accuracy_expert", "accuracy_agent", "d_expert", "d_agent"):
@@ -78,8 +95,10 @@ class MAGAIL(Algorithm):
             batch.set(("next", g, "reward"), reward)
 
     def state_dict(self) -> dict[str, Any]:
-        return super().state_dict() | {"discriminators": self.discriminators.state_dict(),
-                                       "disc_optimizer": self.disc_optimizer.state_dict()}
+        return super().state_dict() | {
+            "discriminators": self.discriminators.state_dict(),
+            "disc_optimizer": self.disc_optimizer.state_dict(),
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
@@ -196,7 +215,11 @@ class MAGAISIL(MAGAIL):
         if self.judge is not None and state["judge"] is not None:
             self.judge.load_state_dict(state["judge"])
         self.pending = dict(state["pending"])
-        self.next_offer_id, self.accepted, self.decided = state["next_offer_id"], state["accepted"], state["decided"]
+        self.next_offer_id, self.accepted, self.decided = (
+            state["next_offer_id"],
+            state["accepted"],
+            state["decided"],
+        )
         self.swaps = [SwapEvent(**s) for s in state["swaps"]]
 
 
@@ -229,7 +252,7 @@ class GASIL(MAGAIL):
                 tid = trajectory_id(OWN_EPISODE_OFFSET + ep.episode, agent_index)
                 top.append((traj.eval_return, tid, agent_trajectory_td(traj, tid)))
                 top.sort(key=lambda e: -e[0])
-                del top[self.algo.top_k:]
+                del top[self.algo.top_k :]
                 changed.add(traj.group)
         for g in changed:
             self.store.replace(g, torch.cat([e[2] for e in self.top[g]]), {e[1]: e[0] for e in self.top[g]})
@@ -240,11 +263,15 @@ class GASIL(MAGAIL):
         return metrics | {"gasil/refreshes": float(self.refreshes)}
 
     def state_dict(self) -> dict[str, Any]:
-        return super().state_dict() | {"top": {g: [(r, i, td.to_dict()) for r, i, td in t] for g, t in self.top.items()},
-                                       "refreshes": self.refreshes}
+        return super().state_dict() | {
+            "top": {g: [(r, i, td.to_dict()) for r, i, td in t] for g, t in self.top.items()},
+            "refreshes": self.refreshes,
+        }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
-        self.top = {g: [(r, i, TensorDict(td, batch_size=[len(td["step"])])) for r, i, td in t]
-                    for g, t in state["top"].items()}
+        self.top = {
+            g: [(r, i, TensorDict(td, batch_size=[len(td["step"])])) for r, i, td in t]
+            for g, t in state["top"].items()
+        }
         self.refreshes = state["refreshes"]

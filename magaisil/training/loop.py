@@ -79,15 +79,25 @@ class Trainer:
         seed_everything(cfg.seed)
 
         self.task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), f"task {cfg.task.name}")
-        self.env = FormationEnv(self.task, env_config(OmegaConf.to_container(cfg.env, resolve=True)),
-                                num_envs=cfg.num_envs, device=self.device, seed=cfg.seed)
+        self.env = FormationEnv(
+            self.task,
+            env_config(OmegaConf.to_container(cfg.env, resolve=True)),
+            num_envs=cfg.num_envs,
+            device=self.device,
+            seed=cfg.seed,
+        )
         store_path, ref_path = demo_paths(self.task.name, cfg.demos.name, cfg.demos.path)
         obs_dims = {"leader": LEADER_OBS, "follower": FOLLOWER_OBS}
-        self.store = DemoStore.load(store_path, expect={"task": self.task.name, "obs_dims": obs_dims,
-                                                        "n_actions": self.env.n_actions}, device="cpu")
+        self.store = DemoStore.load(
+            store_path,
+            expect={"task": self.task.name, "obs_dims": obs_dims, "n_actions": self.env.n_actions},
+            device="cpu",
+        )
         self.reference: Episode | None = load_episodes(ref_path)[0] if ref_path.exists() else None
         self.initial_demo_returns = {g: self.store.mean_episode_return(g) for g in self.store.groups}
-        self.demo_length = float(self.store.size("leader")) / max(1, len(self.store.episode_returns("leader")))
+        self.demo_length = float(self.store.size("leader")) / max(
+            1, len(self.store.episode_returns("leader"))
+        )
 
         self.algorithm = algorithm_class(cfg.algo.name)(cfg, self.env, self.store, self.device)
         if isinstance(self.algorithm, MAGAISIL):
@@ -96,14 +106,24 @@ class Trainer:
             if "seed" in trainer_cfg:
                 trainer_cfg["seed"] = cfg.seed
             self.judge = make_judge(**trainer_cfg)
-            self.algorithm.attach_judge(self.judge, None if trainer_cfg["name"] == "simulated" else self._plot_offer)
+            self.algorithm.attach_judge(
+                self.judge, None if trainer_cfg["name"] == "simulated" else self._plot_offer
+            )
         else:
             self.judge = None
 
         frames = cfg.num_envs * cfg.rollout_steps
-        self.collector = Collector(self.env, self.algorithm.policy, frames_per_batch=frames, total_frames=-1,
-                                   device=self.device, auto_register_policy_transforms=False)
-        self.tracker = EpisodeTracker(self.task.name, self.env.group_map, cfg.num_envs, self.env.cfg.sonar.sectors)
+        self.collector = Collector(
+            self.env,
+            self.algorithm.policy,
+            frames_per_batch=frames,
+            total_frames=-1,
+            device=self.device,
+            auto_register_policy_transforms=False,
+        )
+        self.tracker = EpisodeTracker(
+            self.task.name, self.env.group_map, cfg.num_envs, self.env.cfg.sonar.sectors
+        )
         self.agents = [a for names in self.env.group_map.values() for a in names]
         self.batches = self.episodes = self.frames = 0
         self.wall_time = 0.0
@@ -118,9 +138,13 @@ class Trainer:
             state = load_checkpoint(Path(cfg.resume) / CHECKPOINT_NAME, map_location=self.device)
         experiment = cfg.mlflow.experiment or self.task.name
         run_name = cfg.mlflow.run_name or f"{cfg.algo.name}-{cfg.demos.name}-seed{cfg.seed}"
-        self.mlflow = Tracker(cfg.mlflow.tracking_uri, experiment, run_name,
-                              run_id=state["mlflow_run_id"] if state else None,
-                              artifact_root=Path("outputs") / "mlartifacts")
+        self.mlflow = Tracker(
+            cfg.mlflow.tracking_uri,
+            experiment,
+            run_name,
+            run_id=state["mlflow_run_id"] if state else None,
+            artifact_root=Path("outputs") / "mlartifacts",
+        )
         if state:
             self._load(state)
         else:
@@ -134,8 +158,14 @@ class Trainer:
     # --- the loop ------------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
         cfg = self.cfg
-        bar = tqdm(total=cfg.episodes, initial=min(self.episodes, cfg.episodes), unit="ep", disable=not cfg.progress,
-                   desc=f"{cfg.algo.name}-{cfg.demos.name} s{cfg.seed}", dynamic_ncols=True)
+        bar = tqdm(
+            total=cfg.episodes,
+            initial=min(self.episodes, cfg.episodes),
+            unit="ep",
+            disable=not cfg.progress,
+            desc=f"{cfg.algo.name}-{cfg.demos.name} s{cfg.seed}",
+            dynamic_ncols=True,
+        )
         status = "FINISHED"
         t_batch = time.perf_counter()
         try:
@@ -197,7 +227,9 @@ class Trainer:
         laps.append(time.perf_counter())
         every = self.cfg.plot_every
         if finished and every and first // every != self.episodes // every:
-            self._plot_episode(finished[-1], self.run_dir / "plots" / f"episode_{finished[-1].episode:06d}.png")
+            self._plot_episode(
+                finished[-1], self.run_dir / "plots" / f"episode_{finished[-1].episode:06d}.png"
+            )
         laps.append(time.perf_counter())
         phases = ("discriminator", "relabel", "ppo", "episodes", "judge_pool", "plots")
         metrics |= {f"time/{p}_s": b - a for p, a, b in zip(phases, laps[:-1], laps[1:])}
@@ -233,12 +265,17 @@ class Trainer:
 
     def _postfix(self, metrics: dict[str, float]) -> dict[str, str]:
         window = 20
-        out = {a.split("_")[0][0].upper(): f"{np.mean(self.history[f'eval_return/{a}'][-window:]):.0f}"
-               for a in self.agents[:2] if self.history[f"eval_return/{a}"]}
+        out = {
+            a.split("_")[0][0].upper(): f"{np.mean(self.history[f'eval_return/{a}'][-window:]):.0f}"
+            for a in self.agents[:2]
+            if self.history[f"eval_return/{a}"]
+        }
         if self.history["episode/success"]:
             out["succ"] = f"{np.mean(self.history['episode/success'][-window:]):.2f}"
         if "pool/swaps" in metrics:
-            out["pool"] = f"{int(metrics.get('pool/fill_leader', 0))}/{int(metrics.get('pool/fill_follower', 0))}"
+            out["pool"] = (
+                f"{int(metrics.get('pool/fill_leader', 0))}/{int(metrics.get('pool/fill_follower', 0))}"
+            )
             out["swaps"] = str(int(metrics["pool/swaps"]))
         out["sps"] = f"{metrics.get('time/env_steps_per_s', 0):.0f}"
         return out
@@ -258,10 +295,14 @@ class Trainer:
         plots = self.run_dir / "plots"
         for agent in self.agents:
             group = "leader" if agent.startswith("leader") else "follower"
-            levels = {f"{self.cfg.demos.name} demos": self.initial_demo_returns[group],
-                      "final demo store": self.store.mean_episode_return(group)}
+            levels = {
+                f"{self.cfg.demos.name} demos": self.initial_demo_returns[group],
+                "final demo store": self.store.mean_episode_return(group),
+            }
             curve = np.asarray(self.history[f"eval_return/{agent}"])[None]
-            fig = plot_learning_curves({self.cfg.algo.name: curve}, agent_label=agent, levels=levels, smooth=10)
+            fig = plot_learning_curves(
+                {self.cfg.algo.name: curve}, agent_label=agent, levels=levels, smooth=10
+            )
             save_figure(fig, plots / f"learning_curve_{agent}.png")
         for p in sorted(plots.glob("*.png")):
             self.mlflow.log_artifact(p, "plots")
@@ -272,20 +313,27 @@ class Trainer:
         rows = [(s, m) for s, m in self.pending_rows if s > self.logged_upto or "episode/length" not in m]
         self.mlflow.log_metrics(rows)
         self.pending_rows = []
-        path = save_checkpoint(self.run_dir / CHECKPOINT_NAME, {
-            "config": OmegaConf.to_container(self.cfg, resolve=True),
-            "algorithm": self.algorithm.state_dict(),
-            "store": self.store.state_dict(),
-            "counters": {"batches": self.batches, "episodes": self.episodes, "frames": self.frames,
-                         "wall_time": self.wall_time},
-            "history": self.history,
-            "initial_demo_returns": self.initial_demo_returns,
-            "end_reasons": self.end_reasons,
-            "recent_lengths": self.recent_lengths[-100:],
-            "env_generator": self.env.core.generator.get_state(),
-            "rng": _rng_state(),
-            "mlflow_run_id": self.mlflow.run_id,
-        })
+        path = save_checkpoint(
+            self.run_dir / CHECKPOINT_NAME,
+            {
+                "config": OmegaConf.to_container(self.cfg, resolve=True),
+                "algorithm": self.algorithm.state_dict(),
+                "store": self.store.state_dict(),
+                "counters": {
+                    "batches": self.batches,
+                    "episodes": self.episodes,
+                    "frames": self.frames,
+                    "wall_time": self.wall_time,
+                },
+                "history": self.history,
+                "initial_demo_returns": self.initial_demo_returns,
+                "end_reasons": self.end_reasons,
+                "recent_lengths": self.recent_lengths[-100:],
+                "env_generator": self.env.core.generator.get_state(),
+                "rng": _rng_state(),
+                "mlflow_run_id": self.mlflow.run_id,
+            },
+        )
         self.logged_upto = max(self.logged_upto, self.episodes - 1)
         return path
 
@@ -293,7 +341,12 @@ class Trainer:
         self.store.load_state_dict(state["store"])
         self.algorithm.load_state_dict(state["algorithm"])
         c = state["counters"]
-        self.batches, self.episodes, self.frames, self.wall_time = c["batches"], c["episodes"], c["frames"], c["wall_time"]
+        self.batches, self.episodes, self.frames, self.wall_time = (
+            c["batches"],
+            c["episodes"],
+            c["frames"],
+            c["wall_time"],
+        )
         self.history, self.end_reasons = state["history"], state["end_reasons"]
         self.initial_demo_returns = state["initial_demo_returns"]
         self.recent_lengths = list(state["recent_lengths"])
@@ -322,8 +375,16 @@ class Trainer:
 
     def summary(self, status: str) -> dict[str, Any]:
         last = {k: float(np.mean(v[-50:])) if v else float("nan") for k, v in self.history.items()}
-        return {"status": status, "episodes": self.episodes, "batches": self.batches, "frames": self.frames,
-                "wall_time_s": self.wall_time, "run_dir": str(self.run_dir), "mlflow_run_id": self.mlflow.run_id,
-                "tracking_uri": self.mlflow.tracking_uri, "last50": last,
-                "initial_demo_returns": self.initial_demo_returns,
-                "demo_returns": {g: self.store.mean_episode_return(g) for g in self.store.groups}}
+        return {
+            "status": status,
+            "episodes": self.episodes,
+            "batches": self.batches,
+            "frames": self.frames,
+            "wall_time_s": self.wall_time,
+            "run_dir": str(self.run_dir),
+            "mlflow_run_id": self.mlflow.run_id,
+            "tracking_uri": self.mlflow.tracking_uri,
+            "last50": last,
+            "initial_demo_returns": self.initial_demo_returns,
+            "demo_returns": {g: self.store.mean_episode_return(g) for g in self.store.groups},
+        }

@@ -37,8 +37,14 @@ def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
 class Tracker:
     """One MLflow run: created fresh, or reopened by id when a job resumes."""
 
-    def __init__(self, tracking_uri: str, experiment: str, run_name: str, run_id: str | None = None,
-                 artifact_root: str | Path = "outputs/mlartifacts") -> None:
+    def __init__(
+        self,
+        tracking_uri: str,
+        experiment: str,
+        run_name: str,
+        run_id: str | None = None,
+        artifact_root: str | Path = "outputs/mlartifacts",
+    ) -> None:
         db = _sqlite_path(tracking_uri)
         if db is not None:
             db = db.resolve()
@@ -46,7 +52,9 @@ class Tracker:
             tracking_uri = f"sqlite:///{db}"
         self._lock_path = (db.parent / (db.name + ".lock")) if db else None
         self.tracking_uri = tracking_uri
-        with self._locked():  # the client's constructor creates the schema of a fresh store: one job at a time
+        with (
+            self._locked()
+        ):  # the client's constructor creates the schema of a fresh store: one job at a time
             self.client = MlflowClient(tracking_uri=tracking_uri)
             exp = self.client.get_experiment_by_name(experiment)
             if exp is None:
@@ -87,14 +95,14 @@ class Tracker:
         existing = self.client.get_run(self.run_id).data.params
         items = [Param(k, v) for k, v in params.items() if k not in existing]
         for i in range(0, len(items), 100):
-            self._write(self.client.log_batch, self.run_id, params=items[i:i + 100])
+            self._write(self.client.log_batch, self.run_id, params=items[i : i + 100])
 
     def log_metrics(self, rows: list[tuple[int, Mapping[str, float]]]) -> None:
         """rows: (step, {name: value}); written in batches of up to 1000 metrics."""
         now = int(time.time() * 1000)
         metrics = [Metric(k.replace("/", "."), float(v), now, step) for step, m in rows for k, v in m.items()]
         for i in range(0, len(metrics), 1000):
-            self._write(self.client.log_batch, self.run_id, metrics=metrics[i:i + 1000])
+            self._write(self.client.log_batch, self.run_id, metrics=metrics[i : i + 1000])
 
     def last_step(self, metric: str) -> int:
         """Last step logged for ``metric`` (-1 if none): a resumed job skips what was already logged."""
@@ -110,4 +118,3 @@ class Tracker:
 
     def end(self, status: str = "FINISHED") -> None:
         self._write(self.client.set_terminated, self.run_id, status)
-
