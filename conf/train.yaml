@@ -13,7 +13,7 @@ episodes: 1000        # budget: finished training episodes in all
 num_envs: 32          # parallel environments (B)
 rollout_steps: 64     # env steps per environment per collector batch
 device: cpu           # cpu | cuda | cuda:N
-torch_threads: 2
+torch_threads: 1      # the networks are tiny: a second thread only adds contention (16x slower measured)
 checkpoint_every: 10  # collector batches between checkpoints (also at the end)
 plot_every: 100       # finished episodes between trajectory plots saved as artifacts
 resume: null          # a run directory to continue (same MLflow run)

@@ -87,7 +87,7 @@ def test_joblib_sweep_runs_two_jobs_in_parallel(tmp_path: Path, empty_db: Path) 
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(os.environ.get("MAGAISIL_SLOW_TESTS") != "1", reason="slow (~60-100 s on 2 cores): "
+@pytest.mark.skipif(os.environ.get("MAGAISIL_SLOW_TESTS") != "1", reason="slow (40-110 s on 2 cores): "
                     "set MAGAISIL_SLOW_TESTS=1 to run it")
 def test_submitit_local_sweep(tmp_path: Path, empty_db: Path) -> None:
     """conf/hydra/launcher/local.yaml: submitit's job submission path, executed on this machine.
