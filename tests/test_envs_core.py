@@ -41,6 +41,10 @@ def reason(out: StepOutput, env: int = 0) -> str:
     return END_REASONS[int(out.end_reason[env])]
 
 
+def leader_wall_distance(out: StepOutput) -> float:
+    return min(out.leader_obs[0, 0].tolist())
+
+
 # --- observations ------------------------------------------------------------------------------------
 def test_start_observation_is_the_centred_pipe() -> None:
     core = make_core()
@@ -101,15 +105,11 @@ def test_start_runs_and_steps_count() -> None:
 def test_leader_wall() -> None:
     # Leader heading 60 deg at the port wall (y = 15): after the step it is 15 - 13.299 = 1.70 m from it,
     # seen by the beam at +30 deg (straight at the wall): d_L = 1.70 <= 2, yet the hull (1 m) is clear.
-    lx, ly = moved(30.0, 12.0, math.pi / 3)
+    _, ly = moved(30.0, 12.0, math.pi / 3)
     out = place(make_core(), (30.0, 12.0, math.pi / 3), (12.0, 0.0, 0.0))
-    assert core_wall(out) == pytest.approx(15 - ly, abs=1e-4)
+    assert leader_wall_distance(out) == pytest.approx(15 - ly, abs=1e-4)
     assert reason(out) == "leader_wall"
     assert out.terminated.item() and not out.truncated.item() and not out.success.item()
-
-
-def core_wall(out: StepOutput) -> float:
-    return min(out.leader_obs[0, 0].tolist())
 
 
 def test_follower_wall() -> None:

@@ -183,11 +183,12 @@ class FormationCore:
         prox = proximity(flat, self._cast.segs)
         sonar = self._cast.readings(flat, heading.reshape(-1), prox).reshape(b, self.n_agents, -1)
         rel = position[:, :-1] - position[:, 1:]  # follower i (agent i + 1) to its target, agent i
-        g = torch.linalg.vector_norm(rel, dim=-1)
+        rx, ry = rel[..., 0], rel[..., 1]
+        g = torch.hypot(rx, ry)
         # a_F = heading minus the bearing from the follower to the leader. The paper writes
         # atan2(y_F - y_L, x_F - x_L), the bearing from leader to follower, which reads pi when following
         # perfectly; we use the direction the follower must look in, so a_F = 0 when heading at the leader.
-        a = heading[:, 1:] - torch.atan2(rel[..., 1], rel[..., 0])
+        a = heading[:, 1:] - torch.atan2(ry, rx)
         a = self._pi - torch.remainder(self._pi - a, self._two_pi)  # wrap_angle, to (-pi, pi]
         return sonar, g, a, prox.distance.view(b, -1)
 
@@ -297,7 +298,7 @@ class FormationCore:
             (self.steps >= self._max_steps)[:, None],
             self._running,
         ], dim=-1)
-        reason = self._column_reason[fired.view(torch.uint8).argmax(-1)]
+        reason = torch.take(self._column_reason, fired.view(torch.uint8).argmax(-1))
         done, terminated, truncated, success = torch.index_select(self._flags, 1, reason)
         return StepOutput(
             leader_obs=self.leader_obs,

@@ -62,7 +62,7 @@ class NomotoDynamics:
         current: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """One env step. position [..., 2], heading/yaw_rate [...], action [...] int, current [..., 2] m/s."""
-        r_ss = self.steady_yaw_rate[action]
+        r_ss = self.steady_yaw_rate[action]  # indexing, not torch.take: actions may be any integer dtype
         transient = yaw_rate - r_ss
         r_k, t_k = r_ss[..., None], transient[..., None]  # [..., 1] against the sub-step axis [substeps]
         turned = torch.addcmul(r_k * self._turn_h, t_k, self._turn_c)  # [..., substeps]

@@ -140,11 +140,12 @@ class Proximity:
 def proximity(position: torch.Tensor, segs: Segments) -> Proximity:
     """AUV-segment geometry for positions [N, 2]; rotation-free, so the same for every heading."""
     w = segs.start[:, None, :] - position.T[:, :, None]  # [2, N, S]
-    wx, wy = w
+    wx, wy = w[0], w[1]  # indexing: cheaper than the unbind of tuple unpacking
     proj = torch.addcmul(wx * segs.edge[0], wy, segs.edge[1]) * segs.inv_len2
     line = torch.addcmul(wx * segs.normal[0], wy, segs.normal[1])
-    cx, cy = torch.addcmul(w, proj.clamp(segs.neg_one, segs.zero), segs.neg_edge[:, None, :])
-    return Proximity(w, proj, line, torch.hypot(cx, cy))  # hypot, not a norm over the outer axis: ~10x faster
+    closest = torch.addcmul(w, proj.clamp(segs.neg_one, segs.zero), segs.neg_edge[:, None, :])
+    # hypot, not a norm over the outer axis, which is ~10x slower at large N
+    return Proximity(w, proj, line, torch.hypot(closest[0], closest[1]))
 
 
 class SectorCaster:
@@ -192,7 +193,7 @@ class SectorCaster:
         ang = torch.atan2(vec[1], vec[0])  # [3, *pairs]: world angles of start, end and foot
         start = ang[0]
         rel = torch.remainder(ang[1:] - start + self.pi, self.two_pi) - self.pi
-        sweep, to_foot = rel  # the angles from the start to the end and to the foot, each < pi
+        sweep, to_foot = rel[0], rel[1]  # the angles from the start to the end and to the foot, each < pi
         # The bisector of the segment's angular interval, taken in the 2 pi branch nearest the detection
         # range's bisector: the only branch that can overlap the range, whose half-width is below pi / 2.
         # (The wrap's "+ pi" sits in ``centre`` and its "- pi" in ``centre_index_pi``.)
