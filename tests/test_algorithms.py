@@ -3,6 +3,8 @@ relabel, PPO and BC updates, IPPO and GASIL, the registry and the paper's per-ep
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 import torch
@@ -212,6 +214,27 @@ def test_bc_lowers_cross_entropy_on_the_demonstrations() -> None:
     for g in algo.groups:
         assert before[g] > 1.4  # about log(5) = 1.61 for a fresh policy
         assert after[g] < before[g] - 0.2
+
+
+def test_bc_loss_is_the_actors_categorical_nll_on_the_drawn_sample() -> None:
+    """BC goes straight through the logits network; its loss must be the actor's own -log pi(a|o)."""
+    algo, _ = make_algo("magail", 2)
+    actors_before = copy.deepcopy(algo.actors)
+    state = algo.sample_generator.get_state()
+    metrics = algo.behaviour_cloning(1)
+    gen = torch.Generator()
+    gen.set_state(state)
+    for g in algo.groups:  # the same draws, in the same order, as behaviour_cloning made them
+        demo = algo.store.sample(g, algo.algo.bc_batch_size, gen)
+        k = algo.n_agents[g]
+        obs = demo.get("observation")[:, None].expand(-1, k, -1)
+        inner = TensorDict({"observation": obs}, batch_size=[len(demo), k])
+        td = TensorDict({g: inner}, batch_size=[len(demo)])
+        with torch.no_grad():
+            dist = actors_before[g].get_dist(td)
+            nll = -dist.log_prob(demo.get("action")[:, None].expand(-1, k)).mean()
+        assert metrics[f"bc/loss_{g}"] == pytest.approx(float(nll), rel=1e-5)
+        assert 0.1 < float(nll) < 3.0
 
 
 def test_warm_start_runs_behaviour_cloning_only_when_asked() -> None:

@@ -14,7 +14,7 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
-from magaisil.algorithms.base import Algorithm
+from magaisil.algorithms.base import Algorithm, adam
 from magaisil.data.demos import agent_trajectory_td, trajectory_id
 from magaisil.data.episode import Episode
 from magaisil.judges.base import Judge, make_offers
@@ -50,7 +50,7 @@ class MAGAIL(Algorithm):
             for g in self.groups
         }
         params = [p for disc in self.discriminators.values() for p in disc.body.parameters()]
-        self.disc_optimizer = torch.optim.Adam(params, lr=d.lr)
+        self.disc_optimizer = adam(params, lr=d.lr)
 
     def update_reward_model(self, batch: TensorDictBase, episodes_worth: float) -> dict[str, float]:
         d = self.algo.discriminator
