@@ -80,7 +80,7 @@ def test_paper_preset_is_six_pairs_times_three_seeds(tmp_path: Path) -> None:
                                ("gasil", "suboptimal"), ("bc", "suboptimal"), ("ippo", "suboptimal")]
         for s in (0, 1, 2))
     assert {(j.episodes, j.torch_threads, j.task.name, j.mlflow.experiment) for j in jobs} == {
-        (600, 1, "task1", "paper-task1")}
+        (800, 1, "task1", "paper-task1")}
     assert {j.algo.reward for j in jobs if j.algo.name == "ippo"} == {"eval"}
     assert (full.episodes, full.mlflow.experiment, full.hydra.sweep.dir) == (
         1000, "paper-task1-full", "outputs/sweeps/paper_full")

@@ -4,15 +4,15 @@
 # reward), 3 seeds each: 6 pairs (conf/combo/) x 3 seeds = 18 jobs, 2 at a time. Any launcher fits, e.g.
 # hydra/launcher=basic (one at a time) or hydra/launcher=slurm; hydra.sweep.dir=... puts the sweep elsewhere.
 #   python -m magaisil.train +experiment=paper && python -m magaisil.report outputs/sweeps/paper
-# Budget: 600 episodes a job. The paper's MAGAISIL reaches the optimal demos' level after about 400 episodes;
-# a 1000-episode MAGAISIL job takes 4-5 min on one core here, so a 600-episode one ~3 min, the 9 rounds of
-# 2 parallel jobs ~30 min and the report's greedy evaluations ~3 more: under an hour, with room for a slower
-# job. paper_full.yaml has the longer budget.
+# Budget: 800 episodes a job. The paper's MAGAISIL reaches the optimal demos' level after about 400 episodes;
+# 1000 MAGAISIL episodes take ~245 s on one core here (benchmarks/train_speed.py), so the 9 rounds of 2
+# parallel 800-episode jobs take ~30 min and the report's greedy evaluations a few more: under an hour.
+# paper_full.yaml has the paper's longer budget.
 defaults:
   - override /task: task1
   - override /hydra/launcher: parallel   # joblib, 2 jobs at once (conf/hydra/launcher/parallel.yaml)
 
-episodes: 600
+episodes: 800
 torch_threads: 1      # one core per job
 progress: false       # parallel jobs' progress bars would overwrite each other; each job logs a summary
 # The job's Hydra directory: every run of this sweep lives in the sweep dir, so two sweeps (another

@@ -5,7 +5,7 @@
 #   python -m magaisil.report outputs/sweeps/paper_full
 # 1000 episodes a job (conf/train.yaml's default budget): the paper reports no total, but its MAGAISIL reaches
 # the optimal demos' level after about 400 episodes and "stabilised afterwards"; 1000 shows 600 episodes of
-# that plateau. On the 2-core machine this would take ~1.5 h; paper.yaml is the one sized for it.
+# that plateau. On the 2-core machine this takes ~40 min more than paper.yaml, which is sized for it.
 defaults:
   - paper
   - _self_
