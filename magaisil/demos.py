@@ -15,14 +15,13 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from magaisil.config import register_configs
-from magaisil.data.demos import DemoStore
+from magaisil.data.demos import DemoStore, demo_paths
 from magaisil.data.episode import save_episodes
 from magaisil.data.record import record_episodes
 from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS
 from magaisil.envs.experts import ExpertConfig
 from magaisil.envs.geometry import task_from_dict
 from magaisil.plotting import plot_episode_panel, plot_trajectories, save_figure
-from magaisil.training.loop import demo_paths
 
 register_configs()
 logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown the progress bar

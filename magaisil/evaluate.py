@@ -20,6 +20,7 @@ from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from magaisil.config import register_configs
+from magaisil.data.demos import demo_paths
 from magaisil.data.episode import Episode, load_episodes
 from magaisil.data.rollout import EpisodeTracker
 from magaisil.envs.config import env_config
@@ -27,7 +28,6 @@ from magaisil.envs.geometry import Task, task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.models import ObservationNormalizer, make_actor, make_policy
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
-from magaisil.training.loop import demo_paths
 
 register_configs()
 logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown the progress bar

@@ -598,7 +598,7 @@ def plot_learning_curves(
             color=REFERENCE_COLOR,
             lw=1.3,
             ls=style,
-            label=f"{name} ({value:g})",
+            label=f"{name} ({value:.1f})",
             gid=f"level:{name}",
         )
     ax.set_xlabel("training episode")

@@ -29,12 +29,11 @@ from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from magaisil.data.demos import DemoStore
+from magaisil.data.demos import DemoStore, demo_paths
 from magaisil.data.episode import Episode
 from magaisil.envs.core import END_REASONS
 from magaisil.plotting import _moving_average, mean_confidence_interval, plot_learning_curves, save_figure
 from magaisil.training.checkpoint import CHECKPOINT_NAME
-from magaisil.training.loop import demo_paths
 
 TASKS = ("task1", "task2", "task3")
 TASK_LABELS = {"task1": "Task I", "task2": "Task II", "task3": "Task III"}
@@ -317,11 +316,13 @@ def summarize(values: Sequence[float], confidence: float = CONFIDENCE) -> Summar
     return Summary(float(mean), float(low), float(high), int(np.sum(~np.isnan(arr))))
 
 
-def stack_curves(curves: Sequence[np.ndarray]) -> np.ndarray:
-    """Seeds' curves of unequal length as one (n_seeds, n_episodes) array, NaN-padded."""
-    out = np.full((len(curves), max(len(c) for c in curves)), np.nan)
+def stack_curves(curves: Sequence[np.ndarray], *, shortest: bool = False) -> np.ndarray:
+    """Seeds' curves of unequal length as one (n_seeds, n_episodes) array, NaN-padded; with ``shortest``
+    cut at the shortest curve instead, so that every column is a mean over all seeds (the figures)."""
+    length = min(len(c) for c in curves) if shortest else max(len(c) for c in curves)
+    out = np.full((len(curves), length), np.nan)
     for i, c in enumerate(curves):
-        out[i, :len(c)] = c
+        out[i, :min(len(c), length)] = c[:length]
     return out
 
 
@@ -348,7 +349,7 @@ def aggregate(runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]],
     rows = []
     for key, group in by_algorithm(runs).items():
         agents = group[0].agents
-        curves = {a: stack_curves([r.curves[a] for r in group]) for a in agents}
+        curves = {a: stack_curves([r.curves[a] for r in group], shortest=True) for a in agents}
         first = {d: {a: first_reached(curves[a], levels[d][group_of(a)]) for a in agents} for d in DEMOS}
         wall = summarize([r.wall_s for r in group])
         for task in tasks:
@@ -498,7 +499,8 @@ def write_learning_curves(runs: Sequence[Run], levels: Mapping[str, Mapping[str,
     paths = []
     for g in GROUPS:
         agent = next(a for a in agents if group_of(a) == g)
-        curves = {label(k): stack_curves([r.curves[agent] for r in rs]) for k, rs in groups.items()}
+        curves = {label(k): stack_curves([r.curves[agent] for r in rs], shortest=True)
+                  for k, rs in groups.items()}
         paper = {label(k): curves[label(k)] for k in PAPER_CURVES if k in groups} or curves
         for name, subset in ((f"learning_curve_{g}.png", paper), (f"learning_curve_all_{g}.png", curves)):
             fig = plot_learning_curves(subset, agent_label=f"{g} ({agent}), Task I", confidence=CONFIDENCE,
@@ -642,7 +644,8 @@ def write_markdown(path: Path, *, sweep_dir: Path, runs: Sequence[Run], missing:
     lines += ["", "## Machine and time", "", *machine_lines(runs, sweep_dir, report_s), "",
               "## Figures", "",
               f"Learning curves (Task I, mean over seeds, {CONFIDENCE:.0%} band, {WINDOW}-episode moving "
-              "average; red: the demonstrations' levels). `learning_curve_all_*` adds the baselines.", ""]
+              "average, up to the shortest seed's episode count; red: the demonstrations' levels). "
+              "`learning_curve_all_*` adds the baselines.", ""]
     lines += [f"![{p}]({p})" for p in rel]
     shown = [k for k in FEATURED if any(r.job.key == k for r in runs)]
     compared = " and ".join(label(k) for k in shown) or "every algorithm"

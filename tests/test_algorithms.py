@@ -15,14 +15,13 @@ from tensordict import TensorDict, TensorDictBase
 
 from magaisil.algorithms import ALGORITHMS, Algorithm, algorithm_class
 from magaisil.algorithms.gail import GASIL, MAGAIL, OWN_EPISODE_OFFSET
-from magaisil.data.demos import DemoStore, trajectory_id
+from magaisil.data.demos import DemoStore, demo_paths, trajectory_id
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.config import env_config
 from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.train import CONF_DIR
-from magaisil.training.loop import demo_paths
 
 B, T = 2, 5
 

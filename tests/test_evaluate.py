@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hydra import compose, initialize_config_dir
-from mlflow.tracking import MlflowClient
 
 from magaisil.envs.core import END_REASONS
 from magaisil.envs.geometry import load_task
@@ -25,22 +24,11 @@ PLOTS = ("trajectories.png", "wall_distance_leader_0.png", "wall_distance_follow
          "leader_distance_follower_0.png", "heading_deviation_follower_0.png", "panel.png")
 
 
-def initialised_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An empty MLflow sqlite store with its schema, made once per test session (creating the schema takes
-    ~10 s) in the session's temporary root; tests copy it."""
-    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
-    if not path.exists():
-        tmp = path.with_name(f"mlflow-template-{os.getpid()}.db")
-        MlflowClient(f"sqlite:///{tmp}").search_experiments()
-        os.replace(tmp, path)
-    return path
-
-
 @pytest.fixture(scope="module")
-def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def run_dir(tmp_path_factory: pytest.TempPathFactory, empty_db: Path) -> Path:
     """A MAGAISIL run of one batch (4 episodes) with a BC warm start, so the policy is not uniform."""
     root = tmp_path_factory.mktemp("trained")
-    shutil.copy(initialised_store(tmp_path_factory), root / "mlflow.db")
+    shutil.copy(empty_db, root / "mlflow.db")
     overrides = ["num_envs=4", "rollout_steps=16", "episodes=4", "torch_threads=1", "progress=false",
                  "plot_every=0", "task.goal=[40.0,0.0]", "algo.bc_warmstart_steps=30",
                  "algo.bc_batch_size=64", "algo.bc_on_swap_steps=0", "algo.discriminator.batch_size=64",

@@ -273,7 +273,7 @@ def test_learning_curves_mean_band_and_levels() -> None:
     levels = lines_by_gid(ax, "level:")
     assert [line.get_ydata()[0] for line in levels] == [210.0, 150.0] and all(is_red(line) for line in levels)
     assert "leader AUV" in ax.get_title()
-    assert {"MAGAISIL (n=2)", "optimal demos (210)"} <= {t.get_text() for t in ax.get_legend().get_texts()}
+    assert {"MAGAISIL (n=2)", "optimal demos (210.0)"} <= {t.get_text() for t in ax.get_legend().get_texts()}
 
 
 def test_learning_curves_smoothing_and_errors() -> None:

@@ -31,6 +31,7 @@ from magaisil.report import (
     main,
     planned_overrides,
     report,
+    stack_curves,
     summarize,
     surpasses,
 )
@@ -95,6 +96,13 @@ def test_confidence_interval_on_known_numbers() -> None:
     assert s.mean == 2.5 and s.half == pytest.approx(2.0542603, abs=1e-6)
     s = summarize([148.7])
     assert (s.mean, s.half, s.n) == (148.7, 0.0, 1)
+
+
+def test_stacked_curves_pad_or_cut_at_the_shortest_seed() -> None:
+    """Seeds run slightly different episode counts; the figures stop where the shortest seed stops."""
+    curves = [np.array([1.0, 2.0, 3.0]), np.array([4.0, 5.0])]
+    np.testing.assert_array_equal(stack_curves(curves), [[1.0, 2.0, 3.0], [4.0, 5.0, np.nan]])
+    np.testing.assert_array_equal(stack_curves(curves, shortest=True), [[1.0, 2.0], [4.0, 5.0]])
 
 
 def test_thresholds_on_known_numbers() -> None:

@@ -44,22 +44,6 @@ def inside(path: Path) -> Iterator[Path]:
         os.chdir(old)
 
 
-def initialised_store(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An empty MLflow sqlite store with its schema, made once per test session (creating the schema takes
-    ~10 s) in the session's temporary root; tests copy it."""
-    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
-    if not path.exists():
-        tmp = path.with_name(f"mlflow-template-{os.getpid()}.db")
-        MlflowClient(f"sqlite:///{tmp}").search_experiments()
-        os.replace(tmp, path)
-    return path
-
-
-@pytest.fixture(scope="module")
-def empty_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return initialised_store(tmp_path_factory)
-
-
 def new_root(base: Path, empty_db: Path) -> Path:
     base.mkdir(parents=True, exist_ok=True)
     shutil.copy(empty_db, base / "mlflow.db")

@@ -30,7 +30,9 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 
 from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.envs.geometry import CONF_DIR
 
+DATASET_DIR = CONF_DIR.parent / "datasets"  # the shipped demonstrations, rebuilt by `make demos`
 FORMAT_VERSION = 1
 MAGIC = b"MAGAISIL-DEMOS\n"
 AGENTS_PER_EPISODE = 100  # trajectory ids are episode * 100 + agent index
@@ -47,6 +49,12 @@ METADATA_KEYS = ("task", "expert", "obs_dims", "n_actions", "format_version", "n
 class DemoStoreError(ValueError):
     """A demonstration file or state that cannot be used; the message names the file and the reason."""
 
+
+
+def demo_paths(task_name: str, demos_name: str, path: str | None = None) -> tuple[Path, Path]:
+    """The demonstration store file and its reference episodes (for plots) of a task and expert."""
+    store = Path(path) if path else DATASET_DIR / f"{task_name}_{demos_name}.pt"
+    return store, store.with_name(store.stem + "_episodes.npz")
 
 def trajectory_id(episode: int, agent_index: int) -> int:
     """Unique id of one agent's trajectory: ``episode * 100 + agent_index`` (index in ``Episode.agents``)."""

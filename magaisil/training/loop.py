@@ -29,27 +29,18 @@ from tqdm import tqdm
 from magaisil.algorithms import algorithm_class
 from magaisil.algorithms.gail import MAGAISIL
 from magaisil.config import validate_train
-from magaisil.data.demos import DemoStore
+from magaisil.data.demos import DemoStore, demo_paths
 from magaisil.data.episode import Episode, load_episodes
 from magaisil.data.rollout import EpisodeTracker
 from magaisil.envs.config import env_config
 from magaisil.envs.core import END_REASONS, FOLLOWER_OBS, LEADER_OBS
-from magaisil.envs.geometry import CONF_DIR, task_from_dict
+from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.judges import SimulatedJudge, make_judge
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 from magaisil.training.tracking import Tracker, flatten
 
 log = logging.getLogger(__name__)
-DATASET_DIR = CONF_DIR.parent / "datasets"
-
-
-def demo_paths(task_name: str, demos_name: str, path: str | None = None) -> tuple[Path, Path]:
-    """The demonstration store file and its reference episodes (for plots) of a task and expert."""
-    store = Path(path) if path else DATASET_DIR / f"{task_name}_{demos_name}.pt"
-    return store, store.with_name(store.stem + "_episodes.npz")
-
-
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)

@@ -1,0 +1,22 @@
+"""Fixtures shared by the test modules that train and log to MLflow."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from mlflow.tracking import MlflowClient
+
+
+@pytest.fixture(scope="session")
+def empty_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An empty MLflow sqlite store with its schema, made once per test session in its temporary root
+    (creating the schema takes ~10 s); tests copy it. Written under another name and renamed, so a
+    half-made file is never seen as the template."""
+    path = tmp_path_factory.getbasetemp() / "mlflow-template.db"
+    if not path.exists():
+        tmp = path.with_name(f"mlflow-template-{os.getpid()}.db")
+        MlflowClient(f"sqlite:///{tmp}").search_experiments()
+        os.replace(tmp, path)
+    return path
