@@ -21,6 +21,7 @@ from magaisil.envs.config import env_config
 from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
+from magaisil.judges.base import Decision, Judge, Offer
 from magaisil.train import CONF_DIR
 
 B, T = 2, 5
@@ -306,6 +307,41 @@ def test_gasil_state_round_trips() -> None:
         assert [(r, i) for r, i, _ in fresh.top[g]] == [(r, i) for r, i, _ in algo.top[g]]
         assert all(torch.equal(a.get("observation"), b.get("observation"))
                    for (_, _, a), (_, _, b) in zip(fresh.top[g], algo.top[g]))
+
+
+# --- MAGAISIL: what the trainer's plots compare against ---------------------------------------------------
+class AcceptAll(Judge):
+    """A trainer who accepts every trajectory at once."""
+
+    def offer(self, offers: list[Offer]) -> None:
+        with self._lock:
+            self._ready += [Decision(o.offer_id, o.episode, o.agent, o.group, True, "simulated")
+                            for o in offers]
+
+
+def test_magaisil_plots_against_the_best_trajectory_of_the_current_demonstrations() -> None:
+    """Capacity 8, 4-step trajectories: every second accepted trajectory of a group swaps the store."""
+    overrides = ("algo.pool_capacity=8", "algo.bc_on_swap_steps=0")
+    algo, _ = make_algo("magaisil", 1, *overrides)
+    algo.attach_judge(AcceptAll())
+    shipped = episode(99, 10.0, 10.0)
+    assert algo.reference_episode(shipped) is shipped and algo.reference_episode(None) is None
+    algo.on_episodes([episode(1, 80.0, 20.0), episode(2, 40.0, 30.0)])  # one swap per group
+    assert len(algo.swaps) == 2
+    algo.on_episodes([episode(3, 500.0, 500.0)])  # in the next pool, not in the store: not the reference
+    ref = algo.reference_episode(shipped)
+    assert list(ref.agents) == ["leader_0", "follower_0"]
+    assert ref.agents["leader_0"].eval_return == pytest.approx(80.0)  # episode 1's leader
+    assert ref.agents["follower_0"].eval_return == pytest.approx(30.0)  # episode 2's follower
+    assert ref.agents["follower_0"].agent == "follower_0" and ref.agents["leader_0"].group == "leader"
+    algo.on_episodes([episode(4, 60.0, 60.0)])  # fills the pool again: episode 3's trajectories win
+    ref = algo.reference_episode(shipped)
+    assert [ref.agents[a].eval_return for a in ("leader_0", "follower_0")] == pytest.approx([500.0, 500.0])
+    fresh, _ = make_algo("magaisil", 1, *overrides)
+    fresh.attach_judge(AcceptAll())
+    fresh.load_state_dict(algo.state_dict())
+    again = fresh.reference_episode(shipped)
+    assert [again.agents[a].eval_return for a in ("leader_0", "follower_0")] == pytest.approx([500.0, 500.0])
 
 
 # --- registry and update counts ---------------------------------------------------------------------------

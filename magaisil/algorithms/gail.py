@@ -8,6 +8,7 @@ episodes by them, and the simulated trainer, who stands in for a person's eyes.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, ClassVar
 
 import torch
@@ -16,7 +17,7 @@ from torch import nn
 
 from magaisil.algorithms.base import Algorithm, adam
 from magaisil.data.demos import agent_trajectory_td, trajectory_id
-from magaisil.data.episode import Episode
+from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.base import Judge, make_offers
 from magaisil.models import NormalizedDiscriminator
 from magaisil.objectives.gail import GAILDiscriminatorLoss, make_discriminator
@@ -129,6 +130,10 @@ class MAGAISIL(MAGAIL):
         self.accepted = self.decided = 0
         self.swaps: list = []
         self.swapped = False
+        # Per group, the best-return trajectory of the current demonstrations (once a swap made them ours)
+        # and of the pool being filled: what the trainer's plots are drawn against.
+        self.demo_reference: dict[str, AgentTrajectory] = {}
+        self._pool_best: dict[str, AgentTrajectory] = {}
 
     def attach_judge(self, judge: Judge, plot_offer=None) -> None:
         self.judge, self.plot_offer = judge, plot_offer
@@ -141,13 +146,32 @@ class MAGAISIL(MAGAIL):
         if not decision.accepted:
             return
         self.accepted += 1
-        traj = offer.trajectory
+        traj, g = offer.trajectory, offer.group
+        if g not in self._pool_best or traj.eval_return > self._pool_best[g].eval_return:
+            self._pool_best[g] = traj
         td = agent_trajectory_td(traj, trajectory_id(OWN_EPISODE_OFFSET + offer.episode, agent_index))
-        for swap in self.pool.add(offer.group, td, traj.eval_return, episode=offer.episode):
+        for swap in self.pool.add(g, td, traj.eval_return, episode=offer.episode):
+            self.demo_reference[g] = self._pool_best.pop(g, traj)
             self.swaps.append(swap)
             self.swapped = True
             metrics[f"pool/swap_new_return_{swap.group}"] = swap.new_mean_return
             metrics[f"pool/swap_old_return_{swap.group}"] = swap.old_mean_return
+        if self.pool.fill(g) and g not in self._pool_best:  # the rest of it opened the next pool
+            self._pool_best[g] = traj
+
+    def reference_episode(self, initial: Episode | None) -> Episode | None:
+        """The demonstration the trainer's plots compare against: per agent, the best-return trajectory of
+        its group's current demonstrations once a swap has replaced them, else ``initial``'s (the shipped
+        demonstration episode). Agents of one group share their group's trajectory."""
+        if initial is None or not self.demo_reference:
+            return initial
+        agents = {
+            name: dataclasses.replace(self.demo_reference[t.group], agent=name)
+            if t.group in self.demo_reference
+            else t
+            for name, t in initial.agents.items()
+        }
+        return Episode(initial.episode, initial.task, initial.end_reason, initial.success, agents)
 
     def on_episodes(self, episodes: list[Episode]) -> dict[str, float]:
         assert self.judge is not None, "MAGAISIL needs a judge: call attach_judge() first"
@@ -205,6 +229,8 @@ class MAGAISIL(MAGAIL):
             "accepted": self.accepted,
             "decided": self.decided,
             "swaps": [vars(s) for s in self.swaps],
+            "demo_reference": dict(self.demo_reference),
+            "pool_best": dict(self._pool_best),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -221,6 +247,8 @@ class MAGAISIL(MAGAIL):
             state["decided"],
         )
         self.swaps = [SwapEvent(**s) for s in state["swaps"]]
+        self.demo_reference = dict(state["demo_reference"])
+        self._pool_best = dict(state["pool_best"])
 
 
 class GASIL(MAGAIL):

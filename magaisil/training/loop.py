@@ -275,7 +275,10 @@ class Trainer:
     def _plot_episode(self, ep: Episode, path: Path, agent: str | None = None) -> Path:
         from magaisil.plotting import plot_episode_panel, save_figure
 
-        return save_figure(plot_episode_panel(self.task, ep, reference=self.reference, agent=agent), path)
+        reference = self.reference
+        if isinstance(self.algorithm, MAGAISIL):  # against the demonstrations as they are now
+            reference = self.algorithm.reference_episode(reference)
+        return save_figure(plot_episode_panel(self.task, ep, reference=reference, agent=agent), path)
 
     def _plot_offer(self, ep: Episode) -> Path:
         return self._plot_episode(ep, self.run_dir / "offers" / f"episode_{ep.episode:06d}.png")
