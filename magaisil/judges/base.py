@@ -16,7 +16,7 @@ import warnings
 from collections import deque
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -154,6 +154,10 @@ class DecisionLog:
 class Judge:
     """A trainer: takes offers, hands back decisions when ready; never blocks in :meth:`poll`."""
 
+    # When decisions reach the decision log: at poll (instant, reproducible judges) or as soon as they
+    # are made (a person's answers, which a crash before the next poll must not lose).
+    log_on_poll: ClassVar[bool] = True
+
     def __init__(self, *, decision_log: str | Path | None = None) -> None:
         self.decision_log = DecisionLog(decision_log) if decision_log is not None else None
         self._lock = threading.Condition()
@@ -167,7 +171,7 @@ class Judge:
         """Decisions made since the last poll, already written to the decision log."""
         with self._lock:
             ready, self._ready = self._ready, []
-        if self.decision_log is not None:
+        if self.decision_log is not None and self.log_on_poll:
             self.decision_log.append(ready)
         return ready
 
@@ -203,8 +207,12 @@ class QueuedJudge(Judge):
     queue is full, ``on_full="drop_oldest"`` drops the oldest waiting offer, reported as
     ``Decision(accepted=None, source="dropped")``; ``on_full="wait"`` makes :meth:`offer` block until the
     worker takes the next offer. Offers still waiting at :meth:`close` are reported with source "closed".
-    Pending offers are not checkpointed: after a resume they are simply never decided.
+    Pending offers are not checkpointed: after a resume they are simply never decided. Each decision is
+    written to the decision log the moment it is made, so an answer given just before a crash is applied
+    on resume instead of being asked for again.
     """
+
+    log_on_poll: ClassVar[bool] = False
 
     def __init__(
         self, *, max_pending: int = 16, on_full: str = "drop_oldest", decision_log: str | Path | None = None
@@ -242,7 +250,7 @@ class QueuedJudge(Judge):
                     if self._closed:
                         raise RuntimeError(f"{type(self).__name__} is closed")
                     if self.on_full == "drop_oldest":
-                        self._ready.append(Decision.for_offer(self._queue.popleft(), None, "dropped"))
+                        self._emit(Decision.for_offer(self._queue.popleft(), None, "dropped"))
                     else:
                         self._lock.wait()
                         self._raise_worker_error()
@@ -266,11 +274,20 @@ class QueuedJudge(Judge):
             except BaseException as err:  # surfaced in poll()/offer(), never swallowed
                 decision, self._error = Decision.for_offer(item, None, "error"), err
             with self._lock:
-                self._ready.append(decision)
+                try:
+                    self._emit(decision)
+                except BaseException as err:  # the log could not be written: surfaced, never dropped
+                    self._error = err
                 self._busy = 0
                 self._lock.notify_all()
                 if self._error is not None:
                     return
+
+    def _emit(self, decision: Decision) -> None:
+        """Log ``decision`` durably, then hand it to the next :meth:`poll` (call with the lock held)."""
+        if self.decision_log is not None:
+            self.decision_log.append([decision])
+        self._ready.append(decision)
 
     def _raise_worker_error(self) -> None:
         if self._error is not None:
@@ -294,4 +311,4 @@ class QueuedJudge(Judge):
         self._worker.join()
         with self._lock:
             while self._queue:
-                self._ready.append(Decision.for_offer(self._queue.popleft(), None, "closed"))
+                self._emit(Decision.for_offer(self._queue.popleft(), None, "closed"))

@@ -90,6 +90,7 @@ class BrowserJudge(Judge):
     """
 
     source = "browser"
+    log_on_poll = False  # each decision is logged (fsynced) before it is applied, in the request
 
     def __init__(
         self,
