@@ -20,23 +20,10 @@ from magaisil.data.episode import Episode, load_episodes
 from magaisil.envs.geometry import load_task
 from magaisil.judges import make_offers
 from magaisil.judges.browser import BrowserJudge
+from magaisil.judges.browser.headless import headless_chromium
 from magaisil.plotting import plot_episode_panel, save_figure
 
 ROOT = Path(__file__).resolve().parents[1]
-CHROMIUM, CHROMEDRIVER = "/usr/bin/chromium", "/usr/bin/chromedriver"
-# Without these Chromium tries the network at start-up and hangs on a machine that has none.
-CHROMIUM_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-    "--hide-scrollbars",
-)
 
 
 def renumbered(episode: Episode, number: int) -> Episode:
@@ -91,35 +78,25 @@ def stage(run_dir: Path) -> BrowserJudge:
 
 
 def screenshot(url: str, out: Path, width: int) -> None:
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.support.ui import WebDriverWait
 
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    with tempfile.TemporaryDirectory() as profile:
-        for flag in (*CHROMIUM_FLAGS, f"--user-data-dir={profile}", f"--window-size={width},1000"):
-            options.add_argument(flag)
-        driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-        try:
-            driver.get(url)
-            loaded = (
-                "return [...document.images].filter(i => !i.hidden)"
-                ".every(i => i.complete && i.naturalWidth > 0)"
+    with headless_chromium(width, 1000, "--hide-scrollbars") as driver:
+        driver.get(url)
+        loaded = (
+            "return [...document.images].filter(i => !i.hidden)"
+            ".every(i => i.complete && i.naturalWidth > 0)"
+        )
+        WebDriverWait(driver, 20).until(
+            lambda d: (
+                d.execute_script("return !document.getElementById('curve').hidden")
+                and d.execute_script(loaded)
             )
-            WebDriverWait(driver, 20).until(
-                lambda d: (
-                    d.execute_script("return !document.getElementById('curve').hidden")
-                    and d.execute_script(loaded)
-                )
-            )
-            height = driver.execute_script("return document.documentElement.scrollHeight")
-            driver.set_window_size(width, height + 140)  # the window's frame is part of its size
-            time.sleep(0.5)
-            out.parent.mkdir(parents=True, exist_ok=True)
-            driver.save_screenshot(str(out))
-        finally:
-            driver.quit()
+        )
+        height = driver.execute_script("return document.documentElement.scrollHeight")
+        driver.set_window_size(width, height + 140)  # the window's frame is part of its size
+        time.sleep(0.5)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        driver.save_screenshot(str(out))
 
 
 def main() -> None:

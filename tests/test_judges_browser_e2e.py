@@ -9,9 +9,7 @@ Skipped, with the reason, when selenium or the browser binaries are missing.
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +25,7 @@ from magaisil.envs.config import env_config
 from magaisil.envs.geometry import load_task
 from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.judges.browser import BrowserJudge
+from magaisil.judges.browser.headless import headless_chromium, missing_binaries
 from magaisil.plotting import plot_episode_panel, save_figure
 from magaisil.train import CONF_DIR
 
@@ -34,31 +33,15 @@ webdriver = pytest.importorskip(
     "selenium.webdriver", reason="selenium is not installed (pip install selenium)"
 )
 from selenium.common.exceptions import StaleElementReferenceException  # noqa: E402
-from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.action_chains import ActionChains  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
 from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
 
-CHROMIUM = os.environ.get("MAGAISIL_CHROMIUM", "/usr/bin/chromium")
-CHROMEDRIVER = os.environ.get("MAGAISIL_CHROMEDRIVER", "/usr/bin/chromedriver")
-# Without these Chromium reaches for the network at start-up and hangs on a machine that has none.
-CHROMIUM_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--disable-dev-shm-usage",
-    "--window-size=1400,1200",
-)
 STEPS = 30
 DEMOS = Path(CONF_DIR).parent / "datasets" / "task1_suboptimal.pt"
 
-missing = [p for p in (CHROMIUM, CHROMEDRIVER) if shutil.which(p) is None]
+missing = missing_binaries()
 if missing:
     pytest.skip(
         f"browser binaries missing: {missing} (apt-get install chromium chromium-driver)",
@@ -107,21 +90,14 @@ def report(algo: MAGAISIL) -> None:
 
 @pytest.fixture(scope="module")
 def driver():
-    options = webdriver.ChromeOptions()
-    options.binary_location = CHROMIUM
-    profile = tempfile.mkdtemp(prefix="magaisil-chromium-")
-    for flag in (*CHROMIUM_FLAGS, f"--user-data-dir={profile}"):
-        options.add_argument(flag)
-    try:
-        browser = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
-    except Exception as err:  # a browser that cannot start is an environment problem, reported as such
-        shutil.rmtree(profile, ignore_errors=True)
-        pytest.skip(f"headless Chromium did not start: {err}")
-    browser.set_page_load_timeout(20)
-    browser.set_script_timeout(10)
-    yield browser
-    browser.quit()
-    shutil.rmtree(profile, ignore_errors=True)
+    with ExitStack() as stack:
+        try:
+            browser = stack.enter_context(headless_chromium(1400, 1200))
+        except Exception as err:  # a browser that cannot start is an environment problem, reported as such
+            pytest.skip(f"headless Chromium did not start: {err}")
+        browser.set_page_load_timeout(20)
+        browser.set_script_timeout(10)
+        yield browser
 
 
 @pytest.fixture
