@@ -353,23 +353,27 @@ def test_registry_knows_every_algorithm_and_rejects_an_unknown_name() -> None:
         algorithm_class("sac")
 
 
+def count_steps(optimizer: torch.optim.Optimizer) -> list[int]:
+    """Count ``optimizer.step`` calls from now on; the count is read as ``[0]`` of the returned list."""
+    steps, step = [0], optimizer.step
+
+    def counting_step(*args, **kwargs):
+        steps[0] += 1
+        return step(*args, **kwargs)
+
+    optimizer.step = counting_step  # type: ignore[method-assign]
+    return steps
+
+
 @pytest.mark.parametrize("episodes_worth", [0.2, 1.0, 2.4, 6.0])
 def test_update_counts_follow_the_paper_ratio_per_episode(episodes_worth: float) -> None:
     """3 discriminator and 9 PPO steps per episode's worth of data (at least one of each per batch)."""
     algo, env = make_algo("magail", 1, "algo.discriminator.batch_size=16")
     assert isinstance(algo, MAGAIL)
     batch = rollout(algo, env)  # B * T = 10 frames: 6 episodes' worth means minibatches under 2 frames
-    steps = 0
-    step = algo.disc_optimizer.step
-
-    def counting_step(*args, **kwargs):
-        nonlocal steps
-        steps += 1
-        return step(*args, **kwargs)
-
-    algo.disc_optimizer.step = counting_step  # type: ignore[method-assign]
+    steps = count_steps(algo.disc_optimizer)
     disc_metrics = algo.update_reward_model(batch, episodes_worth)
-    assert steps == max(1, round(3 * episodes_worth))
+    assert steps[0] == max(1, round(3 * episodes_worth))
     assert 0.0 <= disc_metrics["disc/accuracy_agent_leader"] <= 1.0
     algo.relabel(batch)
     metrics = algo.update_policy(batch, episodes_worth)
@@ -379,14 +383,6 @@ def test_update_counts_follow_the_paper_ratio_per_episode(episodes_worth: float)
 
 def test_bc_update_count_matches_ppo_steps_per_episode() -> None:
     algo, _ = make_algo("bc")
-    steps = 0
-    step = algo.bc_optimizer.step
-
-    def counting_step(*args, **kwargs):
-        nonlocal steps
-        steps += 1
-        return step(*args, **kwargs)
-
-    algo.bc_optimizer.step = counting_step  # type: ignore[method-assign]
+    steps = count_steps(algo.bc_optimizer)
     algo.update_policy(None, 1.3)  # type: ignore[arg-type]
-    assert steps == round(9 * 1.3)
+    assert steps[0] == round(9 * 1.3)

@@ -50,11 +50,11 @@ class DemoStoreError(ValueError):
     """A demonstration file or state that cannot be used; the message names the file and the reason."""
 
 
-
 def demo_paths(task_name: str, demos_name: str, path: str | None = None) -> tuple[Path, Path]:
     """The demonstration store file and its reference episodes (for plots) of a task and expert."""
     store = Path(path) if path else DATASET_DIR / f"{task_name}_{demos_name}.pt"
     return store, store.with_name(store.stem + "_episodes.npz")
+
 
 def trajectory_id(episode: int, agent_index: int) -> int:
     """Unique id of one agent's trajectory: ``episode * 100 + agent_index`` (index in ``Episode.agents``)."""
