@@ -35,7 +35,10 @@ browser-deps:
 		|| echo "warning: chromium/chromium-driver not installed; the browser tests will be skipped" >&2; \
 	fi
 
+# Lint first (ruff check, ruff format --check), then the whole suite.
 test: venv browser-deps
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 	$(PY) -m pytest -q
 
 demos: venv

@@ -24,8 +24,9 @@ BATCH_SIZES = (1, 64, 1024)
 CASTERS = ("sector", "beams")
 
 
-def best_seconds_per_call(step: Callable[[int], None], calls: int, warmup: int, repeats: int,
-                          device: torch.device) -> float:
+def best_seconds_per_call(
+    step: Callable[[int], None], calls: int, warmup: int, repeats: int, device: torch.device
+) -> float:
     """Run ``step(i)`` for ``warmup`` calls, then time ``repeats`` windows of ``calls``; the best s/call."""
     for i in range(warmup):
         step(i)
@@ -42,8 +43,9 @@ def best_seconds_per_call(step: Callable[[int], None], calls: int, warmup: int, 
     return best
 
 
-def torchrl_rate(task: str, num_envs: int, caster: str, calls: int, warmup: int, repeats: int,
-                 device: str) -> float:
+def torchrl_rate(
+    task: str, num_envs: int, caster: str, calls: int, warmup: int, repeats: int, device: str
+) -> float:
     """Env steps/s of ``step_and_maybe_reset`` on a ``num_envs`` batch."""
     env = make_env(task, num_envs=num_envs, device=device, seed=0, sonar={"caster": caster})
     total = warmup + repeats * calls
@@ -95,15 +97,25 @@ def pettingzoo_rate(task: str, calls: int, warmup: int, repeats: int, device: st
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--task", default="task1", help="built-in task name or task YAML path")
-    parser.add_argument("--steps", type=int, default=2000,
-                        help="timed env.step calls per window and configuration (at most)")
-    parser.add_argument("--max-env-steps", type=int, default=200_000,
-                        help="cap on calls x B per window with the sector caster")
-    parser.add_argument("--max-beams-env-steps", type=int, default=20_000,
-                        help="the same cap for the beams caster, which is much slower at large B")
+    parser.add_argument(
+        "--steps", type=int, default=2000, help="timed env.step calls per window and configuration (at most)"
+    )
+    parser.add_argument(
+        "--max-env-steps",
+        type=int,
+        default=200_000,
+        help="cap on calls x B per window with the sector caster",
+    )
+    parser.add_argument(
+        "--max-beams-env-steps",
+        type=int,
+        default=20_000,
+        help="the same cap for the beams caster, which is much slower at large B",
+    )
     parser.add_argument("--warmup", type=int, default=20, help="untimed calls before timing")
     parser.add_argument("--repeats", type=int, default=3, help="timed windows per configuration; best kept")
     parser.add_argument("--batch-sizes", type=int, nargs="+", default=list(BATCH_SIZES))
@@ -111,8 +123,10 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
 
-    print(f"task={args.task} device={args.device} torch={torch.__version__} "
-          f"threads={torch.get_num_threads()} repeats={args.repeats}")
+    print(
+        f"task={args.task} device={args.device} torch={torch.__version__} "
+        f"threads={torch.get_num_threads()} repeats={args.repeats}"
+    )
     print(f"{'face':<12}{'caster':<8}{'B':>6}{'calls':>7}{'env steps/s':>14}{'ms/call':>10}")
 
     def row(face: str, caster: str, b: int, calls: int, rate: float) -> None:
@@ -123,8 +137,13 @@ def main() -> None:
         for b in args.batch_sizes:
             calls = max(10, min(args.steps, cap // b))
             warmup = min(args.warmup, calls)
-            row("torchrl", caster, b, calls,
-                torchrl_rate(args.task, b, caster, calls, warmup, args.repeats, args.device))
+            row(
+                "torchrl",
+                caster,
+                b,
+                calls,
+                torchrl_rate(args.task, b, caster, calls, warmup, args.repeats, args.device),
+            )
     for caster in args.casters:
         ms = core_step_ms(args.task, caster, args.steps, args.warmup, args.repeats, args.device)
         row("core.step", caster, 1, args.steps, 1e3 / ms)

@@ -83,8 +83,7 @@ def screenshot(url: str, out: Path, width: int) -> None:
     with headless_chromium(width, 1000, "--hide-scrollbars") as driver:
         driver.get(url)
         loaded = (
-            "return [...document.images].filter(i => !i.hidden)"
-            ".every(i => i.complete && i.naturalWidth > 0)"
+            "return [...document.images].filter(i => !i.hidden).every(i => i.complete && i.naturalWidth > 0)"
         )
         WebDriverWait(driver, 20).until(
             lambda d: (

@@ -93,9 +93,17 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
     with tempfile.TemporaryDirectory(prefix="magaisil-bench-") as tmp:
         os.chdir(tmp)  # MLflow's artifact root (outputs/mlartifacts) is relative to the working directory
         with initialize_config_dir(CONF_DIR, version_base="1.3"):
-            cfg = compose("train", overrides=[*MAKE_TRAIN, f"episodes={episodes}", f"run_dir={tmp}/run",
-                                              f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db",
-                                              "progress=false", *overrides])
+            cfg = compose(
+                "train",
+                overrides=[
+                    *MAKE_TRAIN,
+                    f"episodes={episodes}",
+                    f"run_dir={tmp}/run",
+                    f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db",
+                    "progress=false",
+                    *overrides,
+                ],
+            )
         t0 = time.perf_counter()
         trainer = Trainer(cfg)
         setup_s = time.perf_counter() - t0
@@ -129,30 +137,44 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
     other = run_s - sum(split.values())
     frames, eps, batches = result["frames"], result["episodes"], result["batches"]
     print(f"MAGAISIL Task I, {' '.join(MAKE_TRAIN)} {' '.join(overrides)}")
-    print(f"  config: num_envs={cfg.num_envs} rollout_steps={cfg.rollout_steps} "
-          f"torch_threads={cfg.torch_threads} device={cfg.device} "
-          f"bc_warmstart_steps={cfg.algo.bc_warmstart_steps}; torch threads: {torch.get_num_threads()}")
-    print(f"  load average (1 min) before/after: {load_before[0]:.2f} / {load_after[0]:.2f} "
-          f"on {os.cpu_count()} CPUs")
-    print(f"  status {result['status']}: {eps} episodes, {batches} batches, {frames} frames "
-          f"(mean episode length {frames / max(eps, 1):.1f} incl. steps cut by checkpoint resets)")
-    print(f"  wall time: training loop {run_s:.1f} s + setup {setup_s:.1f} s = {run_s + setup_s:.1f} s; "
-          f"setup: MLflow store {totals['mlflow_open']:.1f} s, BC warm start {totals['warm_start']:.1f} s "
-          f"({cfg.algo.bc_warmstart_steps} steps)")
+    print(
+        f"  config: num_envs={cfg.num_envs} rollout_steps={cfg.rollout_steps} "
+        f"torch_threads={cfg.torch_threads} device={cfg.device} "
+        f"bc_warmstart_steps={cfg.algo.bc_warmstart_steps}; torch threads: {torch.get_num_threads()}"
+    )
+    print(
+        f"  load average (1 min) before/after: {load_before[0]:.2f} / {load_after[0]:.2f} "
+        f"on {os.cpu_count()} CPUs"
+    )
+    print(
+        f"  status {result['status']}: {eps} episodes, {batches} batches, {frames} frames "
+        f"(mean episode length {frames / max(eps, 1):.1f} incl. steps cut by checkpoint resets)"
+    )
+    print(
+        f"  wall time: training loop {run_s:.1f} s + setup {setup_s:.1f} s = {run_s + setup_s:.1f} s; "
+        f"setup: MLflow store {totals['mlflow_open']:.1f} s, BC warm start {totals['warm_start']:.1f} s "
+        f"({cfg.algo.bc_warmstart_steps} steps)"
+    )
     collect_sps = frames / max(phase_sums["collect"], 1e-9)
-    print(f"  throughput: {frames / run_s:.0f} env steps/s overall, {collect_sps:.0f} env steps/s in "
-          f"collection, {eps / run_s * 60:.0f} episodes/min")
+    print(
+        f"  throughput: {frames / run_s:.0f} env steps/s overall, {collect_sps:.0f} env steps/s in "
+        f"collection, {eps / run_s * 60:.0f} episodes/min"
+    )
     print(f"  projected 1000 episodes: {1000 / max(eps, 1) * run_s + setup_s:.0f} s (target < 300 s)")
     print("  time split of the training loop:")
     for name, seconds in [*split.items(), ("other (bar, progress report, loop)", other)]:
         print(f"    {name:<36s} {seconds:8.1f} s  {100 * seconds / run_s:5.1f} %")
     ppo_mb, disc = counts["ppo_minibatches"], counts["disc_steps"]
-    print(f"  PPO: {ppo_mb} minibatch steps, {1000 * phase_sums['ppo'] / max(ppo_mb, 1):.1f} ms each "
-          f"(~{frames / max(ppo_mb / 9, 1):.0f} frames per minibatch)")
+    print(
+        f"  PPO: {ppo_mb} minibatch steps, {1000 * phase_sums['ppo'] / max(ppo_mb, 1):.1f} ms each "
+        f"(~{frames / max(ppo_mb / 9, 1):.0f} frames per minibatch)"
+    )
     print(f"  discriminator: {disc} steps, {1000 * phase_sums['discriminator'] / max(disc, 1):.1f} ms each")
     swaps = len(getattr(trainer.algorithm, "swaps", []))
-    print(f"  judge + pool: {swaps} pool swaps, each followed by {cfg.algo.bc_on_swap_steps} BC steps: "
-          f"{counts['bc_steps']} BC steps in all")
+    print(
+        f"  judge + pool: {swaps} pool swaps, each followed by {cfg.algo.bc_on_swap_steps} BC steps: "
+        f"{counts['bc_steps']} BC steps in all"
+    )
     n_ckpt = batches // cfg.checkpoint_every + (batches % cfg.checkpoint_every > 0)
     print(f"  checkpoints: {n_ckpt} x {1000 * checkpoint_only / max(n_ckpt, 1):.0f} ms")
     print(f"  peak RSS: {peak_mb:.0f} MB")
@@ -165,8 +187,13 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=1000, help="episodes to train (default 1000)")
-    parser.add_argument("--profile", type=int, default=0, metavar="N",
-                        help="also cProfile the loop and print its N most expensive calls (cumulative)")
+    parser.add_argument(
+        "--profile",
+        type=int,
+        default=0,
+        metavar="N",
+        help="also cProfile the loop and print its N most expensive calls (cumulative)",
+    )
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides, e.g. torch_threads=1")
     args = parser.parse_args(argv)
     run(args.episodes, args.overrides, args.profile)

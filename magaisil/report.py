@@ -40,8 +40,14 @@ TASK_LABELS = {"task1": "Task I", "task2": "Task II", "task3": "Task III"}
 DEMOS = ("optimal", "suboptimal")
 GROUPS = ("leader", "follower")
 # Table and figure order: the paper's three first, then the baselines.
-ORDER = ("magaisil-suboptimal", "magail-suboptimal", "magail-optimal", "gasil-suboptimal", "bc-suboptimal",
-         "ippo-suboptimal")
+ORDER = (
+    "magaisil-suboptimal",
+    "magail-suboptimal",
+    "magail-optimal",
+    "gasil-suboptimal",
+    "bc-suboptimal",
+    "ippo-suboptimal",
+)
 PAPER_CURVES = ORDER[:3]
 FEATURED = ("magaisil-suboptimal", "magail-optimal")  # the paper's trajectory and time-series figures
 CONFIDENCE = 0.95
@@ -198,10 +204,16 @@ def job_from_dir(job_dir: Path) -> Job:
     except OmegaConfBaseException:  # an interpolation these files cannot resolve: the job directory it is
         run_dir = output_dir
     run_dir = (run_dir if run_dir.is_absolute() else cwd / run_dir).resolve()
-    return Job(overrides=tuple(overrides), job_dir=job_dir, algo=str(cfg.algo.name),
-               demos=str(cfg.demos.name), seed=int(cfg.seed), run_dir=run_dir,
-               experiment=str(OmegaConf.select(merged, "mlflow.experiment") or merged.task.name),
-               tracking_uri=sqlite_absolute(str(merged.mlflow.tracking_uri), cwd))
+    return Job(
+        overrides=tuple(overrides),
+        job_dir=job_dir,
+        algo=str(cfg.algo.name),
+        demos=str(cfg.demos.name),
+        seed=int(cfg.seed),
+        run_dir=run_dir,
+        experiment=str(OmegaConf.select(merged, "mlflow.experiment") or merged.task.name),
+        tracking_uri=sqlite_absolute(str(merged.mlflow.tracking_uri), cwd),
+    )
 
 
 def find_jobs(sweep_dir: Path) -> list[Job]:
@@ -227,8 +239,9 @@ def metric_series(client: MlflowClient, run_id: str, key: str) -> np.ndarray:
     return out
 
 
-def fetch_checkpoint(client: MlflowClient, run_id: str, run_dir: Path | None,
-                     dst: Path) -> tuple[Path | None, str]:
+def fetch_checkpoint(
+    client: MlflowClient, run_id: str, run_dir: Path | None, dst: Path
+) -> tuple[Path | None, str]:
     """The final checkpoint from the run's artifact; the run_dir copy only when the artifact is missing."""
     try:
         dst.mkdir(parents=True, exist_ok=True)
@@ -242,8 +255,13 @@ def fetch_checkpoint(client: MlflowClient, run_id: str, run_dir: Path | None,
     return None, "none"
 
 
-def load_runs(jobs: Sequence[Job], checkpoint_dir: Path, *, tracking_uri: str | None = None,
-              experiment: str | None = None) -> tuple[list[Run], list[Missing]]:
+def load_runs(
+    jobs: Sequence[Job],
+    checkpoint_dir: Path,
+    *,
+    tracking_uri: str | None = None,
+    experiment: str | None = None,
+) -> tuple[list[Run], list[Missing]]:
     """Each job's newest MLflow run (by its ``run_dir`` tag); a job without a FINISHED one is missing."""
     clients: dict[str, MlflowClient] = {}
     runs: list[Run] = []
@@ -256,31 +274,48 @@ def load_runs(jobs: Sequence[Job], checkpoint_dir: Path, *, tracking_uri: str | 
         name = experiment or job.experiment
         client = clients.setdefault(uri, MlflowClient(tracking_uri=uri))
         exp = client.get_experiment_by_name(name)
-        found = [] if exp is None else client.search_runs(
-            [exp.experiment_id], filter_string=f"tags.run_dir = '{job.run_dir}'",
-            order_by=["attributes.start_time DESC"], max_results=1)
+        found = (
+            []
+            if exp is None
+            else client.search_runs(
+                [exp.experiment_id],
+                filter_string=f"tags.run_dir = '{job.run_dir}'",
+                order_by=["attributes.start_time DESC"],
+                max_results=1,
+            )
+        )
         if not found:
-            missing.append(Missing(job, f"no MLflow run tagged run_dir={job.run_dir} in experiment {name!r} "
-                                        f"of {uri}"))
+            missing.append(
+                Missing(job, f"no MLflow run tagged run_dir={job.run_dir} in experiment {name!r} of {uri}")
+            )
             continue
         r = found[0]
         if r.info.status != "FINISHED":
             missing.append(Missing(job, f"MLflow run {r.info.run_id} is {r.info.status}, not FINISHED"))
             continue
-        agents = sorted((k.removeprefix("eval_return.") for k in r.data.metrics
-                         if k.startswith("eval_return.")), key=lambda a: (group_of(a) != "leader", a))
+        agents = sorted(
+            (k.removeprefix("eval_return.") for k in r.data.metrics if k.startswith("eval_return.")),
+            key=lambda a: (group_of(a) != "leader", a),
+        )
         rid = r.info.run_id
         # The job's wall time so far, logged once per batch: its largest value is the last one (batches that
         # finish no episode share a step, so "last by step" would be ambiguous).
         wall = [m.value for m in client.get_metric_history(rid, "time.wall_s")]
         ckpt, source = fetch_checkpoint(client, rid, job.run_dir, checkpoint_dir / rid)
-        runs.append(Run(job=job, run_id=rid,
-                        curves={a: metric_series(client, rid, f"eval_return.{a}") for a in agents},
-                        success=metric_series(client, rid, "episode.success"),
-                        end_reasons=metric_series(client, rid, "episode.end_reason"),
-                        wall_s=max(wall, default=math.nan),
-                        start_ms=r.info.start_time, end_ms=r.info.end_time, checkpoint=ckpt,
-                        checkpoint_source=source))
+        runs.append(
+            Run(
+                job=job,
+                run_id=rid,
+                curves={a: metric_series(client, rid, f"eval_return.{a}") for a in agents},
+                success=metric_series(client, rid, "episode.success"),
+                end_reasons=metric_series(client, rid, "episode.end_reason"),
+                wall_s=max(wall, default=math.nan),
+                start_ms=r.info.start_time,
+                end_ms=r.info.end_time,
+                checkpoint=ckpt,
+                checkpoint_source=source,
+            )
+        )
     return runs, missing
 
 
@@ -322,7 +357,7 @@ def stack_curves(curves: Sequence[np.ndarray], *, shortest: bool = False) -> np.
     length = min(len(c) for c in curves) if shortest else max(len(c) for c in curves)
     out = np.full((len(curves), length), np.nan)
     for i, c in enumerate(curves):
-        out[i, :min(len(c), length)] = c[:length]
+        out[i, : min(len(c), length)] = c[:length]
     return out
 
 
@@ -343,8 +378,9 @@ def by_algorithm(runs: Iterable[Run]) -> dict[str, list[Run]]:
     return {k: groups[k] for k in _order(groups)}
 
 
-def aggregate(runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]],
-              tasks: Sequence[str] = TASKS) -> list[Row]:
+def aggregate(
+    runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]], tasks: Sequence[str] = TASKS
+) -> list[Row]:
     """The results table: per algorithm and task, greedy returns over seeds and the training-curve facts."""
     rows = []
     for key, group in by_algorithm(runs).items():
@@ -355,13 +391,25 @@ def aggregate(runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]],
         for task in tasks:
             evaluated = [r for r in group if task in r.evals]
             episodes = [ep for r in evaluated for ep in r.evals[task]]
-            returns = {a: summarize([np.mean([ep.agents[a].eval_return for ep in r.evals[task]])
-                                     for r in evaluated]) for a in agents}
+            returns = {
+                a: summarize([np.mean([ep.agents[a].eval_return for ep in r.evals[task]]) for r in evaluated])
+                for a in agents
+            }
             success = float(np.mean([ep.success for ep in episodes])) if episodes else math.nan
-            rows.append(Row(algo=key, task=task, seeds=len(evaluated), returns=returns, success_rate=success,
-                            episodes=len(episodes), end_reasons=Counter(ep.end_reason for ep in episodes),
-                            first_suboptimal=first["suboptimal"], first_optimal=first["optimal"],
-                            wall_s=wall))
+            rows.append(
+                Row(
+                    algo=key,
+                    task=task,
+                    seeds=len(evaluated),
+                    returns=returns,
+                    success_rate=success,
+                    episodes=len(episodes),
+                    end_reasons=Counter(ep.end_reason for ep in episodes),
+                    first_suboptimal=first["suboptimal"],
+                    first_optimal=first["optimal"],
+                    wall_s=wall,
+                )
+            )
     return rows
 
 
@@ -372,8 +420,10 @@ def training_summary(runs: Sequence[Run]) -> dict[str, dict[str, object]]:
         ends = Counter(END_REASONS[int(i)] for r in group for i in r.end_reasons[~np.isnan(r.end_reasons)])
         out[key] = {
             "episodes": [int(np.sum(~np.isnan(r.curves[r.agents[0]]))) for r in group],
-            "final": {a: summarize([np.nanmean(r.curves[a][-FINAL_EPISODES:]) for r in group])
-                      for a in group[0].agents},
+            "final": {
+                a: summarize([np.nanmean(r.curves[a][-FINAL_EPISODES:]) for r in group])
+                for a in group[0].agents
+            },
             "success": float(np.nanmean(np.concatenate([r.success for r in group]))),
             "ends": ends,
         }
@@ -440,8 +490,9 @@ def verdicts(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]) -> 
         for a, v in s.returns.items():
             level = levels["suboptimal"][group_of(a)]
             outcomes.append(surpasses(v, level))
-            parts.append(f"{a}: MAGAISIL-suboptimal {fmt(v)} vs the sub-optimal demos' {level:.1f} "
-                         f"-> {outcomes[-1]}")
+            parts.append(
+                f"{a}: MAGAISIL-suboptimal {fmt(v)} vs the sub-optimal demos' {level:.1f} -> {outcomes[-1]}"
+            )
         out.append(line(title, parts, outcomes))
 
     title = "Claim 2: MAGAISIL (sub-optimal demos) is close to or better than MAGAIL-optimal (Task I)."
@@ -450,8 +501,10 @@ def verdicts(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]) -> 
         out.append(not_judged(title, sil, opt))
     else:
         outcomes = [close_or_better(s.returns[a], o.returns[a]) for a in s.returns]
-        parts = [f"{a}: MAGAISIL-suboptimal {fmt(s.returns[a])} vs MAGAIL-optimal {fmt(o.returns[a])} -> {v}"
-                 for a, v in zip(s.returns, outcomes)]
+        parts = [
+            f"{a}: MAGAISIL-suboptimal {fmt(s.returns[a])} vs MAGAIL-optimal {fmt(o.returns[a])} -> {v}"
+            for a, v in zip(s.returns, outcomes)
+        ]
         out.append(line(title, parts, outcomes))
 
     title = "Claim 3: MAGAIL from sub-optimal demos stays at (or below) their level."
@@ -464,9 +517,11 @@ def verdicts(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]) -> 
             level, top = levels["suboptimal"][group_of(a)], levels["optimal"][group_of(a)]
             above = surpasses(v, level)
             outcomes.append("yes" if above != "yes" and m.first_optimal[a] is None else "no")
-            parts.append(f"{a}: greedy {fmt(v)} vs the sub-optimal demos' {level:.1f} (surpasses: {above}), "
-                         f"training curve reaches the optimal demos' {top:.1f} {_when(m.first_optimal[a])} "
-                         f"-> {outcomes[-1]}")
+            parts.append(
+                f"{a}: greedy {fmt(v)} vs the sub-optimal demos' {level:.1f} (surpasses: {above}), "
+                f"training curve reaches the optimal demos' {top:.1f} {_when(m.first_optimal[a])} "
+                f"-> {outcomes[-1]}"
+            )
         out.append(line(title, parts, outcomes))
 
     title = "Claim 4: MAGAISIL's Task I policy transfers to Tasks II and III as well as MAGAIL-optimal's."
@@ -478,8 +533,9 @@ def verdicts(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]) -> 
         for s, o in pairs:
             for a in s.returns:
                 outcomes.append(close_or_better(s.returns[a], o.returns[a]))
-                parts.append(f"{TASK_LABELS[s.task]} {a}: {fmt(s.returns[a])} vs {fmt(o.returns[a])} "
-                             f"-> {outcomes[-1]}")
+                parts.append(
+                    f"{TASK_LABELS[s.task]} {a}: {fmt(s.returns[a])} vs {fmt(o.returns[a])} -> {outcomes[-1]}"
+                )
             parts.append(f"{TASK_LABELS[s.task]} success {s.success_rate:.0%} vs {o.success_rate:.0%}")
         out.append(line(title, parts, outcomes))
     return out
@@ -488,8 +544,9 @@ def verdicts(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]) -> 
 # ------------------------------------------------------------------------------------------------- figures
 
 
-def write_learning_curves(runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]],
-                          out: Path) -> list[Path]:
+def write_learning_curves(
+    runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]], out: Path
+) -> list[Path]:
     """Per agent group: the paper's three algorithms, and every algorithm of the sweep."""
     groups = by_algorithm(runs)
     if not groups:
@@ -499,20 +556,33 @@ def write_learning_curves(runs: Sequence[Run], levels: Mapping[str, Mapping[str,
     paths = []
     for g in GROUPS:
         agent = next(a for a in agents if group_of(a) == g)
-        curves = {label(k): stack_curves([r.curves[agent] for r in rs], shortest=True)
-                  for k, rs in groups.items()}
+        curves = {
+            label(k): stack_curves([r.curves[agent] for r in rs], shortest=True) for k, rs in groups.items()
+        }
         paper = {label(k): curves[label(k)] for k in PAPER_CURVES if k in groups} or curves
         for name, subset in ((f"learning_curve_{g}.png", paper), (f"learning_curve_all_{g}.png", curves)):
-            fig = plot_learning_curves(subset, agent_label=f"{g} ({agent}), Task I", confidence=CONFIDENCE,
-                                       levels={k: v[g] for k, v in lines.items()}, smooth=WINDOW)
+            fig = plot_learning_curves(
+                subset,
+                agent_label=f"{g} ({agent}), Task I",
+                confidence=CONFIDENCE,
+                levels={k: v[g] for k, v in lines.items()},
+                smooth=WINDOW,
+            )
             paths.append(save_figure(fig, out / name))
     return paths
 
 
 def representative(runs: Sequence[Run], task: str) -> Run | None:
     """The seed with the median total greedy return on ``task``: typical, not the best one picked."""
-    scored = sorted((sum(np.mean([ep.agents[a].eval_return for ep in r.evals[task]]) for a in r.agents),
-                     r.job.seed or 0, i) for i, r in enumerate(runs) if task in r.evals)
+    scored = sorted(
+        (
+            sum(np.mean([ep.agents[a].eval_return for ep in r.evals[task]]) for a in r.agents),
+            r.job.seed or 0,
+            i,
+        )
+        for i, r in enumerate(runs)
+        if task in r.evals
+    )
     return runs[scored[(len(scored) - 1) // 2][2]] if scored else None
 
 
@@ -558,16 +628,31 @@ def results_table(rows: Sequence[Row]) -> list[str]:
         return ["No finished runs."]
     agents = list(rows[0].returns)
     names = " / ".join(agents)
-    head = (["Algorithm", "Task", "Seeds"] + [f"{a} return" for a in agents]
-            + ["Success", "Termination reasons", f"Episodes to sub-optimal level ({names})",
-               f"Episodes to optimal level ({names})", "Training wall time per seed"])
+    head = (
+        ["Algorithm", "Task", "Seeds"]
+        + [f"{a} return" for a in agents]
+        + [
+            "Success",
+            "Termination reasons",
+            f"Episodes to sub-optimal level ({names})",
+            f"Episodes to optimal level ({names})",
+            "Training wall time per seed",
+        ]
+    )
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         success = "n/a" if math.isnan(r.success_rate) else f"{r.success_rate:.0%} of {r.episodes}"
-        cells = ([label(r.algo), TASK_LABELS.get(r.task, r.task), str(r.seeds)]
-                 + [fmt(r.returns[a]) for a in agents]
-                 + [success, _ends(r.end_reasons), _firsts(r.first_suboptimal), _firsts(r.first_optimal),
-                    _duration(r.wall_s)])
+        cells = (
+            [label(r.algo), TASK_LABELS.get(r.task, r.task), str(r.seeds)]
+            + [fmt(r.returns[a]) for a in agents]
+            + [
+                success,
+                _ends(r.end_reasons),
+                _firsts(r.first_suboptimal),
+                _firsts(r.first_optimal),
+                _duration(r.wall_s),
+            ]
+        )
         lines.append("| " + " | ".join(cells) + " |")
     return lines
 
@@ -587,70 +672,116 @@ def machine_lines(runs: Sequence[Run], sweep_dir: Path, report_s: float) -> list
     ends = [r.end_ms for r in runs if r.end_ms]
     elapsed = (max(ends) - min(starts)) / 60000 if starts and ends else math.nan
     total = sum(r.wall_s for r in runs if not math.isnan(r.wall_s)) / 60
-    return [f"- Report machine: {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPUs, "
-            f"Python {platform.python_version()}, torch {torch.__version__}",
-            f"- Sweep launcher: {launcher}; torch_threads per job: {threads}",
-            f"- Sweep elapsed (first run start to last run end, from MLflow): {elapsed:.1f} min; "
-            f"training wall time summed over runs: {total:.1f} min",
-            f"- This report (checkpoint download, greedy evaluations, figures): {report_s / 60:.1f} min"]
+    return [
+        f"- Report machine: {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPUs, "
+        f"Python {platform.python_version()}, torch {torch.__version__}",
+        f"- Sweep launcher: {launcher}; torch_threads per job: {threads}",
+        f"- Sweep elapsed (first run start to last run end, from MLflow): {elapsed:.1f} min; "
+        f"training wall time summed over runs: {total:.1f} min",
+        f"- This report (checkpoint download, greedy evaluations, figures): {report_s / 60:.1f} min",
+    ]
 
 
-def write_markdown(path: Path, *, sweep_dir: Path, runs: Sequence[Run], missing: Sequence[Missing],
-                   rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]], eval_episodes: int,
-                   curves: Sequence[Path], task_figures: Mapping[str, Sequence[Path]],
-                   report_s: float) -> Path:
+def write_markdown(
+    path: Path,
+    *,
+    sweep_dir: Path,
+    runs: Sequence[Run],
+    missing: Sequence[Missing],
+    rows: Sequence[Row],
+    levels: Mapping[str, Mapping[str, float]],
+    eval_episodes: int,
+    curves: Sequence[Path],
+    task_figures: Mapping[str, Sequence[Path]],
+    report_s: float,
+) -> Path:
     out = path.parent
     rel = [p.relative_to(out).as_posix() for p in curves]
     train = training_summary(runs)
     agents = runs[0].agents if runs else []
-    lines = [f"# Results of sweep `{sweep_dir.name}`", "",
-             f"Sweep `{sweep_dir}`, {len(runs)} finished runs, {len(missing)} missing; generated "
-             f"{dt.datetime.now().isoformat(timespec='seconds')}. Metrics, checkpoints and wall times are "
-             "read from MLflow.", "",
-             "## Demonstration levels (Task I)", "",
-             "| Demonstrations | " + " | ".join(GROUPS) + " |", "|---|" + "---|" * len(GROUPS)]
+    lines = [
+        f"# Results of sweep `{sweep_dir.name}`",
+        "",
+        f"Sweep `{sweep_dir}`, {len(runs)} finished runs, {len(missing)} missing; generated "
+        f"{dt.datetime.now().isoformat(timespec='seconds')}. Metrics, checkpoints and wall times are "
+        "read from MLflow.",
+        "",
+        "## Demonstration levels (Task I)",
+        "",
+        "| Demonstrations | " + " | ".join(GROUPS) + " |",
+        "|---|" + "---|" * len(GROUPS),
+    ]
     lines += [f"| {d} | " + " | ".join(f"{levels[d][g]:.1f}" for g in GROUPS) + " |" for d in DEMOS]
-    lines += ["", "## Results", "",
-              f"Returns: mean greedy evaluation return over seeds ± the half-width of its {CONFIDENCE:.0%} "
-              f"Student-t interval, each seed's final policy run {eval_episodes} greedy episode(s) per task "
-              "(identical ones without env disturbances, so the interval is the spread over seeds). "
-              "Success and termination reasons count those episodes. Episodes to a level: training episodes "
-              f"on Task I until the seed-mean of the {WINDOW}-episode moving average of the training curve "
-              "first reaches the demonstrations' level (the curve of the learning-curve figures), or never.",
-              "", *results_table(rows), "",
-              "## Verdicts", "",
-              f"Thresholds: *surpasses* = the whole {CONFIDENCE:.0%} CI lies above the level (only the mean: "
-              f"inconclusive); *close to or better* = mean at least the reference's, or within {CLOSE:.0%} "
-              "of it, or overlapping CIs. A claim holds (yes) when it holds for every agent.", "",
-              *verdicts(rows, levels), "",
-              "## Training (Task I)", "",
-              "| Algorithm | Episodes per seed | "
-              + "".join(f"Final {a} return (last {FINAL_EPISODES}) | " for a in agents)
-              + "Success | Termination reasons |",
-              "|---|---|" + "---|" * (len(agents) + 2)]
+    lines += [
+        "",
+        "## Results",
+        "",
+        f"Returns: mean greedy evaluation return over seeds ± the half-width of its {CONFIDENCE:.0%} "
+        f"Student-t interval, each seed's final policy run {eval_episodes} greedy episode(s) per task "
+        "(identical ones without env disturbances, so the interval is the spread over seeds). "
+        "Success and termination reasons count those episodes. Episodes to a level: training episodes "
+        f"on Task I until the seed-mean of the {WINDOW}-episode moving average of the training curve "
+        "first reaches the demonstrations' level (the curve of the learning-curve figures), or never.",
+        "",
+        *results_table(rows),
+        "",
+        "## Verdicts",
+        "",
+        f"Thresholds: *surpasses* = the whole {CONFIDENCE:.0%} CI lies above the level (only the mean: "
+        f"inconclusive); *close to or better* = mean at least the reference's, or within {CLOSE:.0%} "
+        "of it, or overlapping CIs. A claim holds (yes) when it holds for every agent.",
+        "",
+        *verdicts(rows, levels),
+        "",
+        "## Training (Task I)",
+        "",
+        "| Algorithm | Episodes per seed | "
+        + "".join(f"Final {a} return (last {FINAL_EPISODES}) | " for a in agents)
+        + "Success | Termination reasons |",
+        "|---|---|" + "---|" * (len(agents) + 2),
+    ]
     for key, t in train.items():
         finals = " | ".join(fmt(s) for s in t["final"].values())
         episodes = ", ".join(map(str, t["episodes"]))
         lines.append(f"| {label(key)} | {episodes} | {finals} | {t['success']:.0%} | {_ends(t['ends'])} |")
     lines += ["", "## Missing runs", ""]
-    lines += [f"- {m.job.name} ({m.job.job_dir or 'no job directory'}): {m.reason}"
-              for m in missing] or ["None."]
+    lines += [f"- {m.job.name} ({m.job.job_dir or 'no job directory'}): {m.reason}" for m in missing] or [
+        "None."
+    ]
     fallback = [r for r in runs if r.checkpoint_source != "artifact"]
     if fallback:
         lines += ["", "Checkpoints not taken from the MLflow artifact `checkpoint/checkpoint.pt`:", ""]
-        lines += [f"- {r.job.name}: " + ("read from its run_dir, the artifact is missing"
-                                         if r.checkpoint_source == "run_dir" else "none found, not evaluated")
-                  for r in fallback]
-    lines += ["", "## Machine and time", "", *machine_lines(runs, sweep_dir, report_s), "",
-              "## Figures", "",
-              f"Learning curves (Task I, mean over seeds, {CONFIDENCE:.0%} band, {WINDOW}-episode moving "
-              "average, up to the shortest seed's episode count; red: the demonstrations' levels). "
-              "`learning_curve_all_*` adds the baselines.", ""]
+        lines += [
+            f"- {r.job.name}: "
+            + (
+                "read from its run_dir, the artifact is missing"
+                if r.checkpoint_source == "run_dir"
+                else "none found, not evaluated"
+            )
+            for r in fallback
+        ]
+    lines += [
+        "",
+        "## Machine and time",
+        "",
+        *machine_lines(runs, sweep_dir, report_s),
+        "",
+        "## Figures",
+        "",
+        f"Learning curves (Task I, mean over seeds, {CONFIDENCE:.0%} band, {WINDOW}-episode moving "
+        "average, up to the shortest seed's episode count; red: the demonstrations' levels). "
+        "`learning_curve_all_*` adds the baselines.",
+        "",
+    ]
     lines += [f"![{p}]({p})" for p in rel]
     shown = [k for k in FEATURED if any(r.job.key == k for r in runs)]
     compared = " and ".join(label(k) for k in shown) or "every algorithm"
-    lines += ["", f"Greedy test of the final policies of {compared} (per algorithm the seed with the median "
-              "total return), Task I with the sub-optimal demonstration in red:", ""]
+    lines += [
+        "",
+        f"Greedy test of the final policies of {compared} (per algorithm the seed with the median "
+        "total return), Task I with the sub-optimal demonstration in red:",
+        "",
+    ]
     for task, paths in task_figures.items():
         links = ", ".join(f"[{p.stem}]({p.relative_to(out).as_posix()})" for p in paths)
         lines.append(f"- {TASK_LABELS.get(task, task)}: {links}")
@@ -661,8 +792,15 @@ def write_markdown(path: Path, *, sweep_dir: Path, runs: Sequence[Run], missing:
 # ------------------------------------------------------------------------------------------------ the app
 
 
-def report(sweep_dir: Path, out: Path, *, eval_episodes: int = 5, tracking_uri: str | None = None,
-           experiment: str | None = None, tasks: Sequence[str] = TASKS) -> Path:
+def report(
+    sweep_dir: Path,
+    out: Path,
+    *,
+    eval_episodes: int = 5,
+    tracking_uri: str | None = None,
+    experiment: str | None = None,
+    tasks: Sequence[str] = TASKS,
+) -> Path:
     """Load, evaluate, aggregate, draw and write; returns the path of ``report.md``."""
     t0 = time.perf_counter()
     jobs = find_jobs(sweep_dir)
@@ -676,16 +814,26 @@ def report(sweep_dir: Path, out: Path, *, eval_episodes: int = 5, tracking_uri: 
     out.mkdir(parents=True, exist_ok=True)
     curves = write_learning_curves(runs, levels, out)
     task_figures = write_task_figures(runs, out, tasks)
-    return write_markdown(out / "report.md", sweep_dir=sweep_dir, runs=runs, missing=missing, rows=rows,
-                          levels=levels, eval_episodes=eval_episodes, curves=curves,
-                          task_figures=task_figures, report_s=time.perf_counter() - t0)
+    return write_markdown(
+        out / "report.md",
+        sweep_dir=sweep_dir,
+        runs=runs,
+        missing=missing,
+        rows=rows,
+        levels=levels,
+        eval_episodes=eval_episodes,
+        curves=curves,
+        task_figures=task_figures,
+        report_s=time.perf_counter() - t0,
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> Path:
     parser = argparse.ArgumentParser(prog="python -m magaisil.report", description=__doc__.split("\n")[0])
     parser.add_argument("sweep_dir", type=Path, help="the Hydra sweep directory (hydra.sweep.dir)")
-    parser.add_argument("--experiment", help="MLflow experiment (default: each job's mlflow.experiment, "
-                                              "else its task name)")
+    parser.add_argument(
+        "--experiment", help="MLflow experiment (default: each job's mlflow.experiment, else its task name)"
+    )
     parser.add_argument("--tracking-uri", help="MLflow tracking URI (default: the jobs' mlflow.tracking_uri)")
     parser.add_argument("--eval-episodes", type=int, default=5, help="greedy episodes per policy and task")
     parser.add_argument("--out", type=Path, help="output folder (default: outputs/reports/<sweep name>)")
@@ -697,8 +845,13 @@ def main(argv: Sequence[str] | None = None) -> Path:
         parser.error("--eval-episodes must be >= 1")
     out = args.out or Path("outputs") / "reports" / sweep_dir.name
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")  # one bar per checkpoint is noise
-    path = report(sweep_dir, out, eval_episodes=args.eval_episodes, tracking_uri=args.tracking_uri,
-                  experiment=args.experiment)
+    path = report(
+        sweep_dir,
+        out,
+        eval_episodes=args.eval_episodes,
+        tracking_uri=args.tracking_uri,
+        experiment=args.experiment,
+    )
     print(f"report: {path}", file=sys.stderr)
     return path
 

@@ -53,8 +53,15 @@ def _seed() -> None:
 
 
 # --- GAE on multi-agent keys ------------------------------------------------------------------------------
-def hand_gae(r: np.ndarray, v: np.ndarray, v_next: np.ndarray, done: np.ndarray, term: np.ndarray,
-             gamma: float, lmbda: float) -> np.ndarray:
+def hand_gae(
+    r: np.ndarray,
+    v: np.ndarray,
+    v_next: np.ndarray,
+    done: np.ndarray,
+    term: np.ndarray,
+    gamma: float,
+    lmbda: float,
+) -> np.ndarray:
     """GAE of one [T] sequence, written as the textbook recursion."""
     adv = np.zeros_like(r)
     running = 0.0
@@ -250,19 +257,32 @@ def test_warm_start_runs_behaviour_cloning_only_when_asked() -> None:
 def agent_traj(name: str, group: str, length: int, reward: float, obs_value: float) -> AgentTrajectory:
     dim = LEADER_OBS if group == "leader" else FOLLOWER_OBS
     return AgentTrajectory(
-        agent=name, group=group, observations=np.full((length, dim), obs_value, dtype=np.float32),
-        actions=np.arange(length, dtype=np.int64) % 5, eval_rewards=np.full(length, reward, dtype=np.float32),
-        positions=np.zeros((length + 1, 2), np.float32), headings=np.zeros(length + 1, np.float32),
+        agent=name,
+        group=group,
+        observations=np.full((length, dim), obs_value, dtype=np.float32),
+        actions=np.arange(length, dtype=np.int64) % 5,
+        eval_rewards=np.full(length, reward, dtype=np.float32),
+        positions=np.zeros((length + 1, 2), np.float32),
+        headings=np.zeros(length + 1, np.float32),
         wall_distance=np.full(length, 10.0, np.float32),
         leader_distance=None if group == "leader" else np.full(length, 18.0, np.float32),
-        heading_deviation=None if group == "leader" else np.zeros(length, np.float32))
+        heading_deviation=None if group == "leader" else np.zeros(length, np.float32),
+    )
 
 
 def episode(number: int, leader_return: float, follower_return: float, length: int = 4) -> Episode:
-    return Episode(episode=number, task="task1", end_reason="success", success=True, agents={
-        "leader_0": agent_traj("leader_0", "leader", length, leader_return / length, float(number)),
-        "follower_0": agent_traj("follower_0", "follower", length, follower_return / length, float(number)),
-    })
+    return Episode(
+        episode=number,
+        task="task1",
+        end_reason="success",
+        success=True,
+        agents={
+            "leader_0": agent_traj("leader_0", "leader", length, leader_return / length, float(number)),
+            "follower_0": agent_traj(
+                "follower_0", "follower", length, follower_return / length, float(number)
+            ),
+        },
+    )
 
 
 def test_gasil_keeps_the_top_k_by_return_and_replaces_the_store() -> None:
@@ -293,8 +313,10 @@ def test_gasil_keeps_the_top_k_by_return_and_replaces_the_store() -> None:
     snapshot = {g: algo.store.data(g).clone() for g in algo.groups}
     metrics = algo.on_episodes([episode(2, -1e5, -1e5)])  # worse than everything kept: no refresh
     assert metrics["gasil/refreshes"] == 2 and "bc_on_swap/loss_leader" not in metrics
-    assert all(torch.equal(algo.store.data(g).get("observation"), snapshot[g].get("observation"))
-               for g in algo.groups)
+    assert all(
+        torch.equal(algo.store.data(g).get("observation"), snapshot[g].get("observation"))
+        for g in algo.groups
+    )
 
 
 def test_gasil_state_round_trips() -> None:
@@ -305,8 +327,10 @@ def test_gasil_state_round_trips() -> None:
     fresh.load_state_dict(state)
     for g in algo.groups:
         assert [(r, i) for r, i, _ in fresh.top[g]] == [(r, i) for r, i, _ in algo.top[g]]
-        assert all(torch.equal(a.get("observation"), b.get("observation"))
-                   for (_, _, a), (_, _, b) in zip(fresh.top[g], algo.top[g]))
+        assert all(
+            torch.equal(a.get("observation"), b.get("observation"))
+            for (_, _, a), (_, _, b) in zip(fresh.top[g], algo.top[g])
+        )
 
 
 # --- MAGAISIL: what the trainer's plots compare against ---------------------------------------------------
@@ -315,8 +339,9 @@ class AcceptAll(Judge):
 
     def offer(self, offers: list[Offer]) -> None:
         with self._lock:
-            self._ready += [Decision(o.offer_id, o.episode, o.agent, o.group, True, "simulated")
-                            for o in offers]
+            self._ready += [
+                Decision(o.offer_id, o.episode, o.agent, o.group, True, "simulated") for o in offers
+            ]
 
 
 def test_magaisil_plots_against_the_best_trajectory_of_the_current_demonstrations() -> None:
@@ -348,8 +373,11 @@ def test_magaisil_plots_against_the_best_trajectory_of_the_current_demonstration
 def test_registry_knows_every_algorithm_and_rejects_an_unknown_name() -> None:
     assert sorted(ALGORITHMS) == ["bc", "gasil", "ippo", "magail", "magaisil"]
     assert all(algorithm_class(name).name == name for name in ALGORITHMS)
-    with pytest.raises(ValueError, match=r"algo.name must be one of \['bc', 'gasil', 'ippo', 'magail', "
-                                         r"'magaisil'\], got 'sac'"):
+    with pytest.raises(
+        ValueError,
+        match=r"algo.name must be one of \['bc', 'gasil', 'ippo', 'magail', "
+        r"'magaisil'\], got 'sac'",
+    ):
         algorithm_class("sac")
 
 

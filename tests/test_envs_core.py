@@ -195,9 +195,9 @@ def test_truncated_at_max_steps() -> None:
 
 def test_end_reasons_per_env_in_one_batch() -> None:
     core = make_core(num_envs=3)
-    poses = torch.tensor([[[40.0, 0.0], [20.0, 0.0]],
-                          [[30.0, 0.0], [28.0, 0.0]],
-                          [[239.0, 0.0], [222.0, 0.0]]])
+    poses = torch.tensor(
+        [[[40.0, 0.0], [20.0, 0.0]], [[30.0, 0.0], [28.0, 0.0]], [[239.0, 0.0], [222.0, 0.0]]]
+    )
     core.position, core.heading, core.yaw_rate = poses, torch.zeros(3, 2), torch.zeros(3, 2)
     out = core.step(torch.full((3, 2), GO_STRAIGHT))
     assert [reason(out, b) for b in range(3)] == ["running", "too_close", "success"]
@@ -215,10 +215,10 @@ def test_a_big_batch_steps_each_env_as_a_single_one_would() -> None:
         out = big.step(action)
         big.reset(out.done)
     for b in (0, 123, 299):
-        one.position, one.heading = big.position[b:b + 1].clone(), big.heading[b:b + 1].clone()
-        one.yaw_rate, one.steps = big.yaw_rate[b:b + 1].clone(), big.steps[b:b + 1].clone()
+        one.position, one.heading = big.position[b : b + 1].clone(), big.heading[b : b + 1].clone()
+        one.yaw_rate, one.steps = big.yaw_rate[b : b + 1].clone(), big.steps[b : b + 1].clone()
         action = torch.randint(5, (300, 2), generator=gen)
-        single, batched = one.step(action[b:b + 1]), big.step(action)
+        single, batched = one.step(action[b : b + 1]), big.step(action)
         assert torch.allclose(single.leader_obs[0], batched.leader_obs[b], atol=1e-4)
         assert torch.allclose(single.follower_obs[0], batched.follower_obs[b], atol=1e-4)
         assert single.end_reason[0] == batched.end_reason[b]

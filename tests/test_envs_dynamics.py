@@ -102,14 +102,20 @@ def test_turn_right_1_radius() -> None:
 
 def test_current_drifts_the_auv() -> None:
     dyn = NomotoDynamics(env_config({"disturbance": {"current_velocity": [0.0, 0.2]}}))
-    pos, _, _ = dyn.step(torch.zeros(1, 2), torch.zeros(1), torch.zeros(1), torch.tensor([2]),
-                         current=torch.tensor([[0.0, 0.2]]))
+    pos, _, _ = dyn.step(
+        torch.zeros(1, 2),
+        torch.zeros(1),
+        torch.zeros(1),
+        torch.tensor([2]),
+        current=torch.tensor([[0.0, 0.2]]),
+    )
     np.testing.assert_allclose(pos.numpy(), [[1.5, 0.2]], atol=1e-6)  # 1 s of 0.2 m/s cross current
 
 
 def test_batched_shapes_broadcast() -> None:
     dyn = NomotoDynamics(env_config())
-    pos, head, rate = dyn.step(torch.zeros(3, 2, 2), torch.zeros(3, 2), torch.zeros(3, 2),
-                               torch.tensor([[1, 4]] * 3))
+    pos, head, rate = dyn.step(
+        torch.zeros(3, 2, 2), torch.zeros(3, 2), torch.zeros(3, 2), torch.tensor([[1, 4]] * 3)
+    )
     assert pos.shape == (3, 2, 2) and head.shape == (3, 2) and rate.shape == (3, 2)
     assert torch.allclose(head[:, 0], -head[:, 1])

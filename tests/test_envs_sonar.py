@@ -14,15 +14,19 @@ from magaisil.envs.sonar import CASTERS, SectorCaster, SonarSpec, cast_beams, ca
 SPEC = SonarSpec((math.radians(-60), math.radians(60)), sectors=6, beams=600, max_range=33.0)
 STEP_DEG = 120 / 599  # beam k points at -60 + k * 120/599 deg; sector i holds beams 100 i .. 100 i + 99
 PIPE = [[[-100.0, 15.0], [100.0, 15.0]], [[-100.0, -15.0], [100.0, -15.0]]]  # a straight 30 m pipe along x
-CENTRED = [15 / math.sin(math.radians(60)),  # the outermost beams, on the detection range's edges: 17.3205
-           15 / math.sin(math.radians(60 - 100 * STEP_DEG)),  # sector 1's steepest beam, -39.97 deg: 23.3521
-           33.0, 33.0,  # the inner sectors (|angle| < 20 deg) see the walls beyond 43 m: max range
-           15 / math.sin(math.radians(60 - 100 * STEP_DEG)),
-           15 / math.sin(math.radians(60))]
+CENTRED = [
+    15 / math.sin(math.radians(60)),  # the outermost beams, on the detection range's edges: 17.3205
+    15 / math.sin(math.radians(60 - 100 * STEP_DEG)),  # sector 1's steepest beam, -39.97 deg: 23.3521
+    33.0,
+    33.0,  # the inner sectors (|angle| < 20 deg) see the walls beyond 43 m: max range
+    15 / math.sin(math.radians(60 - 100 * STEP_DEG)),
+    15 / math.sin(math.radians(60)),
+]
 
 
-def cast(caster: str, segments: list, position: tuple[float, float] = (0.0, 0.0), heading: float = 0.0
-         ) -> list[float]:
+def cast(
+    caster: str, segments: list, position: tuple[float, float] = (0.0, 0.0), heading: float = 0.0
+) -> list[float]:
     seg = torch.tensor(segments, dtype=torch.float32)
     out = CASTERS[caster](torch.tensor([position]), torch.tensor([heading]), seg, SPEC)
     return out[0].tolist()
@@ -82,9 +86,11 @@ def test_obstacle_beyond_max_range_is_not_seen(caster: str) -> None:
 
 @pytest.mark.parametrize("caster", CASTERS)
 def test_nothing_in_range_reads_max_range_everywhere(caster: str) -> None:
-    far = [[[40.0, -50.0], [40.0, 50.0]],  # ahead, beyond 33 m
-           [[-1.0, -5.0], [-1.0, 5.0]],  # right behind, outside the +/-60 deg detection range
-           [[-5.0, -40.0], [5.0, -40.0]]]  # abeam: the -60 deg edge beam would need 46 m
+    far = [
+        [[40.0, -50.0], [40.0, 50.0]],  # ahead, beyond 33 m
+        [[-1.0, -5.0], [-1.0, 5.0]],  # right behind, outside the +/-60 deg detection range
+        [[-5.0, -40.0], [5.0, -40.0]],
+    ]  # abeam: the -60 deg edge beam would need 46 m
     assert cast(caster, far) == [33.0] * 6
 
 

@@ -132,8 +132,11 @@ def rollout(seed: int, steps: int = 30, **overrides: object) -> TensorDict:
 
 def test_same_seed_same_rollout_with_noise_on() -> None:
     a, b, c = rollout(seed=5), rollout(seed=5), rollout(seed=6)
-    keys = [("next", "leader", "observation"), ("next", "follower", "observation"),
-            ("next", "leader", "position")]
+    keys = [
+        ("next", "leader", "observation"),
+        ("next", "follower", "observation"),
+        ("next", "leader", "position"),
+    ]
     for key in keys:
         assert torch.equal(a[key], b[key])
         assert not torch.equal(a[key], c[key])
@@ -162,8 +165,9 @@ def test_cuda_device_matches_cpu() -> None:
         act = torch.randint(5, (4, 1)), torch.randint(5, (4, 1))
         td_c = cpu.step_mdp(cpu.step(set_actions(td_c, *act)))
         td_g = gpu.step_mdp(gpu.step(set_actions(td_g, act[0].cuda(), act[1].cuda())))
-    torch.testing.assert_close(td_g["leader", "position"].cpu(), td_c["leader", "position"], atol=1e-3,
-                               rtol=0)
+    torch.testing.assert_close(
+        td_g["leader", "position"].cpu(), td_c["leader", "position"], atol=1e-3, rtol=0
+    )
 
 
 @pytest.mark.parametrize(

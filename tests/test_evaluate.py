@@ -20,8 +20,14 @@ from magaisil.train import CONF_DIR, train
 
 REPO = Path(CONF_DIR).parent
 PNG = b"\x89PNG\r\n\x1a\n"
-PLOTS = ("trajectories.png", "wall_distance_leader_0.png", "wall_distance_follower_0.png",
-         "leader_distance_follower_0.png", "heading_deviation_follower_0.png", "panel.png")
+PLOTS = (
+    "trajectories.png",
+    "wall_distance_leader_0.png",
+    "wall_distance_follower_0.png",
+    "leader_distance_follower_0.png",
+    "heading_deviation_follower_0.png",
+    "panel.png",
+)
 
 
 @pytest.fixture(scope="module")
@@ -29,10 +35,21 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory, empty_db: Path) -> Path:
     """A MAGAISIL run of one batch (4 episodes) with a BC warm start, so the policy is not uniform."""
     root = tmp_path_factory.mktemp("trained")
     shutil.copy(empty_db, root / "mlflow.db")
-    overrides = ["num_envs=4", "rollout_steps=16", "episodes=4", "torch_threads=1", "progress=false",
-                 "plot_every=0", "task.goal=[40.0,0.0]", "algo.bc_warmstart_steps=30",
-                 "algo.bc_batch_size=64", "algo.bc_on_swap_steps=0", "algo.discriminator.batch_size=64",
-                 f"run_dir={root / 'run'}", f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db"]
+    overrides = [
+        "num_envs=4",
+        "rollout_steps=16",
+        "episodes=4",
+        "torch_threads=1",
+        "progress=false",
+        "plot_every=0",
+        "task.goal=[40.0,0.0]",
+        "algo.bc_warmstart_steps=30",
+        "algo.bc_batch_size=64",
+        "algo.bc_on_swap_steps=0",
+        "algo.discriminator.batch_size=64",
+        f"run_dir={root / 'run'}",
+        f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
+    ]
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose("train", overrides=overrides)
     old = Path.cwd()
@@ -46,8 +63,9 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory, empty_db: Path) -> Path:
 
 def evaluate_cfg(run_dir: Path, task: str, out_dir: Path, *overrides: str):
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
-        return compose("evaluate", overrides=[f"checkpoint={run_dir}", f"task={task}", f"out_dir={out_dir}",
-                                              *overrides])
+        return compose(
+            "evaluate", overrides=[f"checkpoint={run_dir}", f"task={task}", f"out_dir={out_dir}", *overrides]
+        )
 
 
 def check_outputs(out: Path, episodes: int) -> dict:
@@ -62,7 +80,8 @@ def check_outputs(out: Path, episodes: int) -> dict:
         assert set(ep["eval_return"]) == {"leader_0", "follower_0"}
         assert all(np.isfinite(v) for v in ep["eval_return"].values())
     assert saved["mean_eval_return"]["leader_0"] == pytest.approx(
-        np.mean([ep["eval_return"]["leader_0"] for ep in saved["episodes"]]))
+        np.mean([ep["eval_return"]["leader_0"] for ep in saved["episodes"]])
+    )
     assert saved["mean_length"] == pytest.approx(np.mean([ep["length"] for ep in saved["episodes"]]))
     assert 0.0 <= saved["success_rate"] <= 1.0
     for name in PLOTS:
@@ -84,9 +103,21 @@ def test_evaluate_cli_on_task2(run_dir: Path, tmp_path: Path) -> None:
     """The README's command on a task the policy was not trained on."""
     out = tmp_path / "task2"
     proc = subprocess.run(
-        [sys.executable, "-m", "magaisil.evaluate", f"checkpoint={run_dir}", "task=task2", f"out_dir={out}",
-         "episodes=2"], cwd=tmp_path, capture_output=True, text=True, timeout=300,
-        env={**os.environ, "PYTHONPATH": str(REPO)})
+        [
+            sys.executable,
+            "-m",
+            "magaisil.evaluate",
+            f"checkpoint={run_dir}",
+            "task=task2",
+            f"out_dir={out}",
+            "episodes=2",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "task2: success" in proc.stdout
     check_outputs(out, 2)
@@ -109,4 +140,3 @@ def test_sampling_evaluation_differs_between_episodes(run_dir: Path) -> None:
     episodes = evaluate_checkpoint(run_dir, load_task("task1"), episodes=3, greedy=False, seed=0)
     actions = [ep.agents["leader_0"].actions for ep in episodes]
     assert any(len(a) != len(actions[0]) or not np.array_equal(a, actions[0]) for a in actions[1:])
-

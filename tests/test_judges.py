@@ -345,8 +345,9 @@ def test_console_judge_reads_answers_and_times_out():
 def test_console_answers_are_logged_when_given_not_at_poll(tmp_path):
     """A person's answer is durable before training polls it: a crash in between must not lose it."""
     path = tmp_path / "decisions.jsonl"
-    judge = ConsoleJudge(timeout_s=5.0, input_stream=FeedStream("y\n"), output_stream=io.StringIO(),
-                         decision_log=path)
+    judge = ConsoleJudge(
+        timeout_s=5.0, input_stream=FeedStream("y\n"), output_stream=io.StringIO(), decision_log=path
+    )
     judge.offer([offer([6.0], 5.0, offer_id=7)])
     deadline = time.monotonic() + 5
     while not DecisionLog(path).read() and time.monotonic() < deadline:
@@ -366,8 +367,11 @@ def test_dropped_and_closed_offers_are_logged_too(tmp_path):
     judge.offer([offer([1.0], 0.0, offer_id=i) for i in (1, 2)])  # 1 is dropped for 2
     assert [(d.offer_id, d.source) for d in DecisionLog(path).read()] == [(1, "dropped")]
     judge.close()  # 0 finishes on the interrupt, 2 was never shown
-    assert [(d.offer_id, d.source) for d in DecisionLog(path).read()] == [(1, "dropped"), (0, "gated"),
-                                                                          (2, "closed")]
+    assert [(d.offer_id, d.source) for d in DecisionLog(path).read()] == [
+        (1, "dropped"),
+        (0, "gated"),
+        (2, "closed"),
+    ]
     assert [d.offer_id for d in judge.poll()] == [1, 0, 2]
     assert len(DecisionLog(path).read()) == 3
 

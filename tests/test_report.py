@@ -40,11 +40,25 @@ from magaisil.training.checkpoint import load_checkpoint
 
 REPO = Path(CONF_DIR).parent
 PNG = b"\x89PNG\r\n\x1a\n"
-TINY = ["episodes=6", "num_envs=2", "rollout_steps=24", "algo.bc_warmstart_steps=10", "algo.bc_batch_size=64",
-        "plot_every=0", "task.goal=[40.0,0.0]", "algo.discriminator.batch_size=64", "algo.pool_capacity=40"]
+TINY = [
+    "episodes=6",
+    "num_envs=2",
+    "rollout_steps=24",
+    "algo.bc_warmstart_steps=10",
+    "algo.bc_batch_size=64",
+    "plot_every=0",
+    "task.goal=[40.0,0.0]",
+    "algo.discriminator.batch_size=64",
+    "algo.pool_capacity=40",
+]
 PAIRS = ("magaisil_suboptimal", "magail_optimal")
-TASK_FIGURES = ("trajectories.png", "wall_distance_leader_0.png", "wall_distance_follower_0.png",
-                "leader_distance_follower_0.png", "heading_deviation_follower_0.png")
+TASK_FIGURES = (
+    "trajectories.png",
+    "wall_distance_leader_0.png",
+    "wall_distance_follower_0.png",
+    "leader_distance_follower_0.png",
+    "heading_deviation_follower_0.png",
+)
 ROW = re.compile(r"^\| (MAGAISIL-suboptimal|MAGAIL-optimal) \| (Task I|Task II|Task III) \| (\d+) \|", re.M)
 
 
@@ -52,11 +66,26 @@ ROW = re.compile(r"^\| (MAGAISIL-suboptimal|MAGAIL-optimal) \| (Task I|Task II|T
 def sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The preset as `make experiment` runs it (no --multirun: the preset sets hydra.mode), made tiny."""
     root = tmp_path_factory.mktemp("paper")
-    cmd = [sys.executable, "-m", "magaisil.train", "+experiment=paper", "hydra/launcher=basic",
-           f"+combo={','.join(PAIRS)}", "seed=0,1", *TINY, f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
-           f"hydra.sweep.dir={root}/sweep"]
-    proc = subprocess.run(cmd, cwd=root, env={**os.environ, "PYTHONPATH": str(REPO)}, capture_output=True,
-                          text=True, timeout=300)
+    cmd = [
+        sys.executable,
+        "-m",
+        "magaisil.train",
+        "+experiment=paper",
+        "hydra/launcher=basic",
+        f"+combo={','.join(PAIRS)}",
+        "seed=0,1",
+        *TINY,
+        f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
+        f"hydra.sweep.dir={root}/sweep",
+    ]
+    proc = subprocess.run(
+        cmd,
+        cwd=root,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-4000:]
     return root
 
@@ -77,14 +106,26 @@ def test_paper_preset_is_six_pairs_times_three_seeds(tmp_path: Path) -> None:
         full = compose("train", overrides=["+experiment=paper_full"], return_hydra_config=True)
     assert cfg.hydra.launcher.n_jobs == 2 and cfg.hydra.sweep.dir == "outputs/sweeps/paper"
     assert sorted((j.algo.name, j.demos.name, j.seed) for j in jobs) == sorted(
-        (a, d, s) for a, d in [("magaisil", "suboptimal"), ("magail", "suboptimal"), ("magail", "optimal"),
-                               ("gasil", "suboptimal"), ("bc", "suboptimal"), ("ippo", "suboptimal")]
-        for s in (0, 1, 2))
+        (a, d, s)
+        for a, d in [
+            ("magaisil", "suboptimal"),
+            ("magail", "suboptimal"),
+            ("magail", "optimal"),
+            ("gasil", "suboptimal"),
+            ("bc", "suboptimal"),
+            ("ippo", "suboptimal"),
+        ]
+        for s in (0, 1, 2)
+    )
     assert {(j.episodes, j.torch_threads, j.task.name, j.mlflow.experiment) for j in jobs} == {
-        (800, 1, "task1", "paper-task1")}
+        (800, 1, "task1", "paper-task1")
+    }
     assert {j.algo.reward for j in jobs if j.algo.name == "ippo"} == {"eval"}
     assert (full.episodes, full.mlflow.experiment, full.hydra.sweep.dir) == (
-        1000, "paper-task1-full", "outputs/sweeps/paper_full")
+        1000,
+        "paper-task1-full",
+        "outputs/sweeps/paper_full",
+    )
 
 
 def test_confidence_interval_on_known_numbers() -> None:
@@ -129,10 +170,13 @@ def test_report_writes_every_figure_and_row(sweep: Path, report_md: Path) -> Non
         assert path.read_bytes()[:8] == PNG, path
     text = report_md.read_text()
     rows = ROW.findall(text)
-    assert sorted(rows) == sorted((a, t, "2") for a in ("MAGAISIL-suboptimal", "MAGAIL-optimal")
-                                  for t in ("Task I", "Task II", "Task III"))
+    assert sorted(rows) == sorted(
+        (a, t, "2")
+        for a in ("MAGAISIL-suboptimal", "MAGAIL-optimal")
+        for t in ("Task I", "Task II", "Task III")
+    )
     claims = [line for line in text.splitlines() if line.startswith("- **Claim")]
-    assert [c[:len("- **Claim 1")] for c in claims] == [f"- **Claim {i}" for i in (1, 2, 3, 4)]
+    assert [c[: len("- **Claim 1")] for c in claims] == [f"- **Claim {i}" for i in (1, 2, 3, 4)]
     for i in (0, 1, 3):
         assert re.search(r"Verdict: \*\*(yes|no|inconclusive)\*\*\.$", claims[i]), claims[i]
     assert "Not judged: no evaluated run of MAGAIL-suboptimal" in claims[2]
@@ -170,15 +214,19 @@ def test_a_missing_or_unfinished_run_is_reported(sweep: Path, tmp_path: Path) ->
     failed = sweep / "sweep" / "task1" / "magaisil-suboptimal" / "seed0"
     client.delete_run(by_dir[str(deleted.resolve())])
     client.set_terminated(by_dir[str(failed.resolve())], "FAILED")
-    text = report(sweep / "sweep", tmp_path / "report", eval_episodes=1, tracking_uri=uri,
-                  tasks=("task1",)).read_text()
+    text = report(
+        sweep / "sweep", tmp_path / "report", eval_episodes=1, tracking_uri=uri, tasks=("task1",)
+    ).read_text()
     section = text.split("## Missing runs")[1].split("##")[0]
     assert re.search(r"- MAGAIL-optimal seed 1 \(.*seed1\): no MLflow run tagged run_dir=", section)
-    assert re.search(r"- MAGAISIL-suboptimal seed 0 \(.*seed0\): MLflow run \w+ is FAILED, not FINISHED",
-                     section)
+    assert re.search(
+        r"- MAGAISIL-suboptimal seed 0 \(.*seed0\): MLflow run \w+ is FAILED, not FINISHED", section
+    )
     assert "2 finished runs, 2 missing" in text
-    assert sorted(ROW.findall(text)) == [("MAGAIL-optimal", "Task I", "1"),
-                                         ("MAGAISIL-suboptimal", "Task I", "1")]
+    assert sorted(ROW.findall(text)) == [
+        ("MAGAIL-optimal", "Task I", "1"),
+        ("MAGAISIL-suboptimal", "Task I", "1"),
+    ]
 
 
 def test_a_job_that_never_started_is_listed(sweep: Path, tmp_path: Path) -> None:
@@ -198,15 +246,24 @@ def test_relative_run_dir_and_store_resolve_against_the_jobs_cwd(tmp_path: Path)
     """A job of a plain sweep (default run_dir, relative sqlite store) is keyed as its Trainer tagged it."""
     hydra_dir = tmp_path / "job" / ".hydra"
     hydra_dir.mkdir(parents=True)
-    OmegaConf.save(OmegaConf.create({
-        "task": {"name": "task1"}, "algo": {"name": "bc"}, "demos": {"name": "suboptimal"}, "seed": 3,
-        "run_dir": "outputs/runs/${task.name}/${algo.name}-${demos.name}/seed${seed}",
-        "mlflow": {"tracking_uri": "sqlite:///outputs/mlflow.db", "experiment": None}}),
-        hydra_dir / "config.yaml")
+    OmegaConf.save(
+        OmegaConf.create(
+            {
+                "task": {"name": "task1"},
+                "algo": {"name": "bc"},
+                "demos": {"name": "suboptimal"},
+                "seed": 3,
+                "run_dir": "outputs/runs/${task.name}/${algo.name}-${demos.name}/seed${seed}",
+                "mlflow": {"tracking_uri": "sqlite:///outputs/mlflow.db", "experiment": None},
+            }
+        ),
+        hydra_dir / "config.yaml",
+    )
     cwd = tmp_path / "cwd"
-    OmegaConf.save(OmegaConf.create({"hydra": {"runtime": {"cwd": str(cwd),
-                                                           "output_dir": str(tmp_path / "job")}}}),
-                   hydra_dir / "hydra.yaml")
+    OmegaConf.save(
+        OmegaConf.create({"hydra": {"runtime": {"cwd": str(cwd), "output_dir": str(tmp_path / "job")}}}),
+        hydra_dir / "hydra.yaml",
+    )
     OmegaConf.save(OmegaConf.create(["algo=bc", "seed=3"]), hydra_dir / "overrides.yaml")
     job = job_from_dir(tmp_path / "job")
     assert job.run_dir == (cwd / "outputs/runs/task1/bc-suboptimal/seed3").resolve()

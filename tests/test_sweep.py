@@ -20,11 +20,26 @@ from mlflow.tracking import MlflowClient
 from magaisil.train import CONF_DIR
 
 REPO = Path(CONF_DIR).parent
-TINY = ["num_envs=4", "rollout_steps=16", "episodes=4", "torch_threads=1", "progress=false", "plot_every=0",
-        "task.goal=[40.0,0.0]", "algo.discriminator.batch_size=64", "algo.pool_capacity=40",
-        "algo.bc_warmstart_steps=0", "algo.bc_on_swap_steps=0"]
-EPISODE_METRICS = ("eval_return.leader_0", "eval_return.follower_0", "episode.length", "episode.success",
-                   "episode.end_reason")
+TINY = [
+    "num_envs=4",
+    "rollout_steps=16",
+    "episodes=4",
+    "torch_threads=1",
+    "progress=false",
+    "plot_every=0",
+    "task.goal=[40.0,0.0]",
+    "algo.discriminator.batch_size=64",
+    "algo.pool_capacity=40",
+    "algo.bc_warmstart_steps=0",
+    "algo.bc_on_swap_steps=0",
+]
+EPISODE_METRICS = (
+    "eval_return.leader_0",
+    "eval_return.follower_0",
+    "episode.length",
+    "episode.success",
+    "episode.end_reason",
+)
 
 
 def env() -> dict[str, str]:
@@ -33,8 +48,17 @@ def env() -> dict[str, str]:
 
 def sweep(tmp: Path, empty_db: Path, *launcher: str) -> subprocess.CompletedProcess:
     shutil.copy(empty_db, tmp / "mlflow.db")
-    cmd = [sys.executable, "-m", "magaisil.train", "--multirun", *launcher, "seed=0,1", *TINY,
-           f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db", f"hydra.sweep.dir={tmp}/sweep"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "magaisil.train",
+        "--multirun",
+        *launcher,
+        "seed=0,1",
+        *TINY,
+        f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db",
+        f"hydra.sweep.dir={tmp}/sweep",
+    ]
     proc = subprocess.run(cmd, cwd=tmp, env=env(), capture_output=True, text=True, timeout=400)
     assert proc.returncode == 0, proc.stderr[-4000:]
     return proc
@@ -71,8 +95,10 @@ def test_joblib_sweep_runs_two_jobs_in_parallel(tmp_path: Path, empty_db: Path) 
 
 
 @pytest.mark.slow
-@pytest.mark.skipif(os.environ.get("MAGAISIL_SLOW_TESTS") != "1", reason="slow (40-110 s on 2 cores): "
-                    "set MAGAISIL_SLOW_TESTS=1 to run it")
+@pytest.mark.skipif(
+    os.environ.get("MAGAISIL_SLOW_TESTS") != "1",
+    reason="slow (40-110 s on 2 cores): set MAGAISIL_SLOW_TESTS=1 to run it",
+)
 def test_submitit_local_sweep(tmp_path: Path, empty_db: Path) -> None:
     """conf/hydra/launcher/local.yaml: submitit's job submission path, executed on this machine.
 
@@ -98,21 +124,46 @@ def test_two_jobs_create_a_fresh_store_safely(tmp_path: Path) -> None:
             time.sleep(0.01)
         Tracker("sqlite:///{tmp_path}/mlflow.db", "race", "job" + sys.argv[1], artifact_root="{tmp_path}/art")
     """)
-    procs = [subprocess.Popen([sys.executable, "-c", script, str(i)], cwd=tmp_path, env=env(),
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", script, str(i)],
+            cwd=tmp_path,
+            env=env(),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for i in range(2)
+    ]
     errors = [p.communicate(timeout=300)[1] for p in procs]
     assert [p.returncode for p in procs] == [0, 0], "\n".join(e[-1500:] for e in errors)
     c = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
     assert len(c.search_runs([c.get_experiment_by_name("race").experiment_id])) == 2
 
 
-@pytest.mark.parametrize(("launcher", "target", "values"), [
-    ("parallel", "joblib_launcher.JoblibLauncher", {"n_jobs": 2}),
-    ("local", "submitit_launcher.LocalLauncher", {"timeout_min": 60, "cpus_per_task": 1, "mem_gb": 4,
-                                                  "gpus_per_node": 0}),
-    ("slurm", "submitit_launcher.SlurmLauncher", {"partition": None, "timeout_min": 120, "cpus_per_task": 2,
-                                                  "mem_gb": 8, "gpus_per_node": 0, "max_num_timeout": 0}),
-])
+@pytest.mark.parametrize(
+    ("launcher", "target", "values"),
+    [
+        ("parallel", "joblib_launcher.JoblibLauncher", {"n_jobs": 2}),
+        (
+            "local",
+            "submitit_launcher.LocalLauncher",
+            {"timeout_min": 60, "cpus_per_task": 1, "mem_gb": 4, "gpus_per_node": 0},
+        ),
+        (
+            "slurm",
+            "submitit_launcher.SlurmLauncher",
+            {
+                "partition": None,
+                "timeout_min": 120,
+                "cpus_per_task": 2,
+                "mem_gb": 8,
+                "gpus_per_node": 0,
+                "max_num_timeout": 0,
+            },
+        ),
+    ],
+)
 def test_launcher_configs_extend_the_plugins(launcher: str, target: str, values: dict) -> None:
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose("train", overrides=[f"hydra/launcher={launcher}"], return_hydra_config=True)
@@ -121,4 +172,3 @@ def test_launcher_configs_extend_the_plugins(launcher: str, target: str, values:
     assert {k: node[k] for k in values} == values
     if launcher != "parallel":  # the plugin's own fields are all still there, overridable from the CLI
         assert node.submitit_folder.endswith("/.submitit/%j") and node.tasks_per_node == 1
-

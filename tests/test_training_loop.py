@@ -24,12 +24,28 @@ from omegaconf import DictConfig, OmegaConf
 from magaisil.train import CONF_DIR, train
 from magaisil.training.checkpoint import CHECKPOINT_NAME, CheckpointError, load_checkpoint, save_checkpoint
 
-TINY = ["num_envs=4", "rollout_steps=16", "checkpoint_every=2", "torch_threads=1", "progress=false",
-        "task.goal=[40.0,0.0]", "trainer.beta=0.001", "algo.pool_capacity=40",
-        "algo.discriminator.batch_size=64", "algo.bc_batch_size=64", "algo.bc_warmstart_steps=10",
-        "algo.bc_on_swap_steps=5", "plot_every=0"]
-EPISODE_METRICS = ("eval_return.leader_0", "eval_return.follower_0", "episode.length", "episode.success",
-                   "episode.end_reason")
+TINY = [
+    "num_envs=4",
+    "rollout_steps=16",
+    "checkpoint_every=2",
+    "torch_threads=1",
+    "progress=false",
+    "task.goal=[40.0,0.0]",
+    "trainer.beta=0.001",
+    "algo.pool_capacity=40",
+    "algo.discriminator.batch_size=64",
+    "algo.bc_batch_size=64",
+    "algo.bc_warmstart_steps=10",
+    "algo.bc_on_swap_steps=5",
+    "plot_every=0",
+]
+EPISODE_METRICS = (
+    "eval_return.leader_0",
+    "eval_return.follower_0",
+    "episode.length",
+    "episode.success",
+    "episode.end_reason",
+)
 BUDGET = 16  # episodes: 4 batches of 4 envs x 16 steps with the short goal
 
 
@@ -52,8 +68,16 @@ def new_root(base: Path, empty_db: Path) -> Path:
 
 def make_cfg(root: Path, name: str, *overrides: str) -> DictConfig:
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
-        return compose("train", overrides=[*TINY, f"episodes={BUDGET}", f"run_dir={root / name}",
-                                           f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db", *overrides])
+        return compose(
+            "train",
+            overrides=[
+                *TINY,
+                f"episodes={BUDGET}",
+                f"run_dir={root / name}",
+                f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
+                *overrides,
+            ],
+        )
 
 
 def run(root: Path, name: str, *overrides: str) -> dict[str, Any]:
@@ -99,8 +123,13 @@ def test_magaisil_run_writes_artifacts_and_one_complete_mlflow_run(tmp_path: Pat
     assert result["status"] == "FINISHED"
     assert BUDGET <= n < BUDGET + 4  # the last batch may finish a few more than the budget
     run_dir = root / "run"
-    for f in ("checkpoint.pt", "config.yaml", "decisions.jsonl", "plots/learning_curve_leader_0.png",
-              "plots/learning_curve_follower_0.png"):
+    for f in (
+        "checkpoint.pt",
+        "config.yaml",
+        "decisions.jsonl",
+        "plots/learning_curve_leader_0.png",
+        "plots/learning_curve_follower_0.png",
+    ):
         assert (run_dir / f).is_file(), f
     assert len(list((run_dir / "plots").glob("episode_*.png"))) == 2  # episodes 8 and 16 crossed
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in (run_dir / "plots").glob("*.png"))
@@ -146,8 +175,9 @@ def uninterrupted(tmp_path_factory: pytest.TempPathFactory, empty_db: Path) -> t
 
 
 @pytest.mark.parametrize("crash_after", [2, 3], ids=["at-checkpoint", "one-batch-past-checkpoint"])
-def test_resumed_run_equals_the_uninterrupted_one(uninterrupted: tuple[Path, dict[str, Any]], tmp_path: Path,
-                                                  empty_db: Path, crash_after: int) -> None:
+def test_resumed_run_equals_the_uninterrupted_one(
+    uninterrupted: tuple[Path, dict[str, Any]], tmp_path: Path, empty_db: Path, crash_after: int
+) -> None:
     """Crash after batch 2 (right after its checkpoint) or after batch 3 (its metrics and trainer decisions
     are lost or logged past the checkpoint), resume to the same budget: everything equals run A."""
     root_a, a = uninterrupted
@@ -229,15 +259,26 @@ def test_resume_from_a_damaged_checkpoint_fails_before_training(tmp_path: Path, 
 
 
 # --- (d) every algorithm ----------------------------------------------------------------------------------
-@pytest.mark.parametrize(("algo", "expected"), [
-    ("magail", ("disc.loss_discriminator_leader", "ppo.loss_objective_follower", "ppo.updates")),
-    ("gasil", ("disc.loss_discriminator_follower", "gasil.refreshes", "demos.mean_return_leader",
-               "ppo.updates")),
-    ("bc", ("bc.loss_leader", "bc.loss_follower")),
-    ("ippo", ("ppo.loss_objective_leader", "ppo.loss_critic_follower", "ppo.updates")),
-])
-def test_each_algorithm_trains_end_to_end(tmp_path: Path, empty_db: Path, algo: str,
-                                          expected: tuple[str, ...]) -> None:
+@pytest.mark.parametrize(
+    ("algo", "expected"),
+    [
+        ("magail", ("disc.loss_discriminator_leader", "ppo.loss_objective_follower", "ppo.updates")),
+        (
+            "gasil",
+            (
+                "disc.loss_discriminator_follower",
+                "gasil.refreshes",
+                "demos.mean_return_leader",
+                "ppo.updates",
+            ),
+        ),
+        ("bc", ("bc.loss_leader", "bc.loss_follower")),
+        ("ippo", ("ppo.loss_objective_leader", "ppo.loss_critic_follower", "ppo.updates")),
+    ],
+)
+def test_each_algorithm_trains_end_to_end(
+    tmp_path: Path, empty_db: Path, algo: str, expected: tuple[str, ...]
+) -> None:
     root = new_root(tmp_path, empty_db)
     result = run(root, algo, f"algo={algo}", "episodes=4")
     assert result["status"] == "FINISHED"

@@ -38,9 +38,12 @@ class ActionsConfig:
     upper_rudder_deg: list[float] = MISSING
 
     def validate(self) -> None:
-        _check(len(self.names) == len(self.upper_rudder_deg) > 0, "actions",
-               "two lists of equal, non-zero length (names, upper_rudder_deg)",
-               (self.names, self.upper_rudder_deg))
+        _check(
+            len(self.names) == len(self.upper_rudder_deg) > 0,
+            "actions",
+            "two lists of equal, non-zero length (names, upper_rudder_deg)",
+            (self.names, self.upper_rudder_deg),
+        )
 
 
 @dataclass
@@ -53,10 +56,15 @@ class SonarConfig:
 
     def validate(self) -> None:
         _check(self.caster in ("sector", "beams"), "sonar.caster", "one of ['sector', 'beams']", self.caster)
-        _check(len(self.fov) == 2 and self.fov[0] < self.fov[1], "sonar.fov", "[low, high] in degrees",
-               self.fov)
-        _check(self.sectors > 0 and self.beams % self.sectors == 0, "sonar.beams",
-               f"a positive multiple of sonar.sectors ({self.sectors})", self.beams)
+        _check(
+            len(self.fov) == 2 and self.fov[0] < self.fov[1], "sonar.fov", "[low, high] in degrees", self.fov
+        )
+        _check(
+            self.sectors > 0 and self.beams % self.sectors == 0,
+            "sonar.beams",
+            f"a positive multiple of sonar.sectors ({self.sectors})",
+            self.beams,
+        )
 
 
 @dataclass
@@ -83,8 +91,9 @@ class DisturbanceConfig:
     sonar_noise_std: float = MISSING
 
     def validate(self) -> None:
-        _check(len(self.current_velocity) == 2, "disturbance.current_velocity", "[vx, vy]",
-               self.current_velocity)
+        _check(
+            len(self.current_velocity) == 2, "disturbance.current_velocity", "[vx, vy]", self.current_velocity
+        )
         _check(self.current_noise_std >= 0, "disturbance.current_noise_std", ">= 0", self.current_noise_std)
         _check(self.sonar_noise_std >= 0, "disturbance.sonar_noise_std", ">= 0", self.sonar_noise_std)
 
@@ -117,9 +126,13 @@ class EnvConfig:
         drift = math.hypot(*dist.current_velocity) + 3 * dist.current_noise_std
         move = self.dt * (self.dynamics.surge_speed + drift)
         two_radii = 2 * self.dynamics.hull_radius
-        _check(move < two_radii, "dt",
-               f"small enough that one step moves less than 2 hull radii ({two_radii} m), "
-               "so no AUV can pass through a wall between two steps; it moves", f"{move:.2f} m")
+        _check(
+            move < two_radii,
+            "dt",
+            f"small enough that one step moves less than 2 hull radii ({two_radii} m), "
+            "so no AUV can pass through a wall between two steps; it moves",
+            f"{move:.2f} m",
+        )
 
     @property
     def max_heading_deviation(self) -> float:

@@ -33,8 +33,16 @@ END_REASONS = (
 )
 REASON = {name: i for i, name in enumerate(END_REASONS)}
 # Termination checks by precedence: a collision is reported before the sonar rules, a failure before success.
-_RULES = ("collision", "leader_wall", "follower_wall", "too_close", "too_far", "heading_deviation", "success",
-          "truncated")
+_RULES = (
+    "collision",
+    "leader_wall",
+    "follower_wall",
+    "too_close",
+    "too_far",
+    "heading_deviation",
+    "success",
+    "truncated",
+)
 LEADER_OBS, FOLLOWER_OBS = 6, 8
 
 
@@ -141,18 +149,29 @@ class FormationCore:
         # One column per condition, in the order of _RULES, then an always-true "running" column: the first
         # true column of a row (argmax) names the end reason, with the rules' precedence for free.
         n = self.n_followers
-        columns = {"collision": self.n_agents * len(self._cast.segs), "leader_wall": 1, "follower_wall": n,
-                   "too_close": n, "too_far": n, "heading_deviation": n, "success": 1, "truncated": 1}
+        columns = {
+            "collision": self.n_agents * len(self._cast.segs),
+            "leader_wall": 1,
+            "follower_wall": n,
+            "too_close": n,
+            "too_far": n,
+            "heading_deviation": n,
+            "success": 1,
+            "truncated": 1,
+        }
         reasons = [REASON[r] for r in _RULES for _ in range(columns[r])] + [REASON["running"]]
         self._column_reason = torch.tensor(reasons, device=dev)
         self._running = torch.ones(self.num_envs, 1, dtype=torch.bool, device=dev)
         # (done, terminated, truncated, success) per reason, [4, len(END_REASONS)].
-        flags = [[r != "running", r not in ("running", "truncated"), r == "truncated", r == "success"]
-                 for r in END_REASONS]
+        flags = [
+            [r != "running", r not in ("running", "truncated"), r == "truncated", r == "success"]
+            for r in END_REASONS
+        ]
         self._flags = torch.tensor(flags, device=dev).T.contiguous()
         # The start is the same for every env: cast its observation once (noise is added per reset).
         self._start_sonar, self._start_distance, self._start_deviation, _ = self._sense(
-            self.start_position[None], self.start_heading[None])
+            self.start_position[None], self.start_heading[None]
+        )
 
     def _start_poses(self) -> tuple[torch.Tensor, torch.Tensor]:
         t = self.task
@@ -252,7 +271,9 @@ class FormationCore:
         wall = self._one - (d - self._safe).abs() / self._wall_scale
         track = torch.addcmul(
             (self._one - (self.leader_distance - self._follow).abs() / self._follow_scale).abs(),
-            self.heading_deviation.abs(), self._deviation_scale)
+            self.heading_deviation.abs(),
+            self._deviation_scale,
+        )
         return torch.cat([wall[:, :1], torch.lerp(wall[:, 1:], track, self._track_weight)], dim=-1)
 
     def arc_length(self, points: torch.Tensor) -> torch.Tensor:
@@ -288,16 +309,19 @@ class FormationCore:
         hull = self._observe() < self._hull_radius
         d = self.wall_distance
         g, a = self.leader_distance, self.heading_deviation
-        fired = torch.cat([  # in the order of _RULES, then "running"
-            hull,
-            d <= self._min_wall,  # the leader's column, then the followers'
-            g < self._min_leader,
-            g > self._max_leader,
-            a.abs() >= self._max_deviation,
-            (self.arc_length(self.position[:, 0]) >= self._goal_arc)[:, None],
-            (self.steps >= self._max_steps)[:, None],
-            self._running,
-        ], dim=-1)
+        fired = torch.cat(
+            [  # in the order of _RULES, then "running"
+                hull,
+                d <= self._min_wall,  # the leader's column, then the followers'
+                g < self._min_leader,
+                g > self._max_leader,
+                a.abs() >= self._max_deviation,
+                (self.arc_length(self.position[:, 0]) >= self._goal_arc)[:, None],
+                (self.steps >= self._max_steps)[:, None],
+                self._running,
+            ],
+            dim=-1,
+        )
         reason = torch.take(self._column_reason, fired.view(torch.uint8).argmax(-1))
         done, terminated, truncated, success = torch.index_select(self._flags, 1, reason)
         return StepOutput(
@@ -310,3 +334,11 @@ class FormationCore:
             end_reason=reason,
             done=done,
         )
+
+
+def group_of(agent: str) -> str:
+    """The group of an agent name: ``"follower_1" -> "follower"`` (names are ``<group>_<index>``)."""
+    group, sep, index = agent.rpartition("_")
+    if not sep or not group or not index.isdigit():
+        raise ValueError(f"agent name must be '<group>_<index>', got {agent!r}")
+    return group

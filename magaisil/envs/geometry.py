@@ -255,8 +255,12 @@ def task_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Task:
             raise TaskError(f"{source}: {name} length and width must be > 0")
         c = _vec2(o["center"], f"{name}.center", source)
         obstacles.append(
-            Obstacle((float(c[0]), float(c[1])), float(o["length"]), float(o["width"]),
-                     math.radians(float(o.get("heading_deg", 0.0))))
+            Obstacle(
+                (float(c[0]), float(c[1])),
+                float(o["length"]),
+                float(o["width"]),
+                math.radians(float(o.get("heading_deg", 0.0))),
+            )
         )
 
     pipe = np.concatenate([left, right[::-1]])
@@ -267,8 +271,11 @@ def task_from_dict(raw: dict[str, Any], source: str = "<dict>") -> Task:
     goal = _vec2(raw["goal"], "goal", source)
     leader = _pose(raw["leader_start"], "leader_start", source)
     follower = _pose(raw["follower_start"], "follower_start", source)
-    for p, name in ((goal, "goal"), (np.asarray(leader.position), "leader_start.position"),
-                    (np.asarray(follower.position), "follower_start.position")):
+    for p, name in (
+        (goal, "goal"),
+        (np.asarray(leader.position), "leader_start.position"),
+        (np.asarray(follower.position), "follower_start.position"),
+    ):
         if not inside(p):
             raise TaskError(f"{source}: {name} {p.tolist()} lies outside the pipe's walls (width {width} m)")
     for k, o in enumerate(obstacles):

@@ -22,8 +22,9 @@ from magaisil.envs.geometry import Task
 class FormationParallelEnv(ParallelEnv):
     metadata = {"render_modes": ["rgb_array"], "name": "magaisil_formation_v0", "is_parallelizable": True}
 
-    def __init__(self, task: Task, cfg: EnvConfig, render_mode: str | None = None,
-                 device: torch.device | str = "cpu") -> None:
+    def __init__(
+        self, task: Task, cfg: EnvConfig, render_mode: str | None = None, device: torch.device | str = "cpu"
+    ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be one of [None, 'rgb_array'], got {render_mode!r}")
         self.task, self.cfg, self.render_mode = task, cfg, render_mode
@@ -53,8 +54,9 @@ class FormationParallelEnv(ParallelEnv):
     def action_space(self, agent: str) -> spaces.Space:
         return spaces.Discrete(self._n_actions)
 
-    def _unpack(self, leader_obs: torch.Tensor, follower_obs: torch.Tensor,
-                *extra: torch.Tensor) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    def _unpack(
+        self, leader_obs: torch.Tensor, follower_obs: torch.Tensor, *extra: torch.Tensor
+    ) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """Observations per agent and the ``extra`` values, from one packed device-to-host transfer.
 
         The arrays are views of a fresh array each call, so earlier observations are never overwritten.
@@ -62,7 +64,7 @@ class FormationParallelEnv(ParallelEnv):
         parts = [leader_obs.reshape(-1), follower_obs.reshape(-1), *(e.reshape(-1) for e in extra)]
         packed = torch.cat(parts).cpu().numpy()
         obs = {name: packed[sl] for name, sl in zip(self.possible_agents, self._slices)}
-        return obs, packed[self._reward_at:]
+        return obs, packed[self._reward_at :]
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None):
         if seed is not None:

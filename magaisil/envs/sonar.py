@@ -167,8 +167,10 @@ class SectorCaster:
         per_sector = spec.beams // spec.sectors
         first = torch.arange(spec.sectors, device=like.device, dtype=like.dtype) * per_sector
         # Each sector's first and last beam index, shaped to broadcast over [N, S] pairs or a list of pairs.
-        self.bounds = {2: (first[:, None, None], first[:, None, None] + (per_sector - 1)),
-                       1: (first[:, None], first[:, None] + (per_sector - 1))}
+        self.bounds = {
+            2: (first[:, None, None], first[:, None, None] + (per_sector - 1)),
+            1: (first[:, None], first[:, None] + (per_sector - 1)),
+        }
         self.centre = _scalar((f0 + f1) / 2 - math.pi, like)  # the detection bisector, minus pi
         self.inv_step, self.neg_step = _scalar(1.0 / spec.beam_step, like), _scalar(-spec.beam_step, like)
         self.half, self.neg_half = _scalar(0.5, like), _scalar(-0.5, like)
@@ -179,8 +181,16 @@ class SectorCaster:
         self.out_of_range = _scalar(2 * spec.max_range + 1e3, like)  # per beam index outside the interval
         self.direction_from_f0 = self.segs.direction - f0  # [S]
 
-    def _distances(self, w: torch.Tensor, edge: torch.Tensor, neg_edge: torch.Tensor, proj: torch.Tensor,
-                   line: torch.Tensor, centre: torch.Tensor, psi: torch.Tensor) -> torch.Tensor:
+    def _distances(
+        self,
+        w: torch.Tensor,
+        edge: torch.Tensor,
+        neg_edge: torch.Tensor,
+        proj: torch.Tensor,
+        line: torch.Tensor,
+        centre: torch.Tensor,
+        psi: torch.Tensor,
+    ) -> torch.Tensor:
         """Each pair's closest-beam distance per sector, [sectors, *pairs]; the pairs' dims broadcast.
 
         ``w``, ``edge``, ``neg_edge`` are component-first [2, *pairs]. ``centre``: world angle of each AUV's
@@ -224,14 +234,27 @@ class SectorCaster:
         n, s = prox.proj.shape
         segs = self.segs
         if n * s <= self.prune_above:
-            dist = self._distances(prox.w, segs.edge[:, None, :], segs.neg_edge[:, None, :], prox.proj,
-                                   prox.line, centre[:, None], self.direction_from_f0 - heading[:, None])
+            dist = self._distances(
+                prox.w,
+                segs.edge[:, None, :],
+                segs.neg_edge[:, None, :],
+                prox.proj,
+                prox.line,
+                centre[:, None],
+                self.direction_from_f0 - heading[:, None],
+            )
             # fmin: a NaN (0 / 0 at a degenerate pose) reads max_range instead of poisoning the observation.
             return torch.fmin(dist.amin(dim=-1), self.max_range).T  # [sectors, N, S] -> [N, sectors]
         auv, seg = (prox.distance < self.max_range).nonzero(as_tuple=True)
-        dist = self._distances(prox.w[:, auv, seg], segs.edge[:, seg], segs.neg_edge[:, seg],
-                               prox.proj[auv, seg], prox.line[auv, seg], centre[auv],
-                               self.direction_from_f0[seg] - heading[auv])
+        dist = self._distances(
+            prox.w[:, auv, seg],
+            segs.edge[:, seg],
+            segs.neg_edge[:, seg],
+            prox.proj[auv, seg],
+            prox.line[auv, seg],
+            centre[auv],
+            self.direction_from_f0[seg] - heading[auv],
+        )
         sectors = self.spec.sectors
         out = torch.full((sectors, n), self.spec.max_range, device=dist.device, dtype=dist.dtype)
         index = auv.expand(sectors, -1)

@@ -27,8 +27,14 @@ class FormationEnv(EnvBase):
 
     batch_locked = True
 
-    def __init__(self, task: Task, cfg: EnvConfig, num_envs: int = 1, device: torch.device | str = "cpu",
-                 seed: int | None = None) -> None:
+    def __init__(
+        self,
+        task: Task,
+        cfg: EnvConfig,
+        num_envs: int = 1,
+        device: torch.device | str = "cpu",
+        seed: int | None = None,
+    ) -> None:
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.task, self.cfg = task, cfg
         self.core = FormationCore(task, cfg, num_envs, device)
@@ -71,11 +77,13 @@ class FormationEnv(EnvBase):
         self.action_spec = Composite(**act, shape=(b,), device=dev)
         self.reward_spec = Composite(**rew, shape=(b,), device=dev)
         flag = Categorical(2, (b, 1), dtype=torch.bool, device=dev)
-        self.done_spec = Composite(done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(),
-                                   shape=(b,), device=dev)
+        self.done_spec = Composite(
+            done=flag.clone(), terminated=flag.clone(), truncated=flag.clone(), shape=(b,), device=dev
+        )
 
-    def _groups(self, leader_obs: torch.Tensor, follower_obs: torch.Tensor,
-                reward: torch.Tensor | None = None) -> dict[str, TensorDict]:
+    def _groups(
+        self, leader_obs: torch.Tensor, follower_obs: torch.Tensor, reward: torch.Tensor | None = None
+    ) -> dict[str, TensorDict]:
         """The two group sub-tensordicts of the current state (with ``eval_reward`` from [B, A] after a step).
 
         Built unchecked (``TensorDict._new_unsafe``, as TorchRL's own wrappers do): every entry is made here
@@ -89,8 +97,10 @@ class FormationEnv(EnvBase):
             reward = reward[..., None]
             leader["eval_reward"], follower["eval_reward"] = reward[:, :1], reward[:, 1:]
         new, dev, sizes = TensorDict._new_unsafe, self.device, self._group_batch
-        return {"leader": new(leader, batch_size=sizes["leader"], device=dev, nested=False),
-                "follower": new(follower, batch_size=sizes["follower"], device=dev, nested=False)}
+        return {
+            "leader": new(leader, batch_size=sizes["leader"], device=dev, nested=False),
+            "follower": new(follower, batch_size=sizes["follower"], device=dev, nested=False),
+        }
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
         mask = None if tensordict is None else tensordict.get("_reset", None)
@@ -107,8 +117,13 @@ class FormationEnv(EnvBase):
         leader, follower = tensordict.get(("leader", "action")), tensordict.get(("follower", "action"))
         out = self.core.step(torch.cat([leader, follower], dim=-1))
         data = self._groups(out.leader_obs, out.follower_obs, out.eval_reward)
-        data.update(success=out.success[:, None], end_reason=out.end_reason[:, None], done=out.done[:, None],
-                    terminated=out.terminated[:, None], truncated=out.truncated[:, None])
+        data.update(
+            success=out.success[:, None],
+            end_reason=out.end_reason[:, None],
+            done=out.done[:, None],
+            terminated=out.terminated[:, None],
+            truncated=out.truncated[:, None],
+        )
         return TensorDict._new_unsafe(data, batch_size=self.batch_size, device=self.device, nested=False)
 
     def _step_proc_data(self, next_tensordict_out: TensorDictBase) -> TensorDictBase:

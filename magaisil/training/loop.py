@@ -41,6 +41,8 @@ from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_
 from magaisil.training.tracking import Tracker, flatten
 
 log = logging.getLogger(__name__)
+
+
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
