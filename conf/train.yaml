@@ -17,7 +17,9 @@ torch_threads: 1      # the networks are tiny: a second thread only adds content
 checkpoint_every: 10  # collector batches between checkpoints (also at the end)
 plot_every: 100       # finished episodes between trajectory plots saved as artifacts
 resume: null          # a run directory to continue (same MLflow run)
-run_dir: outputs/runs/${task.name}/${algo.name}-${demos.name}/seed${seed}
+# A row of a comparison (the report groups runs by it); experiment rows (conf/combo/) set their own.
+label: ${algo.name}-${demos.name}
+run_dir: outputs/runs/${task.name}/${label}/seed${seed}
 progress: true
 stop_after_batches: null  # stop early after N batches (tests simulate a crash with it)
 model:
@@ -26,13 +28,13 @@ model:
 mlflow:
   tracking_uri: sqlite:///outputs/mlflow.db
   experiment: null    # default: the task name
-  run_name: null      # default: <algo>-<demos>-seed<seed>
+  run_name: null      # default: <label>-seed<seed>
 
 hydra:
   run:
     dir: ${run_dir}
   sweep:
     dir: outputs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${task.name}/${algo.name}-${demos.name}/seed${seed}
+    subdir: ${task.name}/${label}/seed${seed}
   job:
     chdir: false

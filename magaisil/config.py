@@ -105,6 +105,7 @@ class TrainConfig:
     trainer: Any = MISSING
     model: ModelConfig = field(default_factory=ModelConfig)
     mlflow: MlflowConfig = field(default_factory=MlflowConfig)
+    label: str = MISSING
     seed: int = MISSING
     episodes: int = MISSING
     num_envs: int = MISSING

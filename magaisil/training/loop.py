@@ -130,7 +130,7 @@ class Trainer:
         if cfg.resume:
             state = load_checkpoint(Path(cfg.resume) / CHECKPOINT_NAME, map_location=self.device)
         experiment = cfg.mlflow.experiment or self.task.name
-        run_name = cfg.mlflow.run_name or f"{cfg.algo.name}-{cfg.demos.name}-seed{cfg.seed}"
+        run_name = cfg.mlflow.run_name or f"{cfg.label}-seed{cfg.seed}"
         self.mlflow = Tracker(
             cfg.mlflow.tracking_uri,
             experiment,
@@ -143,6 +143,7 @@ class Trainer:
         else:
             self.mlflow.log_params(flatten(OmegaConf.to_container(cfg, resolve=True)))
             self.mlflow.set_tag("run_dir", str(self.run_dir.resolve()))
+            self.mlflow.set_tag("label", cfg.label)
             (self.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
             self.mlflow.log_artifact(self.run_dir / "config.yaml")
             self.warmstart_metrics = self.algorithm.warm_start()
