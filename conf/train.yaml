@@ -10,11 +10,19 @@ defaults:
 
 seed: 0
 episodes: 1000        # budget: finished training episodes in all
-num_envs: 32          # parallel environments (B)
-rollout_steps: 64     # env steps per environment per collector batch
+# Parallel environments (B) and env steps per environment per collector batch: the policy is updated after
+# every B x rollout_steps frames (the paper leaves this open; it updates after each episode). Measured on
+# faithful MAGAIL from optimal demos, seed 0: 8 x 32 reaches 95 % of the optimal demos' return after ~400
+# episodes; 32 x 64 (the earlier default) after ~1000, because early crash episodes are short and a 2048-frame
+# batch then holds ~100 of them, so the policy changed only ~10 times in the first few hundred episodes.
+num_envs: 8
+rollout_steps: 32
 device: cpu           # cpu | cuda | cuda:N
 torch_threads: 1      # the networks are tiny: a second thread only adds contention (16x slower measured)
-checkpoint_every: 10  # collector batches between checkpoints (also at the end)
+# Collector batches between checkpoints (also at the end). Each checkpoint resets the environments (so a
+# resume is exact); an episode cut there is trained on but not counted, so keep it long against episodes:
+# 100 x 256 frames = 3,200 steps per environment, ~15 full Task I episodes.
+checkpoint_every: 100
 plot_every: 100       # finished episodes between trajectory plots saved as artifacts
 resume: null          # a run directory to continue (same MLflow run)
 # A row of a comparison (the report groups runs by it); experiment rows (conf/combo/) set their own.

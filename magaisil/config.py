@@ -24,6 +24,21 @@ def check_positive(name: str, value: float, strict: bool = True) -> None:
         raise ValueError(f"{name} must be {'>' if strict else '>='} 0, got {value!r}")
 
 
+def check_range(
+    name: str, value: float, low: float, high: float, low_open: bool = False, high_open: bool = False
+) -> None:
+    above = value > low if low_open else value >= low
+    below = value < high if high_open else value <= high
+    if not (above and below):
+        interval = f"{'(' if low_open else '['}{low}, {high}{')' if high_open else ']'}"
+        raise ValueError(f"{name} must be in {interval}, got {value!r}")
+
+
+def check_sizes(name: str, sizes: list[int]) -> None:
+    if not sizes or any(h < 1 for h in sizes):
+        raise ValueError(f"{name} must be a non-empty list of positive layer sizes, got {list(sizes)!r}")
+
+
 @dataclass
 class DemosAppConfig:
     task: Any = MISSING
@@ -50,6 +65,17 @@ class PPOConfig:
     normalize_advantage: bool = MISSING
     reward_scale: float = MISSING
 
+    def validate(self, at: str) -> None:
+        check_range(f"{at}.gamma", self.gamma, 0, 1, low_open=True)
+        check_range(f"{at}.lmbda", self.lmbda, 0, 1)
+        check_range(f"{at}.clip_epsilon", self.clip_epsilon, 0, 1, low_open=True, high_open=True)
+        check_positive(f"{at}.entropy_coeff", self.entropy_coeff, strict=False)
+        check_positive(f"{at}.critic_coeff", self.critic_coeff)
+        check_positive(f"{at}.updates_per_episode", self.updates_per_episode, strict=False)
+        check_positive(f"{at}.lr", self.lr)
+        check_positive(f"{at}.max_grad_norm", self.max_grad_norm)
+        check_positive(f"{at}.reward_scale", self.reward_scale)
+
 
 @dataclass
 class DiscriminatorConfig:
@@ -60,21 +86,123 @@ class DiscriminatorConfig:
     gradient_penalty: float = MISSING
     spectral_norm: bool = MISSING
 
+    def validate(self, at: str) -> None:
+        check_positive(f"{at}.updates_per_episode", self.updates_per_episode, strict=False)
+        check_positive(f"{at}.batch_size", self.batch_size)
+        check_positive(f"{at}.lr", self.lr)
+        check_sizes(f"{at}.hidden", self.hidden)
+        check_positive(f"{at}.gradient_penalty", self.gradient_penalty, strict=False)
+
+
+# --- one schema per algorithm (BenchMARL style), registered in the Hydra group ``algo`` -------------------
+# ``conf/algo/<name>.yaml`` starts from ``<name>_schema``, so a key the algorithm does not have fails naming
+# it, and each class in ``magaisil.algorithms`` names its schema (``config_class``).
+
 
 @dataclass
 class AlgoConfig:
+    """What every algorithm has: its registered name."""
+
     name: str = MISSING
-    reward: str = MISSING  # discriminator | eval | none
-    pool: bool = MISSING
-    pool_capacity: int = MISSING
-    self_imitation: str = MISSING  # none | judge | top_k
-    top_k: int = MISSING
+
+    def validate(self, at: str = "algo") -> None:
+        """Checks Hydra's types cannot express; each error names the field."""
+
+
+@dataclass
+class BehaviourCloningFields:
+    """Supervised cross-entropy on demonstration pairs (not in MAGAIL/MAGAISIL as the paper states them)."""
+
     bc_warmstart_steps: int = MISSING
-    bc_on_swap_steps: int = MISSING
     bc_lr: float = MISSING
     bc_batch_size: int = MISSING
+
+    def _validate_bc(self, at: str) -> None:
+        check_positive(f"{at}.bc_warmstart_steps", self.bc_warmstart_steps, strict=False)
+        check_positive(f"{at}.bc_lr", self.bc_lr)
+        check_positive(f"{at}.bc_batch_size", self.bc_batch_size)
+
+
+@dataclass
+class IppoConfig(AlgoConfig):
+    """IPPO on the evaluation reward: the RL reference (reads the privileged reward), from scratch."""
+
     ppo: PPOConfig = field(default_factory=PPOConfig)
+
+    def validate(self, at: str = "algo") -> None:
+        self.ppo.validate(f"{at}.ppo")
+
+
+@dataclass
+class MagailConfig(IppoConfig, BehaviourCloningFields):
+    """IPPO rewarded by one GAIL discriminator per agent group (paper Eq. 5)."""
+
+    bc_on_swap_steps: int = MISSING
     discriminator: DiscriminatorConfig = field(default_factory=DiscriminatorConfig)
+
+    def validate(self, at: str = "algo") -> None:
+        super().validate(at)
+        self._validate_bc(at)
+        check_positive(f"{at}.bc_on_swap_steps", self.bc_on_swap_steps, strict=False)
+        self.discriminator.validate(f"{at}.discriminator")
+
+
+@dataclass
+class MagaisilConfig(MagailConfig):
+    """MAGAIL whose demonstrations are replaced by a pool of trainer-accepted pairs once it is full."""
+
+    pool: bool = MISSING
+    pool_capacity: int = MISSING
+
+    def validate(self, at: str = "algo") -> None:
+        super().validate(at)
+        check_positive(f"{at}.pool_capacity", self.pool_capacity)
+
+
+@dataclass
+class GasilConfig(MagailConfig):
+    """Self-imitation of the agent's own top-K episodes by the evaluation return."""
+
+    top_k: int = MISSING
+
+    def validate(self, at: str = "algo") -> None:
+        super().validate(at)
+        check_positive(f"{at}.top_k", self.top_k)
+
+
+@dataclass
+class BcConfig(AlgoConfig, BehaviourCloningFields):
+    """Behaviour cloning on the demonstrations; rollouts only measure it."""
+
+    updates_per_episode: int = MISSING
+
+    def validate(self, at: str = "algo") -> None:
+        self._validate_bc(at)
+        check_positive(f"{at}.updates_per_episode", self.updates_per_episode)
+
+
+@dataclass
+class FilteredBcConfig(BcConfig):
+    """BC whose store the trainer-accepted pool swaps, as in MAGAISIL: no PPO, no discriminator."""
+
+    bc_on_swap_steps: int = MISSING
+    pool: bool = MISSING
+    pool_capacity: int = MISSING
+
+    def validate(self, at: str = "algo") -> None:
+        super().validate(at)
+        check_positive(f"{at}.bc_on_swap_steps", self.bc_on_swap_steps, strict=False)
+        check_positive(f"{at}.pool_capacity", self.pool_capacity)
+
+
+ALGO_SCHEMAS: dict[str, type[AlgoConfig]] = {
+    "magail": MagailConfig,
+    "magaisil": MagaisilConfig,
+    "gasil": GasilConfig,
+    "bc": BcConfig,
+    "filtered_bc": FilteredBcConfig,
+    "ippo": IppoConfig,
+}
 
 
 @dataclass
@@ -100,7 +228,7 @@ class MlflowConfig:
 class TrainConfig:
     task: Any = MISSING
     env: Any = MISSING
-    algo: AlgoConfig = field(default_factory=AlgoConfig)
+    algo: Any = MISSING  # one of ALGO_SCHEMAS, chosen by the algo group
     demos: DemosConfig = field(default_factory=DemosConfig)
     trainer: Any = MISSING
     model: ModelConfig = field(default_factory=ModelConfig)
@@ -133,31 +261,15 @@ class EvaluateConfig:
     seed: int = MISSING
 
 
-REWARDS = ("discriminator", "eval", "none")
-SELF_IMITATION = ("none", "judge", "top_k")
-
-
 def validate_train(cfg: TrainConfig) -> None:
-    """Value checks Hydra's types cannot express; each error names the field."""
-    a = cfg.algo
-    check_choice("algo.reward", a.reward, REWARDS)
-    check_choice("algo.self_imitation", a.self_imitation, SELF_IMITATION)
-    if a.pool and a.self_imitation != "judge":
-        raise ValueError("algo.pool=true needs algo.self_imitation=judge (the trainer fills the pool)")
+    """Value checks Hydra's types cannot express; each error names the field and the allowed values."""
+    cfg.algo.validate("algo")
     for name in ("episodes", "num_envs", "rollout_steps", "checkpoint_every", "torch_threads"):
         check_positive(name, getattr(cfg, name))
-    check_positive("algo.pool_capacity", a.pool_capacity)
-    check_positive("algo.top_k", a.top_k)
-    check_positive("algo.ppo.updates_per_episode", a.ppo.updates_per_episode, strict=False)
-    check_positive(
-        "algo.discriminator.updates_per_episode", a.discriminator.updates_per_episode, strict=False
-    )
-    check_positive("algo.discriminator.batch_size", a.discriminator.batch_size)
-    check_positive("algo.ppo.lr", a.ppo.lr)
-    if not 0 < a.ppo.gamma <= 1 or not 0 <= a.ppo.lmbda <= 1:
-        raise ValueError(
-            f"algo.ppo.gamma must be in (0, 1] and algo.ppo.lmbda in [0, 1], got {a.ppo.gamma}, {a.ppo.lmbda}"
-        )
+    check_positive("plot_every", cfg.plot_every, strict=False)
+    if cfg.stop_after_batches is not None:
+        check_positive("stop_after_batches", cfg.stop_after_batches)
+    check_sizes("model.hidden", cfg.model.hidden)
     if not cfg.device.startswith(("cpu", "cuda")):
         raise ValueError(f"device must be 'cpu', 'cuda' or 'cuda:N', got {cfg.device!r}")
 
@@ -166,4 +278,6 @@ def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="demos_schema", node=DemosAppConfig)
     cs.store(name="train_schema", node=TrainConfig)
+    for name, schema in ALGO_SCHEMAS.items():
+        cs.store(group="algo", name=f"{name}_schema", node=schema)
     cs.store(name="evaluate_schema", node=EvaluateConfig)

@@ -371,7 +371,7 @@ def test_magaisil_plots_against_the_best_trajectory_of_the_current_demonstration
 
 # --- registry and update counts ---------------------------------------------------------------------------
 def test_registry_knows_every_algorithm_and_rejects_an_unknown_name() -> None:
-    assert sorted(ALGORITHMS) == ["bc", "gasil", "ippo", "magail", "magaisil"]
+    assert sorted(ALGORITHMS) == ["bc", "filtered_bc", "gasil", "ippo", "magail", "magaisil"]
     assert all(algorithm_class(name).name == name for name in ALGORITHMS)
     with pytest.raises(
         ValueError,

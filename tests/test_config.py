@@ -10,7 +10,7 @@ from omegaconf import DictConfig, OmegaConf
 from magaisil.config import TrainConfig, validate_train
 from magaisil.train import CONF_DIR
 
-ALGOS = ("magaisil", "magail", "gasil", "bc", "ippo")
+ALGOS = ("magaisil", "magail", "gasil", "bc", "filtered_bc", "ippo")
 
 
 def compose_train(*overrides: str) -> DictConfig:
@@ -56,17 +56,36 @@ def test_wrong_nested_type_is_rejected() -> None:
 @pytest.mark.parametrize(
     ("overrides", "field", "detail"),
     [
-        (["algo.reward=foo"], "algo.reward", "['discriminator', 'eval', 'none'], got 'foo'"),
-        (["algo.self_imitation=best"], "algo.self_imitation", "['none', 'judge', 'top_k'], got 'best'"),
         (["num_envs=0"], "num_envs", "must be > 0, got 0"),
         (["episodes=-5"], "episodes", "must be > 0, got -5"),
         (["rollout_steps=0"], "rollout_steps", "must be > 0"),
+        (["plot_every=-1"], "plot_every", "must be >= 0"),
+        (["stop_after_batches=0"], "stop_after_batches", "must be > 0"),
+        (["model.hidden=[64,0]"], "model.hidden", "positive layer sizes"),
         (["device=tpu"], "device", "got 'tpu'"),
-        (["algo.pool=true", "algo.self_imitation=none"], "algo.pool=true", "algo.self_imitation=judge"),
-        (["algo.ppo.gamma=1.5"], "algo.ppo.gamma", "(0, 1]"),
-        (["algo.ppo.lmbda=-0.1"], "algo.ppo.lmbda", "[0, 1]"),
-        (["algo.pool_capacity=0"], "algo.pool_capacity", "must be > 0"),
+        (["algo.ppo.gamma=1.5"], "algo.ppo.gamma", "must be in (0, 1], got 1.5"),
+        (["algo.ppo.lmbda=-0.1"], "algo.ppo.lmbda", "must be in [0, 1]"),
+        (["algo.ppo.clip_epsilon=-1"], "algo.ppo.clip_epsilon", "must be in (0, 1), got -1.0"),
+        (["algo.ppo.clip_epsilon=1"], "algo.ppo.clip_epsilon", "must be in (0, 1)"),
+        (["algo.ppo.lr=0"], "algo.ppo.lr", "must be > 0"),
+        (["algo.ppo.entropy_coeff=-0.1"], "algo.ppo.entropy_coeff", "must be >= 0"),
+        (["algo.ppo.critic_coeff=0"], "algo.ppo.critic_coeff", "must be > 0"),
+        (["algo.ppo.max_grad_norm=0"], "algo.ppo.max_grad_norm", "must be > 0"),
+        (["algo.ppo.reward_scale=0"], "algo.ppo.reward_scale", "must be > 0"),
         (["algo.ppo.updates_per_episode=-1"], "algo.ppo.updates_per_episode", "must be >= 0"),
+        (["algo.discriminator.lr=-1"], "algo.discriminator.lr", "must be > 0"),
+        (["algo.discriminator.batch_size=0"], "algo.discriminator.batch_size", "must be > 0"),
+        (["algo.discriminator.updates_per_episode=-2"], "algo.discriminator.updates_per_episode", ">= 0"),
+        (["algo.discriminator.gradient_penalty=-1"], "algo.discriminator.gradient_penalty", ">= 0"),
+        (["algo.discriminator.hidden=[]"], "algo.discriminator.hidden", "positive layer sizes"),
+        (["algo.bc_lr=0"], "algo.bc_lr", "must be > 0"),
+        (["algo.bc_batch_size=0"], "algo.bc_batch_size", "must be > 0"),
+        (["algo.bc_warmstart_steps=-1"], "algo.bc_warmstart_steps", "must be >= 0"),
+        (["algo.bc_on_swap_steps=-1"], "algo.bc_on_swap_steps", "must be >= 0"),
+        (["algo.pool_capacity=0"], "algo.pool_capacity", "must be > 0"),
+        (["algo=gasil", "algo.top_k=0"], "algo.top_k", "must be > 0"),
+        (["algo=bc", "algo.updates_per_episode=0"], "algo.updates_per_episode", "must be > 0"),
+        (["algo=filtered_bc", "algo.pool_capacity=-3"], "algo.pool_capacity", "must be > 0"),
     ],
 )
 def test_bad_values_name_the_field(overrides: list[str], field: str, detail: str) -> None:
@@ -76,9 +95,24 @@ def test_bad_values_name_the_field(overrides: list[str], field: str, detail: str
     assert detail in str(info.value)
 
 
-def test_pool_with_judge_is_valid_and_magail_pool_off_is_valid() -> None:
-    validated("algo=magaisil")
-    validated("algo=magail", "algo.pool=false", "algo.self_imitation=none")
+@pytest.mark.parametrize(
+    ("algo", "key", "schema"),
+    [
+        ("ippo", "pool_capacity", "IppoConfig"),
+        ("ippo", "bc_warmstart_steps", "IppoConfig"),
+        ("ippo", "discriminator.lr", "IppoConfig"),
+        ("bc", "ppo.lr", "BcConfig"),
+        ("filtered_bc", "discriminator.lr", "FilteredBcConfig"),
+        ("magail", "pool_capacity", "MagailConfig"),
+        ("magaisil", "top_k", "MagaisilConfig"),
+        ("magaisil", "reward", "MagaisilConfig"),
+        ("magaisil", "self_imitation", "MagaisilConfig"),
+    ],
+)
+def test_a_key_the_algorithm_does_not_have_fails_naming_it(algo: str, key: str, schema: str) -> None:
+    message = composition_error(f"algo={algo}", f"algo.{key}=1")
+    assert f"algo.{key}" in message
+    assert f"not in '{schema}'" in message
 
 
 @pytest.mark.parametrize("algo", ALGOS)
@@ -87,19 +121,45 @@ def test_every_algorithm_composes_with_both_demo_sets(algo: str, demos: str) -> 
     cfg = validated(f"algo={algo}", f"demos={demos}")
     assert cfg.algo.name == algo
     assert cfg.demos.name == demos
+    assert cfg.label == f"{algo}-{demos}"
 
 
-def test_algorithm_variants_set_their_distinguishing_values() -> None:
-    expect = {
-        "magaisil": {"reward": "discriminator", "pool": True, "self_imitation": "judge"},
-        "magail": {"reward": "discriminator", "pool": False, "self_imitation": "none"},
-        "gasil": {"reward": "discriminator", "pool": False, "self_imitation": "top_k", "top_k": 10},
-        "bc": {"reward": "none", "pool": False, "self_imitation": "none"},
-        "ippo": {"reward": "eval", "pool": False, "self_imitation": "none"},
-    }
-    for algo, values in expect.items():
-        cfg = compose_train(f"algo={algo}")
-        assert {k: cfg.algo[k] for k in values} == values, algo
+def test_each_schema_is_bound_to_its_algorithm_class() -> None:
+    from magaisil.algorithms import ALGORITHMS
+    from magaisil.config import ALGO_SCHEMAS
+
+    assert set(ALGORITHMS) == set(ALGO_SCHEMAS) == set(ALGOS)
+    for name, cls in ALGORITHMS.items():
+        assert cls.config_class is ALGO_SCHEMAS[name], name
+        assert type(validated(f"algo={name}").algo) is ALGO_SCHEMAS[name]
+
+
+def test_the_faithful_algorithms_clone_no_behaviour_and_the_variants_do() -> None:
+    for algo in ("magail", "magaisil", "gasil"):
+        a = validated(f"algo={algo}").algo
+        assert (a.bc_warmstart_steps, a.bc_on_swap_steps) == (0, 0), algo
+        assert a.discriminator.gradient_penalty == 0.0
+    assist = validated("+variant=bc_assist")
+    assert (assist.algo.bc_warmstart_steps, assist.algo.bc_on_swap_steps) == (2000, 300)
+    assert assist.algo.discriminator.gradient_penalty == 1.0
+    assert assist.algo.ppo.lr == 0.0001
+    assert assist.label == "magaisil_bc_assist-suboptimal"
+    warm = validated("+variant=bc_warmstart")
+    assert (warm.algo.bc_warmstart_steps, warm.algo.bc_on_swap_steps) == (2000, 0)
+    assert warm.algo.ppo.lr == validated().algo.ppo.lr
+    assert "bc_warmstart_steps" not in compose_train("algo=ippo").algo
+    with pytest.raises(ConfigCompositionException):
+        compose_train("algo=ippo", "+variant=bc_assist")
+
+
+def test_experiment_rows_have_distinct_labels() -> None:
+    from pathlib import Path
+
+    combos = sorted(p.stem for p in (Path(CONF_DIR) / "combo").glob("*.yaml"))
+    labels = [validated(f"+combo={c}").label for c in combos]
+    assert len(set(labels)) == len(labels) == len(combos)
+    assert validated("+combo=magaisil_suboptimal_eps025").trainer["epsilon"] == 0.25
+    assert validated("+combo=magaisil_suboptimal_stochastic").trainer["beta"] == 0.1
 
 
 def test_paper_values_are_the_defaults() -> None:

@@ -1,6 +1,7 @@
 # Behaviour cloning: supervised cross-entropy on the demonstrations; rollouts only measure it.
 defaults:
-  - magail
+  - bc_schema
+  - /algo_parts/bc@_here_
   - _self_
 name: bc
-reward: none
+updates_per_episode: 9      # BC minibatch steps per episode's worth of rollouts: as many as PPO takes

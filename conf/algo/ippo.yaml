@@ -1,6 +1,7 @@
-# IPPO on the evaluation rewards: a reference ceiling that reads the reward the imitation learners never see.
+# IPPO on the evaluation rewards, from scratch: the RL reference, which reads the reward the imitation
+# learners never see (paper Sec. Evaluation Metrics defines it as the test metric).
 defaults:
-  - magail
+  - ippo_schema
+  - /algo_parts/ppo@_here_
   - _self_
 name: ippo
-reward: eval

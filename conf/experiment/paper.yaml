@@ -1,18 +1,22 @@
 # @package _global_
-# The paper's Task I comparison on this 2-core CPU (Results and Discussion): MAGAISIL from sub-optimal demos,
-# MAGAIL from sub-optimal and from optimal demos, and the baselines GASIL, BC and IPPO (on the evaluation
-# reward), 3 seeds each: 6 pairs (conf/combo/) x 3 seeds = 18 jobs, 2 at a time. Any launcher fits, e.g.
-# hydra/launcher=basic (one at a time) or hydra/launcher=slurm; hydra.sweep.dir=... puts the sweep elsewhere.
+# The paper's Task I comparison and the ablations of issue 9, on this 2-core CPU (Results and Discussion):
 #   python -m magaisil.train +experiment=paper && python -m magaisil.report outputs/sweeps/paper
-# Budget: 800 episodes a job. The paper's MAGAISIL reaches the optimal demos' level after about 400 episodes;
-# 1000 MAGAISIL episodes take ~245 s on one core here (benchmarks/train_speed.py), so the 9 rounds of 2
-# parallel 800-episode jobs take ~30 min and the report's greedy evaluations a few more: under an hour.
-# paper_full.yaml has the paper's longer budget.
+# Rows (conf/combo/, each a label the report groups by), 3 seeds each, two jobs at a time:
+# - the paper's three, faithful (no behaviour cloning): MAGAISIL from sub-optimal demos, MAGAIL from
+#   sub-optimal and from optimal demos;
+# - what the additions do: MAGAISIL + BC assist (the earlier published configuration), MAGAISIL + BC warm start
+#   only, filtered BC (BC on the trainer's pool, no PPO, no discriminator);
+# - baselines: GASIL, BC, IPPO on the evaluation reward (from scratch);
+# - the trainer-noise study of faithful MAGAISIL: B-Pref mistakes (epsilon 0.1, 0.25) and a stochastic trainer.
+# The longest jobs come first, so the two workers stay busy to the end. Any launcher fits (hydra/launcher=slurm;
+# hydra.launcher.n_jobs=N on a bigger machine); hydra.sweep.dir=... puts the sweep elsewhere.
 defaults:
   - override /task: task1
   - override /hydra/launcher: parallel   # joblib, 2 jobs at once (conf/hydra/launcher/parallel.yaml)
 
-episodes: 800
+# Budget (the paper reports no total): issue 9's targets are MAGAIL-optimal at 95 % of the optimal demos within
+# 1000 episodes and MAGAISIL at 95 % of MAGAIL-optimal within 1500.
+episodes: 1000
 torch_threads: 1      # one core per job
 progress: false       # parallel jobs' progress bars would overwrite each other; each job logs a summary
 # The job's Hydra directory: every run of this sweep lives in the sweep dir, so two sweeps (another
@@ -27,5 +31,5 @@ hydra:
     dir: outputs/sweeps/paper
   sweeper:
     params:
-      +combo: magaisil_suboptimal,magail_suboptimal,magail_optimal,gasil_suboptimal,bc_suboptimal,ippo_suboptimal
+      +combo: magaisil_suboptimal,magaisil_suboptimal_eps01,magaisil_suboptimal_eps025,magaisil_suboptimal_stochastic,magaisil_bc_assist_suboptimal,magaisil_bc_warmstart_suboptimal,magail_optimal,magail_suboptimal,gasil_suboptimal,ippo_suboptimal,filtered_bc_suboptimal,bc_suboptimal
       seed: 0,1,2

@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from magaisil.algorithms.base import Algorithm
 from magaisil.algorithms.bc import BC
+from magaisil.algorithms.filtered_bc import FilteredBC
 from magaisil.algorithms.gail import GASIL, MAGAIL, MAGAISIL
 from magaisil.algorithms.ippo import IPPO
 
-ALGORITHMS: dict[str, type[Algorithm]] = {cls.name: cls for cls in (MAGAIL, MAGAISIL, GASIL, BC, IPPO)}
+ALGORITHMS: dict[str, type[Algorithm]] = {
+    cls.name: cls for cls in (MAGAIL, MAGAISIL, GASIL, BC, FilteredBC, IPPO)
+}
 
 
 def algorithm_class(name: str) -> type[Algorithm]:

@@ -34,6 +34,10 @@ class Algorithm:
     """IPPO over the agent groups of a :class:`~magaisil.envs.torchrl_env.FormationEnv`."""
 
     name: ClassVar[str] = "base"
+    config_class: ClassVar[type] = object  # its schema in magaisil.config.ALGO_SCHEMAS
+    # Capabilities the loop and the shared code ask about (never the concrete class):
+    uses_ppo: ClassVar[bool] = True  # clipped-PPO updates of the actor-critic from a learning reward
+    clones_behaviour: ClassVar[bool] = True  # has BC settings (warm start, BC steps on the store)
 
     def __init__(self, cfg: Any, env, store: DemoStore, device: torch.device) -> None:
         self.cfg, self.algo, self.store, self.device = cfg, cfg.algo, store, device
@@ -72,6 +76,18 @@ class Algorithm:
             }
         )
         self.policy = make_policy(dict(self.actors))
+        self.ppo_losses: dict[str, ClipPPOLoss] = {}
+        if self.uses_ppo:
+            self._make_ppo()
+        if self.clones_behaviour:
+            actor_params = [p for g in self.groups for p in self.actors[g].parameters()]
+            self.bc_optimizer = adam(list(dict.fromkeys(actor_params)), lr=self.algo.bc_lr)
+        # The logits networks (normalizer + MultiAgentMLP) under the actors, for behaviour cloning.
+        self.logits_nets = {g: self.actors[g][0].module for g in self.groups}
+        self.sample_generator = torch.Generator().manual_seed(int(cfg.seed))
+
+    def _make_ppo(self) -> None:
+        """One ClipPPOLoss per group (GAE value estimator) and one optimiser for actors and critics."""
         ppo = self.algo.ppo
         self.ppo_losses: dict[str, ClipPPOLoss] = {}
         for g in self.groups:
@@ -105,11 +121,6 @@ class Algorithm:
             p for g in self.groups for p in (*self.actors[g].parameters(), *self.critics[g].parameters())
         ]
         self.policy_optimizer = adam(list(dict.fromkeys(params)), lr=ppo.lr)
-        actor_params = [p for g in self.groups for p in self.actors[g].parameters()]
-        self.bc_optimizer = adam(list(dict.fromkeys(actor_params)), lr=self.algo.bc_lr)
-        # The logits networks (normalizer + MultiAgentMLP) under the actors, for behaviour cloning.
-        self.logits_nets = {g: self.actors[g][0].module for g in self.groups}
-        self.sample_generator = torch.Generator().manual_seed(int(cfg.seed))
 
     # --- hooks ---------------------------------------------------------------------------------------
     def relabel(self, batch: TensorDictBase) -> None:
@@ -125,6 +136,8 @@ class Algorithm:
 
     def warm_start(self) -> dict[str, float]:
         """Optional behaviour cloning on the demonstrations before any rollout."""
+        if not self.clones_behaviour:
+            return {}
         steps = self.algo.bc_warmstart_steps
         return self.behaviour_cloning(steps, prefix="warmstart") if steps > 0 else {}
 
@@ -196,8 +209,8 @@ class Algorithm:
             "normalizers": self.normalizers.state_dict(),
             "actors": self.actors.state_dict(),
             "critics": self.critics.state_dict(),
-            "policy_optimizer": self.policy_optimizer.state_dict(),
-            "bc_optimizer": self.bc_optimizer.state_dict(),
+            "policy_optimizer": self.policy_optimizer.state_dict() if self.uses_ppo else None,
+            "bc_optimizer": self.bc_optimizer.state_dict() if self.clones_behaviour else None,
             "sample_generator": self.sample_generator.get_state(),
         }
 
@@ -205,6 +218,8 @@ class Algorithm:
         self.normalizers.load_state_dict(state["normalizers"])
         self.actors.load_state_dict(state["actors"])
         self.critics.load_state_dict(state["critics"])
-        self.policy_optimizer.load_state_dict(state["policy_optimizer"])
-        self.bc_optimizer.load_state_dict(state["bc_optimizer"])
+        if self.uses_ppo:
+            self.policy_optimizer.load_state_dict(state["policy_optimizer"])
+        if self.clones_behaviour:
+            self.bc_optimizer.load_state_dict(state["bc_optimizer"])
         self.sample_generator.set_state(state["sample_generator"])

@@ -16,6 +16,7 @@ from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
 from magaisil.algorithms.base import Algorithm, adam
+from magaisil.config import GasilConfig, MagailConfig, MagaisilConfig
 from magaisil.data.demos import agent_trajectory_td, trajectory_id
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.base import Judge, make_offers
@@ -29,9 +30,15 @@ OWN_EPISODE_OFFSET = 1_000_000
 
 class MAGAIL(Algorithm):
     name: ClassVar[str] = "magail"
+    config_class: ClassVar[type] = MagailConfig
+    uses_discriminator: ClassVar[bool] = (
+        True  # False: the pool-and-judge machinery without GAIL (filtered BC)
+    )
 
     def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
         super().__init__(cfg, env, store, device)
+        if not self.uses_discriminator:
+            return
         d = self.algo.discriminator
         self.discriminators = nn.ModuleDict(
             {
@@ -54,6 +61,8 @@ class MAGAIL(Algorithm):
         self.disc_optimizer = adam(params, lr=d.lr)
 
     def update_reward_model(self, batch: TensorDictBase, episodes_worth: float) -> dict[str, float]:
+        if not self.uses_discriminator:
+            return {}
         d = self.algo.discriminator
         steps = max(1, round(d.updates_per_episode * episodes_worth)) if d.updates_per_episode else 0
         sums: dict[str, float] = {}
@@ -91,11 +100,15 @@ class MAGAIL(Algorithm):
         return {k: v / steps for k, v in sums.items()} if steps else {}
 
     def relabel(self, batch: TensorDictBase) -> None:
+        if not self.uses_discriminator:
+            return
         for g in self.groups:
             reward = self.gail_losses[g].reward(batch.get((g, "observation")), batch.get((g, "action")))
             batch.set(("next", g, "reward"), reward)
 
     def state_dict(self) -> dict[str, Any]:
+        if not self.uses_discriminator:
+            return super().state_dict()
         return super().state_dict() | {
             "discriminators": self.discriminators.state_dict(),
             "disc_optimizer": self.disc_optimizer.state_dict(),
@@ -103,6 +116,8 @@ class MAGAIL(Algorithm):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
+        if not self.uses_discriminator:
+            return
         self.discriminators.load_state_dict(state["discriminators"])
         self.disc_optimizer.load_state_dict(state["disc_optimizer"])
 
@@ -117,6 +132,7 @@ class MAGAISIL(MAGAIL):
     """
 
     name: ClassVar[str] = "magaisil"
+    config_class: ClassVar[type] = MagaisilConfig
 
     def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
         super().__init__(cfg, env, store, device)
@@ -259,6 +275,7 @@ class GASIL(MAGAIL):
     """
 
     name: ClassVar[str] = "gasil"
+    config_class: ClassVar[type] = GasilConfig
 
     def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
         super().__init__(cfg, env, store, device)

@@ -1,0 +1,9 @@
+# @package _global_
+# A row of the trainer-noise study (conf/experiment/paper.yaml): faithful MAGAISIL from sub-optimal demos with
+# a B-Pref mistake: each answer flipped with probability 0.1 (Lee et al. 2021).
+defaults:
+  - override /algo: magaisil
+  - override /demos: suboptimal
+trainer:
+  epsilon: 0.1
+label: magaisil-suboptimal-eps0.1

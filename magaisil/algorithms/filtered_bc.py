@@ -1,0 +1,26 @@
+"""Filtered BC: behaviour cloning on what the trainer accepted, with no PPO and no discriminator.
+
+The trainer judges every episode and the pool swaps the demonstration store exactly as in MAGAISIL; the
+actors are trained only by cross-entropy on the current store, as many minibatch steps per episode's worth of
+rollouts as the BC baseline takes. It measures what the trainer's filter does on its own, without GAIL.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+from tensordict import TensorDictBase
+
+from magaisil.algorithms.gail import MAGAISIL
+from magaisil.config import FilteredBcConfig
+
+
+class FilteredBC(MAGAISIL):
+    name: ClassVar[str] = "filtered_bc"
+    config_class: ClassVar[type] = FilteredBcConfig
+    uses_ppo: ClassVar[bool] = False
+    uses_discriminator: ClassVar[bool] = False
+
+    def update_policy(self, batch: TensorDictBase, episodes_worth: float) -> dict[str, float]:
+        steps = max(1, round(self.algo.updates_per_episode * episodes_worth))
+        return self.behaviour_cloning(steps)
