@@ -32,7 +32,8 @@ from omegaconf.errors import OmegaConfBaseException
 from magaisil.data.demos import DemoStore, demo_paths
 from magaisil.data.episode import Episode
 from magaisil.envs.core import END_REASONS
-from magaisil.plotting import _moving_average, mean_confidence_interval, plot_learning_curves, save_figure
+from magaisil.plotting import mean_confidence_interval, plot_learning_curves, save_figure
+from magaisil.plotting import moving_average as _moving_average
 from magaisil.training.checkpoint import CHECKPOINT_NAME
 
 TASKS = ("task1", "task2", "task3")

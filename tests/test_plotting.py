@@ -10,18 +10,19 @@ import pytest
 from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 
-from magaisil import plotting
 from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.envs import render
+from magaisil.envs.config import env_config
 from magaisil.envs.geometry import Task, load_task
+from magaisil.envs.render import render_frame
 from magaisil.plotting import (
     mean_confidence_interval,
+    pipe,
     plot_episode_panel,
     plot_learning_curves,
     plot_time_series,
     plot_trajectories,
-    render_frame,
     save_figure,
-    t_quantile,
 )
 
 STEPS = 50
@@ -210,28 +211,6 @@ def test_episode_panel_has_trajectory_and_four_series(task2: Task) -> None:
 # --------------------------------------------------------------------------------------------- statistics
 
 
-def test_t_quantile_matches_tables() -> None:
-    table = {
-        (0.975, 1): 12.7062,
-        (0.975, 2): 4.3027,
-        (0.975, 5): 2.5706,
-        (0.975, 10): 2.2281,
-        (0.975, 30): 2.0423,
-        (0.975, 120): 1.9799,
-        (0.975, 1000): 1.9623,
-        (0.95, 3): 2.3534,
-        (0.995, 4): 4.6041,
-    }
-    for (q, df), value in table.items():
-        assert t_quantile(q, df) == pytest.approx(value, abs=1e-4)
-    assert t_quantile(0.025, 2) == pytest.approx(-4.3027, abs=1e-4)
-    assert t_quantile(0.5, 7) == 0.0
-    with pytest.raises(ValueError):
-        t_quantile(1.0, 3)
-    with pytest.raises(ValueError):
-        t_quantile(0.9, 0)
-
-
 def test_mean_confidence_interval_known_numbers() -> None:
     mean, low, high = mean_confidence_interval(np.array([1.0, 2.0, 3.0]))
     assert mean == pytest.approx(2.0)
@@ -249,6 +228,16 @@ def test_mean_confidence_interval_known_numbers() -> None:
     assert high[0] - mean[0] == pytest.approx(6.3138 * 1.0, abs=1e-3) and high[1] == 7.0
     with pytest.raises(ValueError, match="confidence"):
         mean_confidence_interval(np.ones(3), confidence=95)
+
+
+def test_mean_confidence_interval_uses_t_tables_for_many_seeds() -> None:
+    """t(0.975, 9) = 2.2622 and t(0.95, 29) = 1.6991 (printed tables): the half-widths of 10 and 30 seeds."""
+    rng = np.random.default_rng(0)
+    for n, confidence, tq in ((10, 0.95, 2.2622), (30, 0.9, 1.6991)):
+        x = rng.normal(size=n)
+        mean, low, high = mean_confidence_interval(x, confidence)
+        assert high - mean == pytest.approx(tq * x.std(ddof=1) / np.sqrt(n), rel=1e-4)
+        assert mean - low == pytest.approx(high - mean)
 
 
 # ------------------------------------------------------------------------------------------ learning curves
@@ -342,4 +331,43 @@ def test_render_frame_threads_agree_and_rejects_bad_input(task1: Task) -> None:
         np.testing.assert_array_equal(results[k], serial[k])
     with pytest.raises(ValueError, match="same AUVs"):
         render_frame(task1, np.zeros((2, 2)), np.zeros(3))
-    assert len(plotting._frame_cache) <= plotting._FRAME_CACHE_SIZE
+    assert len(render._frame_cache) <= render._FRAME_CACHE_SIZE
+
+
+# ------------------------------------------------------------------------------------------------- the pipe
+
+
+def test_guides_are_read_from_the_env_config(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The time series' dotted guides are the reward section's numbers, not constants of the plotting code."""
+    base = env_config()
+    assert pipe.guides()["wall_distance"][0] == base.reward.safe_distance == 17.3
+    assert pipe.guides()["leader_distance"][0] == base.reward.follow_distance == 18.0
+    changed = env_config({"reward.safe_distance": 12.5, "reward.follow_distance": 21.0})
+    monkeypatch.setattr("magaisil.envs.config.env_config", lambda: changed)
+    pipe.guides.cache_clear()
+    try:
+        fig = plot_time_series(straight_episode(), quantity="wall_distance")
+        (guide,) = lines_by_gid(fig.axes[0], "guide")
+        assert guide.get_ydata()[0] == 12.5 and "12.5 m" in guide.get_label()
+        fig = plot_time_series(straight_episode(), quantity="leader_distance")
+        assert lines_by_gid(fig.axes[0], "guide")[0].get_ydata()[0] == 21.0
+    finally:
+        pipe.guides.cache_clear()
+
+
+def test_one_pipe_drawing_for_figures_and_frames(task2: Task) -> None:
+    """Trajectory figures and env frames draw the same walls, cap, obstacles and goal; frames fill water."""
+    fig = plot_trajectories(task2, [straight_episode()])
+    canvas = render._FrameCanvas(task2, 200, 150)
+    for ax in (fig.axes[0], canvas.ax):
+        assert sorted(line.get_gid() for line in lines_by_gid(ax, "wall:")) == [
+            "wall:cap",
+            "wall:left",
+            "wall:right",
+        ]
+        np.testing.assert_array_equal(lines_by_gid(ax, "wall:left")[0].get_xydata(), task2.left_wall)
+        obstacles = [p for p in ax.patches if (p.get_gid() or "").startswith("obstacle:")]
+        assert len(obstacles) == len(task2.obstacles) > 0
+        assert len(lines_by_gid(ax, "goal")) == 1
+    assert [p.get_gid() for p in canvas.ax.patches].count("water") == 1
+    assert "water" not in [p.get_gid() for p in fig.axes[0].patches]

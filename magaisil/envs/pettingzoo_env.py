@@ -100,7 +100,7 @@ class FormationParallelEnv(ParallelEnv):
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             return None
-        from magaisil.plotting import render_frame
+        from magaisil.envs.render import render_frame
 
         c = self.core
         return render_frame(self.task, c.position[0].cpu().numpy(), c.heading[0].cpu().numpy())
