@@ -1,4 +1,4 @@
-"""The paper's report (magaisil/report.py) on a tiny sweep trained for real through the CLI.
+"""The paper's report (magaisil/report/) on a tiny sweep trained for real through the CLI.
 
 The sweep is conf/experiment/paper.yaml cut down to two of its pairs (MAGAISIL-suboptimal, MAGAIL-optimal),
 two seeds and six episodes, with the basic launcher; it runs with the working directory in a temporary
@@ -19,11 +19,16 @@ import pytest
 from hydra import compose, initialize_config_dir
 from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
+from scipy import stats
 
 from magaisil.report import (
-    Summary,
-    close_or_better,
+    ORDER,
+    Row,
+    Verdict,
+    claims,
+    contributions,
     demo_levels,
+    difference,
     find_jobs,
     first_reached,
     job_from_dir,
@@ -33,8 +38,9 @@ from magaisil.report import (
     report,
     stack_curves,
     summarize,
-    surpasses,
+    title,
 )
+from magaisil.report.labels import BC_ASSIST, FILTERED_BC, NOISE, SIL, SIL_OPT, SIL_SUB, curve_figures
 from magaisil.train import CONF_DIR
 from magaisil.training.checkpoint import load_checkpoint
 
@@ -59,7 +65,7 @@ TASK_FIGURES = (
     "leader_distance_follower_0.png",
     "heading_deviation_follower_0.png",
 )
-ROW = re.compile(r"^\| (MAGAISIL-suboptimal|MAGAIL-optimal) \| (Task I|Task II|Task III) \| (\d+) \|", re.M)
+ROW = re.compile(r"^\| [^|]+ \| `([\w.-]+)` \| (Task I|Task II|Task III) \| (\d+) \|", re.M)
 
 
 @pytest.fixture(scope="module")
@@ -146,25 +152,18 @@ def test_stacked_curves_pad_or_cut_at_the_shortest_seed() -> None:
     np.testing.assert_array_equal(stack_curves(curves, shortest=True), [[1.0, 2.0], [4.0, 5.0]])
 
 
-def test_thresholds_on_known_numbers() -> None:
-    level = 148.7
-    assert surpasses(Summary(160.2, 157.1, 163.3, 3), level) == "yes"
-    assert surpasses(Summary(150.0, 140.0, 160.0, 3), level) == "inconclusive"
-    assert surpasses(Summary(140.0, 139.0, 141.0, 3), level) == "no"
-    opt = Summary(170.0, 168.0, 172.0, 3)
-    assert close_or_better(Summary(171.0, 170.5, 171.5, 3), opt) == "yes (better)"
-    assert close_or_better(Summary(162.0, 161.5, 162.5, 3), opt) == "yes (within 5%)"  # 8 <= 8.5
-    assert close_or_better(Summary(150.0, 130.0, 168.0, 3), opt) == "yes (CIs overlap)"
-    assert close_or_better(Summary(150.0, 149.0, 151.0, 3), opt) == "no"
-    # The 20-episode moving average of 0, 10, 20, ... at episode k <= 20 is 5 (k - 1): 50 at k = 11.
-    curves = np.array([np.arange(40) * 10.0, np.arange(40) * 10.0])
+def test_first_reached_reads_the_50_episode_training_mean() -> None:
+    """The 50-episode moving average of 0, 10, 20, ... at episode k <= 50 is 5 (k - 1): 50 at k = 11."""
+    curves = np.array([np.arange(80) * 10.0, np.arange(80) * 10.0])
     assert first_reached(curves, 50.0) == 11
+    # Past the window the mean trails: 10 (k - 1) - 245 at k > 50, so 600 is first reached at k = 86.
+    assert first_reached(np.arange(100) * 10.0, 600.0) == 86
     assert first_reached(curves, 1e9) is None
 
 
 def test_report_writes_every_figure_and_row(sweep: Path, report_md: Path) -> None:
     out = report_md.parent
-    figures = [out / f"learning_curve_{p}{g}.png" for p in ("", "all_") for g in ("leader", "follower")]
+    figures = [out / f"learning_curve_paper_{g}.png" for g in ("leader", "follower")]
     figures += [out / t / f for t in ("task1", "task2", "task3") for f in TASK_FIGURES]
     for path in figures:
         assert path.read_bytes()[:8] == PNG, path
@@ -172,14 +171,17 @@ def test_report_writes_every_figure_and_row(sweep: Path, report_md: Path) -> Non
     rows = ROW.findall(text)
     assert sorted(rows) == sorted(
         (a, t, "2")
-        for a in ("MAGAISIL-suboptimal", "MAGAIL-optimal")
+        for a in ("magaisil-suboptimal", "magail-optimal")
         for t in ("Task I", "Task II", "Task III")
     )
+    assert "| MAGAISIL, sub-optimal demos | `magaisil-suboptimal` | Task I | 2 |" in text
     claims = [line for line in text.splitlines() if line.startswith("- **Claim")]
-    assert [c[: len("- **Claim 1")] for c in claims] == [f"- **Claim {i}" for i in (1, 2, 3, 4)]
-    for i in (0, 1, 3):
+    assert [c[: len("- **Claim 1")] for c in claims] == [f"- **Claim {i}" for i in (1, 2, 3, 4, 5)]
+    for i in (0, 1, 3, 4):
         assert re.search(r"Verdict: \*\*(yes|no|inconclusive)\*\*\.$", claims[i]), claims[i]
-    assert "Not judged: no evaluated run of MAGAIL-suboptimal" in claims[2]
+    assert "no evaluated run of MAGAIL, sub-optimal demos on Task I. Verdict: **not judged**." in claims[2]
+    additions = text.split("## What each addition contributes (Task I)")[1].split("##")[0]
+    assert additions.count("Verdict: **not judged**") == 7  # no ablation row in this sweep
     assert "## Missing runs\n\nNone." in text
     for path in figures:
         assert f"({path.relative_to(out).as_posix()})" in text
@@ -218,14 +220,14 @@ def test_a_missing_or_unfinished_run_is_reported(sweep: Path, tmp_path: Path) ->
         sweep / "sweep", tmp_path / "report", eval_episodes=1, tracking_uri=uri, tasks=("task1",)
     ).read_text()
     section = text.split("## Missing runs")[1].split("##")[0]
-    assert re.search(r"- MAGAIL-optimal seed 1 \(.*seed1\): no MLflow run tagged run_dir=", section)
+    assert re.search(r"- magail-optimal seed 1 \(.*seed1\): no MLflow run tagged run_dir=", section)
     assert re.search(
-        r"- MAGAISIL-suboptimal seed 0 \(.*seed0\): MLflow run \w+ is FAILED, not FINISHED", section
+        r"- magaisil-suboptimal seed 0 \(.*seed0\): MLflow run \w+ is FAILED, not FINISHED", section
     )
     assert "2 finished runs, 2 missing" in text
     assert sorted(ROW.findall(text)) == [
-        ("MAGAIL-optimal", "Task I", "1"),
-        ("MAGAISIL-suboptimal", "Task I", "1"),
+        ("magail-optimal", "Task I", "1"),
+        ("magaisil-suboptimal", "Task I", "1"),
     ]
 
 
@@ -270,3 +272,169 @@ def test_relative_run_dir_and_store_resolve_against_the_jobs_cwd(tmp_path: Path)
     assert job.tracking_uri == f"sqlite:///{(cwd / 'outputs/mlflow.db').resolve()}"
     assert (job.experiment, job.key, job.seed) == ("task1", "bc-suboptimal", 3)
     assert job.overrides == ("algo=bc", "seed=3")
+    # A job with the config's label is grouped by it (the default label is <algo>-<demos> as above).
+    cfg = OmegaConf.load(hydra_dir / "config.yaml")
+    cfg.label = "${algo.name}-${demos.name}-eps0.1"
+    OmegaConf.save(cfg, hydra_dir / "config.yaml")
+    assert job_from_dir(tmp_path / "job").key == "bc-suboptimal-eps0.1"
+
+
+# ------------------------------------------------------------------------------ verdicts on synthetic rows
+
+AGENTS = ("leader_0", "follower_0")
+LEVELS = {"optimal": {"leader": 200.0, "follower": 180.0}, "suboptimal": {"leader": 150.0, "follower": 140.0}}
+GOOD_OPT = ([200.0, 201.0, 199.0], [180.0, 181.0, 179.0])  # MAGAIL-optimal at the optimal demos' level
+
+
+def synthetic(
+    label: str,
+    leader: list[float],
+    follower: list[float],
+    *,
+    task: str = "task1",
+    train: tuple[list[float], list[float]] | None = None,
+    success: float = 1.0,
+) -> Row:
+    """A row with these per-seed greedy returns; training returns (and flat 60-episode curves) alike."""
+    greedy = dict(zip(AGENTS, (leader, follower)))
+    trained = dict(zip(AGENTS, train)) if train is not None else greedy
+    return Row(
+        label=label,
+        task=task,
+        seeds=len(leader),
+        returns={a: summarize(v) for a, v in greedy.items()},
+        success_rate=success,
+        episodes=len(leader),
+        final={a: summarize(v) for a, v in trained.items()},
+        curves={a: np.repeat(np.asarray(v)[:, None], 60, axis=1) for a, v in trained.items()},
+    )
+
+
+def verdict_of(rows: list[Row], number: int) -> Verdict:
+    return claims(rows, LEVELS)[number - 1]
+
+
+def test_difference_is_welchs_interval() -> None:
+    """Welch's interval of a - b (and of a - 0.95 b) as scipy's unequal-variance t-test gives it."""
+    a, b = [1.0, 2.0, 3.0, 5.0], [0.0, 0.5, 1.0]
+    for scale in (1.0, 0.95):
+        d = difference(summarize(a), summarize(b), scale)
+        ci = stats.ttest_ind(a, np.multiply(b, scale), equal_var=False).confidence_interval(0.95)
+        assert d.mean == pytest.approx(np.mean(a) - scale * np.mean(b))
+        assert (d.low, d.high) == pytest.approx((ci.low, ci.high), rel=1e-9)
+    one = difference(summarize([4.0]), summarize([1.0]))
+    assert (one.mean, one.low, one.high) == (3.0, 3.0, 3.0)
+
+
+def test_claim_1_surpassing_the_suboptimal_demos() -> None:
+    """Every interval above 150 / 140: yes; one below: no; one straddling the level: inconclusive."""
+    above = synthetic(SIL, [160.0, 161.0, 162.0], [150.0, 151.0, 152.0])
+    v = verdict_of([above], 1)
+    assert v.verdict == "yes" and "leader_0: greedy 161.0 [158.5, 163.5] -> yes" in v.line()
+    assert "vs the sub-optimal demos' 150.0 (training mean reaches it after 1 episode)" in v.line()
+    late = synthetic(SIL, [160.0, 161.0, 162.0], [150.0, 151.0, 152.0])
+    late.curves = {a: np.tile(np.arange(100.0) * 2, (3, 1)) for a in AGENTS}
+    # 50-episode mean of 0, 2, 4, ...: 2 (k - 1) - 49 past episode 50, first >= 150 at k = 101 (never here).
+    assert "reaches it never" in verdict_of([late], 1).line()
+    below = synthetic(SIL, [120.0, 121.0, 122.0], [150.0, 151.0, 152.0])
+    assert verdict_of([below], 1).verdict == "no"
+    # A greedy policy above the level does not make the claim when the training return stays below it.
+    train_below = synthetic(
+        SIL, [160.0, 161.0, 162.0], [150.0, 151.0, 152.0], train=([120.0] * 3, [150.0] * 3)
+    )
+    v = verdict_of([train_below], 1)
+    assert v.verdict == "no" and "training 120.0 [120.0, 120.0] -> no" in v.line()
+    straddles = synthetic(SIL, [140.0, 160.0, 150.0], [150.0, 151.0, 152.0])
+    assert verdict_of([straddles], 1).verdict == "inconclusive"
+    v = verdict_of([synthetic(SIL_OPT, *GOOD_OPT)], 1)
+    assert v.verdict == "not judged" and "MAGAISIL, sub-optimal demos on Task I" in v.line()
+
+
+def test_claim_2_reaching_95_percent_of_magail_optimal() -> None:
+    """95 % of 200 / 180 is 190 / 171: Welch's interval of (MAGAISIL - 0.95 MAGAIL-opt) against 0."""
+    opt = synthetic(SIL_OPT, *GOOD_OPT)
+    close = synthetic(SIL, [195.0, 196.0, 194.0], [176.0, 175.0, 177.0])
+    v = verdict_of([close, opt], 2)
+    assert v.verdict == "yes" and "leader_0 greedy: 195.0 ± 2.5 minus 95% of 200.0 ± 2.5 = 5.0" in v.line()
+    assert verdict_of([synthetic(SIL, [160.0, 161.0, 159.0], [176.0, 175.0, 177.0]), opt], 2).verdict == "no"
+    wide = synthetic(SIL, [180.0, 200.0, 190.0], [176.0, 175.0, 177.0])
+    assert verdict_of([wide, opt], 2).verdict == "inconclusive"
+    assert verdict_of([close], 2).verdict == "not judged"
+
+
+def test_claim_3_magail_suboptimal_stays_at_their_level() -> None:
+    """At most 5 % above 150 / 140 (157.5 / 147): yes; wholly above: no; in between: inconclusive."""
+    at = synthetic(SIL_SUB, [148.0, 150.0, 152.0], [138.0, 140.0, 142.0])
+    v = verdict_of([at], 3)
+    assert v.verdict == "yes" and "(+5%: 157.5;" in v.line()
+    assert verdict_of([synthetic(SIL_SUB, [170.0, 171.0, 172.0], [138.0, 140.0, 142.0])], 3).verdict == "no"
+    wide = synthetic(SIL_SUB, [140.0, 160.0, 150.0], [138.0, 140.0, 142.0])
+    assert verdict_of([wide], 3).verdict == "inconclusive"
+    assert verdict_of([], 3).verdict == "not judged"
+
+
+def test_claim_4_magail_optimal_reaches_the_optimal_demos() -> None:
+    """>= 95 % of 200 / 180 for both agents and 100 % greedy success."""
+    v = verdict_of([synthetic(SIL_OPT, *GOOD_OPT)], 4)
+    assert v.verdict == "yes" and "greedy success 100% of 3 -> yes" in v.line()
+    v = verdict_of([synthetic(SIL_OPT, *GOOD_OPT, success=2 / 3)], 4)
+    assert v.verdict == "no" and "greedy success 67% of 3 -> no" in v.line()
+    assert verdict_of([synthetic(SIL_OPT, [150.0, 151.0, 152.0], GOOD_OPT[1])], 4).verdict == "no"
+    straddles = synthetic(SIL_OPT, [180.0, 200.0, 190.0], GOOD_OPT[1])
+    assert verdict_of([straddles], 4).verdict == "inconclusive"
+
+
+def test_claim_5_transfer_to_tasks_2_and_3() -> None:
+    """Success on both tasks, and each agent within 5 % of MAGAIL-optimal's return there."""
+
+    def rows(sil: tuple[list[float], list[float]], success: float = 1.0) -> list[Row]:
+        out = []
+        for task in ("task2", "task3"):
+            out += [
+                synthetic(SIL, *sil, task=task, success=success),
+                synthetic(SIL_OPT, *GOOD_OPT, task=task),
+            ]
+        return out
+
+    v = verdict_of(rows(([192.0, 193.0, 194.0], [178.0, 179.0, 180.0])), 5)
+    assert v.verdict == "yes" and "Task II success 100% of 3 -> yes" in v.line()
+    assert verdict_of(rows(GOOD_OPT, success=0.5), 5).verdict == "no"
+    assert verdict_of(rows(([150.0, 151.0, 152.0], GOOD_OPT[1])), 5).verdict == "no"  # disjoint, 25 % below
+    wide = ([150.0, 200.0, 175.0], GOOD_OPT[1])  # 12.5 % below with an interval reaching 200
+    assert verdict_of(rows(wide), 5).verdict == "inconclusive"
+    v = verdict_of(rows(GOOD_OPT)[:3], 5)
+    assert v.verdict == "not judged" and v.evidence == [
+        "no evaluated run of MAGAIL, optimal demos on Task III"
+    ]
+
+
+def test_contributions_help_hurt_or_make_no_difference() -> None:
+    """Welch intervals of (with - without) per agent and measure decide each addition's effect."""
+    base = synthetic(SIL, [160.0, 162.0, 164.0], [150.0, 152.0, 154.0])
+    better = synthetic(BC_ASSIST, [190.0, 192.0, 194.0], [170.0, 172.0, 174.0])
+    worse = synthetic(NOISE[1], [120.0, 122.0, 124.0], [110.0, 112.0, 114.0])
+    same = synthetic(NOISE[0], [150.0, 175.0, 162.0], [140.0, 165.0, 152.0])
+    mixed = synthetic(NOISE[2], [190.0, 192.0, 194.0], [120.0, 122.0, 124.0])
+    single = synthetic(FILTERED_BC, [100.0], [100.0])
+    found = {v.title.split(":")[0]: v for v in contributions([base, better, worse, same, mixed, single])}
+    assert found["BC assist (warm start + refresh after swaps)"].verdict == "helps"
+    assert "leader_0 greedy 30.0 [" in found["BC assist (warm start + refresh after swaps)"].line()
+    assert found["Trainer mistakes, epsilon 0.25 (vs the rational trainer)"].verdict == "hurts"
+    assert (
+        found["Trainer mistakes, epsilon 0.1 (vs the rational trainer)"].verdict == "no measurable difference"
+    )
+    assert found["Stochastic trainer (vs the rational trainer)"].verdict.startswith("mixed")
+    assert found["BC warm start alone"].verdict == "not judged"  # the row may be absent
+    assert "MAGAISIL + BC warm start on Task I" in found["BC warm start alone"].line()
+    gail = found["GAIL + PPO over filtered BC"]
+    assert gail.verdict == "not judged" and "an interval needs 2 each" in gail.line()
+
+
+def test_every_planned_row_has_a_title_and_a_curve_figure() -> None:
+    """The experiment's rows in order, each in a learning-curve figure; an unknown label appears as itself."""
+    assert ORDER[:3] == (SIL, SIL_SUB, SIL_OPT) and len(ORDER) == 12 and ORDER[-3:] == NOISE
+    figures = curve_figures([*ORDER, "my_algo-optimal"])
+    assert set(figures) == {"paper", "ablations", "noise", "other"}
+    assert {k for rows in figures.values() for k in rows} == {*ORDER, "my_algo-optimal"}
+    assert figures["other"] == ["my_algo-optimal"] and title("my_algo-optimal") == "my_algo-optimal"
+    assert list(curve_figures([SIL, SIL_OPT])) == ["paper"]

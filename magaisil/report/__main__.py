@@ -1,0 +1,5 @@
+"""``python -m magaisil.report <sweep dir>``."""
+
+from magaisil.report.cli import main
+
+main()

@@ -1,0 +1,91 @@
+"""The paper's results from a finished sweep: ``python -m magaisil.report outputs/sweeps/paper``.
+
+The sweep directory says which jobs there should be (Hydra's ``multirun.yaml`` and each job's ``.hydra/``);
+everything measured is read back from MLflow, the record every job writes, so the report shows what was
+logged and a job whose run is missing or did not finish is listed as missing instead of quietly shrinking a
+mean. Each final policy (the run's ``checkpoint/`` artifact) is then evaluated greedily on Tasks I-III, the
+paper's transfer test. Output, under ``outputs/reports/<sweep name>/``: learning curves, the trajectory and
+time-series figures of MAGAISIL-suboptimal against MAGAIL-optimal per task, and ``report.md`` with the
+table, a verdict per claim of the paper and per addition, the missing runs and the machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from magaisil.report.figures import write_learning_curves, write_task_figures
+from magaisil.report.jobs import find_jobs
+from magaisil.report.labels import TASKS
+from magaisil.report.markdown import write_markdown
+from magaisil.report.rows import aggregate
+from magaisil.report.runs import demo_levels, evaluate_runs, load_runs
+
+
+def report(
+    sweep_dir: Path,
+    out: Path,
+    *,
+    eval_episodes: int = 5,
+    tracking_uri: str | None = None,
+    experiment: str | None = None,
+    tasks: Sequence[str] = TASKS,
+) -> Path:
+    """Load, evaluate, aggregate, draw and write; returns the path of ``report.md``."""
+    t0 = time.perf_counter()
+    jobs = find_jobs(sweep_dir)
+    if not jobs:
+        raise FileNotFoundError(f"{sweep_dir}: no Hydra jobs (.hydra/config.yaml) and no multirun.yaml")
+    levels = demo_levels("task1")
+    with tempfile.TemporaryDirectory(prefix="magaisil-report-") as tmp:
+        runs, missing = load_runs(jobs, Path(tmp), tracking_uri=tracking_uri, experiment=experiment)
+        evaluate_runs(runs, eval_episodes, tasks)
+    rows = aggregate(runs, tasks)
+    out.mkdir(parents=True, exist_ok=True)
+    curves = write_learning_curves(runs, levels, out)
+    task_figures = write_task_figures(runs, out, tasks)
+    return write_markdown(
+        out / "report.md",
+        sweep_dir=sweep_dir,
+        runs=runs,
+        missing=missing,
+        rows=rows,
+        levels=levels,
+        eval_episodes=eval_episodes,
+        curves=curves,
+        task_figures=task_figures,
+        report_s=time.perf_counter() - t0,
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> Path:
+    parser = argparse.ArgumentParser(prog="python -m magaisil.report", description=__doc__.split("\n")[0])
+    parser.add_argument("sweep_dir", type=Path, help="the Hydra sweep directory (hydra.sweep.dir)")
+    parser.add_argument(
+        "--experiment", help="MLflow experiment (default: each job's mlflow.experiment, else its task name)"
+    )
+    parser.add_argument("--tracking-uri", help="MLflow tracking URI (default: the jobs' mlflow.tracking_uri)")
+    parser.add_argument("--eval-episodes", type=int, default=5, help="greedy episodes per policy and task")
+    parser.add_argument("--out", type=Path, help="output folder (default: outputs/reports/<sweep name>)")
+    args = parser.parse_args(argv)
+    sweep_dir = args.sweep_dir.resolve()
+    if not sweep_dir.is_dir():
+        parser.error(f"{sweep_dir} is not a directory")
+    if args.eval_episodes < 1:
+        parser.error("--eval-episodes must be >= 1")
+    out = args.out or Path("outputs") / "reports" / sweep_dir.name
+    os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")  # one bar per checkpoint is noise
+    path = report(
+        sweep_dir,
+        out,
+        eval_episodes=args.eval_episodes,
+        tracking_uri=args.tracking_uri,
+        experiment=args.experiment,
+    )
+    print(f"report: {path}", file=sys.stderr)
+    return path

@@ -1,0 +1,164 @@
+"""Aggregation: per row (a label) and task, the greedy returns over seeds and the training-curve facts.
+
+Intervals are Student-t over seeds (scipy), the same statistics as the learning-curve bands, so a number
+of the table can be read off its figure; :func:`difference` is Welch's interval of a difference of means.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import stats
+
+from magaisil.envs.core import END_REASONS, group_of
+from magaisil.plotting import mean_confidence_interval, moving_average
+from magaisil.report.labels import DEMOS, TASKS, ordered
+from magaisil.report.runs import Run
+
+CONFIDENCE = 0.95
+WINDOW = 50  # the training curve: mean of the last 50 episodes (issue 9); the figures' smoothing too
+FINAL_EPISODES = 50  # "final training return": mean of each seed's last 50 training episodes
+
+
+@dataclass(frozen=True)
+class Summary:
+    """Mean of per-seed values with its Student-t confidence interval (zero width for one seed)."""
+
+    mean: float
+    low: float
+    high: float
+    n: int
+    values: tuple[float, ...] = ()
+
+    @property
+    def half(self) -> float:
+        return self.high - self.mean
+
+
+NO_SUMMARY = Summary(math.nan, math.nan, math.nan, 0)
+
+
+@dataclass
+class Row:
+    """One line of the results table: a label (algorithm, demonstrations, variant) on one task."""
+
+    label: str
+    task: str
+    seeds: int
+    returns: dict[str, Summary]  # agent -> greedy evaluation return over seeds
+    success_rate: float  # of the greedy episodes
+    episodes: int = 0
+    end_reasons: Counter = field(default_factory=Counter)
+    final: dict[str, Summary] = field(default_factory=dict)  # agent -> training return, last 50 (Task I)
+    curves: dict[str, np.ndarray] = field(default_factory=dict)  # agent -> (seeds, episodes), shortest seed
+    wall_s: Summary = NO_SUMMARY
+
+    def first_reached(self, agent: str, level: float) -> int | None:
+        curve = self.curves.get(agent)
+        return None if curve is None or curve.size == 0 else first_reached(curve, level)
+
+
+def summarize(values: Sequence[float], confidence: float = CONFIDENCE) -> Summary:
+    """Mean and Student-t interval of per-seed values (plotting's statistics, so table and bands agree)."""
+    arr = np.asarray(values, dtype=np.float64)
+    mean, low, high = mean_confidence_interval(arr, confidence)
+    kept = tuple(float(v) for v in arr[~np.isnan(arr)])
+    return Summary(float(mean), float(low), float(high), len(kept), kept)
+
+
+def difference(a: Summary, b: Summary, scale: float = 1.0, confidence: float = CONFIDENCE) -> Summary:
+    """Welch's interval of ``a - scale * b`` from the per-seed values (one seed: no spread, as summarize)."""
+    terms = [(np.var(s.values, ddof=1) * c * c / s.n, s.n) for s, c in ((a, 1.0), (b, scale)) if s.n > 1]
+    se2 = sum(t for t, _ in terms)
+    mean = a.mean - scale * b.mean
+    if se2 == 0:
+        return Summary(mean, mean, mean, min(a.n, b.n))
+    df = se2**2 / sum(t * t / (n - 1) for t, n in terms if t > 0)
+    half = float(stats.t.ppf(0.5 * (1 + confidence), df) * math.sqrt(se2))
+    return Summary(mean, mean - half, mean + half, min(a.n, b.n))
+
+
+def stack_curves(curves: Sequence[np.ndarray], *, shortest: bool = False) -> np.ndarray:
+    """Seeds' curves of unequal length as one (n_seeds, n_episodes) array, NaN-padded; with ``shortest``
+    cut at the shortest curve instead, so that every column is a mean over all seeds (the figures)."""
+    length = min(len(c) for c in curves) if shortest else max(len(c) for c in curves)
+    out = np.full((len(curves), length), np.nan)
+    for i, c in enumerate(curves):
+        out[i, : min(len(c), length)] = c[:length]
+    return out
+
+
+def first_reached(curves: np.ndarray, level: float, window: int = WINDOW) -> int | None:
+    """Training episodes until the seed-mean of the ``window``-episode moving average first reaches ``level``.
+
+    The same moving average and mean as the learning-curve figure, so the number can be read off it.
+    """
+    mean = mean_confidence_interval(moving_average(np.atleast_2d(curves), window), CONFIDENCE, axis=0)[0]
+    hits = np.flatnonzero(np.asarray(mean) >= level)
+    return int(hits[0]) + 1 if hits.size else None
+
+
+def by_label(runs: Iterable[Run]) -> dict[str, list[Run]]:
+    """Runs grouped by their row, in the experiment's order, each group by seed."""
+    groups: dict[str, list[Run]] = {}
+    for run in sorted(runs, key=lambda r: r.job.seed or 0):
+        groups.setdefault(run.job.key, []).append(run)
+    return {k: groups[k] for k in ordered(groups)}
+
+
+def aggregate(runs: Sequence[Run], tasks: Sequence[str] = TASKS) -> list[Row]:
+    """The results table: per label and task, greedy returns over seeds and the training-curve facts."""
+    rows = []
+    for key, group in by_label(runs).items():
+        agents = group[0].agents
+        curves = {a: stack_curves([r.curves[a] for r in group], shortest=True) for a in agents}
+        final = {a: summarize([np.nanmean(r.curves[a][-FINAL_EPISODES:]) for r in group]) for a in agents}
+        wall = summarize([r.wall_s for r in group])
+        for task in tasks:
+            evaluated = [r for r in group if task in r.evals]
+            episodes = [ep for r in evaluated for ep in r.evals[task]]
+            returns = {
+                a: summarize([np.mean([ep.agents[a].eval_return for ep in r.evals[task]]) for r in evaluated])
+                for a in agents
+            }
+            rows.append(
+                Row(
+                    label=key,
+                    task=task,
+                    seeds=len(evaluated),
+                    returns=returns,
+                    success_rate=float(np.mean([ep.success for ep in episodes])) if episodes else math.nan,
+                    episodes=len(episodes),
+                    end_reasons=Counter(ep.end_reason for ep in episodes),
+                    final=final,
+                    curves=curves,
+                    wall_s=wall,
+                )
+            )
+    return rows
+
+
+def firsts(row: Row, levels: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, int | None]]:
+    """demos -> agent -> training episodes until the demonstrations' level (None: never)."""
+    return {d: {a: row.first_reached(a, levels[d][group_of(a)]) for a in row.returns} for d in DEMOS}
+
+
+def training_summary(runs: Sequence[Run]) -> dict[str, dict[str, object]]:
+    """Per label: episodes trained, final training return per agent (last 50 episodes), success, ends."""
+    out: dict[str, dict[str, object]] = {}
+    for key, group in by_label(runs).items():
+        ends = Counter(END_REASONS[int(i)] for r in group for i in r.end_reasons[~np.isnan(r.end_reasons)])
+        out[key] = {
+            "episodes": [int(np.sum(~np.isnan(r.curves[r.agents[0]]))) for r in group],
+            "final": {
+                a: summarize([np.nanmean(r.curves[a][-FINAL_EPISODES:]) for r in group])
+                for a in group[0].agents
+            },
+            "success": float(np.nanmean(np.concatenate([r.success for r in group]))),
+            "ends": ends,
+        }
+    return out

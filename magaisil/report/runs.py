@@ -1,0 +1,158 @@
+"""What each started job logged to MLflow (curves, success, wall time, checkpoint) and its greedy tests."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from mlflow.tracking import MlflowClient
+
+from magaisil.data.demos import DemoStore, demo_paths
+from magaisil.data.episode import Episode
+from magaisil.envs.core import group_of
+from magaisil.report.jobs import Job
+from magaisil.report.labels import DEMOS, GROUPS, TASKS
+from magaisil.training.checkpoint import CHECKPOINT_NAME
+
+
+@dataclass
+class Run:
+    """What a finished job logged to MLflow, plus its greedy evaluations (set by :func:`evaluate_runs`)."""
+
+    job: Job
+    run_id: str
+    curves: dict[str, np.ndarray]  # agent -> training eval return per episode (NaN where a step is missing)
+    success: np.ndarray
+    end_reasons: np.ndarray  # index into END_REASONS per training episode
+    wall_s: float
+    start_ms: int
+    end_ms: int | None
+    checkpoint: Path | None = None
+    checkpoint_source: str = "none"  # artifact | run_dir | none
+    evals: dict[str, list[Episode]] = field(default_factory=dict)
+
+    @property
+    def agents(self) -> list[str]:
+        return list(self.curves)
+
+
+@dataclass
+class Missing:
+    job: Job
+    reason: str
+
+
+def metric_series(client: MlflowClient, run_id: str, key: str) -> np.ndarray:
+    """A metric's history as an array indexed by step; the last value logged wins, NaN where none was."""
+    values: dict[int, float] = {}
+    for m in sorted(client.get_metric_history(run_id, key), key=lambda m: (m.step, m.timestamp)):
+        values[m.step] = m.value
+    out = np.full(max(values, default=-1) + 1, np.nan)
+    for step, value in values.items():
+        out[step] = value
+    return out
+
+
+def fetch_checkpoint(
+    client: MlflowClient, run_id: str, run_dir: Path | None, dst: Path
+) -> tuple[Path | None, str]:
+    """The final checkpoint from the run's artifact; the run_dir copy only when the artifact is missing."""
+    try:
+        dst.mkdir(parents=True, exist_ok=True)
+        path = Path(client.download_artifacts(run_id, f"checkpoint/{CHECKPOINT_NAME}", str(dst)))
+        if path.is_file():
+            return path, "artifact"
+    except Exception:  # MLflow raises several types for an absent artifact
+        pass
+    if run_dir is not None and (run_dir / CHECKPOINT_NAME).is_file():
+        return run_dir / CHECKPOINT_NAME, "run_dir"
+    return None, "none"
+
+
+def load_runs(
+    jobs: Sequence[Job],
+    checkpoint_dir: Path,
+    *,
+    tracking_uri: str | None = None,
+    experiment: str | None = None,
+) -> tuple[list[Run], list[Missing]]:
+    """Each job's newest MLflow run (by its ``run_dir`` tag); a job without a FINISHED one is missing."""
+    clients: dict[str, MlflowClient] = {}
+    runs: list[Run] = []
+    missing: list[Missing] = []
+    for job in jobs:
+        if job.job_dir is None:
+            missing.append(Missing(job, "never started: no job directory in the sweep"))
+            continue
+        uri = tracking_uri or job.tracking_uri
+        name = experiment or job.experiment
+        client = clients.setdefault(uri, MlflowClient(tracking_uri=uri))
+        exp = client.get_experiment_by_name(name)
+        found = (
+            []
+            if exp is None
+            else client.search_runs(
+                [exp.experiment_id],
+                filter_string=f"tags.run_dir = '{job.run_dir}'",
+                order_by=["attributes.start_time DESC"],
+                max_results=1,
+            )
+        )
+        if not found:
+            missing.append(
+                Missing(job, f"no MLflow run tagged run_dir={job.run_dir} in experiment {name!r} of {uri}")
+            )
+            continue
+        r = found[0]
+        if r.info.status != "FINISHED":
+            missing.append(Missing(job, f"MLflow run {r.info.run_id} is {r.info.status}, not FINISHED"))
+            continue
+        agents = sorted(
+            (k.removeprefix("eval_return.") for k in r.data.metrics if k.startswith("eval_return.")),
+            key=lambda a: (group_of(a) != "leader", a),
+        )
+        rid = r.info.run_id
+        # The job's wall time so far, logged once per batch: its largest value is the last one (batches that
+        # finish no episode share a step, so "last by step" would be ambiguous).
+        wall = [m.value for m in client.get_metric_history(rid, "time.wall_s")]
+        ckpt, source = fetch_checkpoint(client, rid, job.run_dir, checkpoint_dir / rid)
+        runs.append(
+            Run(
+                job=job,
+                run_id=rid,
+                curves={a: metric_series(client, rid, f"eval_return.{a}") for a in agents},
+                success=metric_series(client, rid, "episode.success"),
+                end_reasons=metric_series(client, rid, "episode.end_reason"),
+                wall_s=max(wall, default=math.nan),
+                start_ms=r.info.start_time,
+                end_ms=r.info.end_time,
+                checkpoint=ckpt,
+                checkpoint_source=source,
+            )
+        )
+    return runs, missing
+
+
+def demo_levels(task: str = "task1") -> dict[str, dict[str, float]]:
+    """Mean evaluation return per agent group of the shipped optimal and sub-optimal demonstrations."""
+    levels = {}
+    for demos in DEMOS:
+        store = DemoStore.load(demo_paths(task, demos)[0])
+        levels[demos] = {g: store.mean_episode_return(g) for g in GROUPS}
+    return levels
+
+
+def evaluate_runs(runs: Sequence[Run], episodes: int, tasks: Sequence[str] = TASKS) -> None:
+    """Greedy episodes of each final policy on each task (the paper's test of the final policies)."""
+    from magaisil.envs.geometry import load_task
+    from magaisil.evaluate import evaluate_checkpoint
+
+    loaded = {t: load_task(t) for t in tasks}
+    for run in runs:
+        if run.checkpoint is None:
+            continue
+        for t, task in loaded.items():
+            run.evals[t] = evaluate_checkpoint(run.checkpoint, task, episodes=episodes, greedy=True)

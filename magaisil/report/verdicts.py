@@ -1,0 +1,284 @@
+"""The paper's claims about the faithful method, and what each addition contributes, judged from the rows.
+
+Pure functions of the aggregated rows (and the demonstrations' levels), so each verdict can be tested on
+synthetic numbers. A claim is **yes** when every interval it rests on lies on the claimed side of its
+threshold, **no** when one lies on the other side, **inconclusive** when an interval straddles it, and
+*not judged* when a row it needs is missing; the text names the numbers that decided it. Claims are judged
+on both the greedy Task I return and the training return (stochastic policy, mean of the last 50 episodes).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+
+from magaisil.envs.core import group_of
+from magaisil.report.labels import (
+    BC_ASSIST,
+    BC_WARMSTART,
+    FILTERED_BC,
+    NOISE,
+    SIL,
+    SIL_OPT,
+    SIL_SUB,
+    TASK_LABELS,
+    title,
+)
+from magaisil.report.rows import Row, Summary, difference
+
+CLOSE = 0.05  # "as well as": within 5 % of the reference (issue 9, claim 5)
+SHARE = 0.95  # "reaches": at least 95 % of the reference's return (issue 9 targets)
+NOT_JUDGED = "not judged"
+
+Levels = Mapping[str, Mapping[str, float]]
+
+
+@dataclass
+class Verdict:
+    """One claim (or contribution) with its outcome and the numbers that decided it."""
+
+    title: str
+    verdict: str
+    evidence: list[str]
+
+    def line(self) -> str:
+        return f"- **{self.title}** {'; '.join(self.evidence)}. Verdict: **{self.verdict}**."
+
+
+def fmt(s: Summary) -> str:
+    return "n/a" if s.n == 0 or math.isnan(s.mean) else f"{s.mean:.1f} ± {s.half:.1f}"
+
+
+def interval(s: Summary) -> str:
+    return f"{s.mean:.1f} [{s.low:.1f}, {s.high:.1f}]"
+
+
+def above(s: Summary, threshold: float) -> str:
+    """yes: the whole interval lies above the threshold; no: none of it does; inconclusive: it straddles."""
+    if s.low > threshold:
+        return "yes"
+    return "no" if s.high <= threshold else "inconclusive"
+
+
+def at_least(s: Summary, threshold: float) -> str:
+    """yes: the whole interval is at or above the threshold; no: it lies below; inconclusive: it straddles."""
+    if s.low >= threshold:
+        return "yes"
+    return "no" if s.high < threshold else "inconclusive"
+
+
+def not_above(s: Summary, level: float) -> str:
+    """ "stays at the level": no when the interval lies above it; yes when it reaches at most 5 % above it."""
+    if s.low > level:
+        return "no"
+    return "yes" if s.high <= level + CLOSE * abs(level) else "inconclusive"
+
+
+def as_well_as(a: Summary, b: Summary) -> str:
+    """yes: ``a``'s mean is within 5 % of ``b``'s or better; inconclusive: below it, intervals overlapping."""
+    if a.mean >= b.mean - CLOSE * abs(b.mean):
+        return "yes"
+    return "inconclusive" if a.high >= b.low and b.high >= a.low else "no"
+
+
+def combine(outcomes: Iterable[str]) -> str:
+    outcomes = list(outcomes)
+    if outcomes and all(o == "yes" for o in outcomes):
+        return "yes"
+    return "no" if "no" in outcomes else "inconclusive"
+
+
+def when(n: int | None) -> str:
+    return "never" if n is None else f"after {n} episode{'s' if n != 1 else ''}"
+
+
+def _table(rows: Sequence[Row]) -> dict[tuple[str, str], Row]:
+    return {(r.label, r.task): r for r in rows if r.seeds > 0}
+
+
+def _not_judged(
+    name: str, table: Mapping[tuple[str, str], Row], needed: Sequence[tuple[str, str]]
+) -> Verdict:
+    absent = [f"{title(k)} on {TASK_LABELS.get(t, t)}" for k, t in needed if (k, t) not in table]
+    return Verdict(name, NOT_JUDGED, [f"no evaluated run of {' / '.join(absent)}"])
+
+
+def claims(rows: Sequence[Row], levels: Levels) -> list[Verdict]:
+    """The paper's five claims about the faithful method (issue 9, point 1 targets), in order."""
+    t = _table(rows)
+    return [
+        _surpasses_demos(t, levels),
+        _reaches_optimal(t),
+        _stays_suboptimal(t, levels),
+        _optimal_reaches_demos(t, levels),
+        _transfers(t),
+    ]
+
+
+def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels) -> Verdict:
+    name = "Claim 1: MAGAISIL from sub-optimal demos surpasses them (Task I)."
+    if (SIL, "task1") not in t:
+        return _not_judged(name, t, [(SIL, "task1")])
+    s = t[SIL, "task1"]
+    parts, outcomes = [], []
+    for a in s.returns:
+        level = levels["suboptimal"][group_of(a)]
+        greedy, train = (
+            above(s.returns[a], level),
+            above(s.final[a], level) if a in s.final else "inconclusive",
+        )
+        outcomes += [greedy, train]
+        parts.append(
+            f"{a}: greedy {interval(s.returns[a])} -> {greedy}, training {_final(s, a)} -> {train}, vs the "
+            f"sub-optimal demos' {level:.1f} (training mean reaches it {when(s.first_reached(a, level))})"
+        )
+    return Verdict(name, combine(outcomes), parts)
+
+
+def _reaches_optimal(t: Mapping[tuple[str, str], Row]) -> Verdict:
+    name = f"Claim 2: MAGAISIL from sub-optimal demos reaches >= {SHARE:.0%} of MAGAIL-optimal's return."
+    if (SIL, "task1") not in t or (SIL_OPT, "task1") not in t:
+        return _not_judged(name, t, [(SIL, "task1"), (SIL_OPT, "task1")])
+    s, o = t[SIL, "task1"], t[SIL_OPT, "task1"]
+    parts, outcomes = [], []
+    for a in s.returns:
+        for what, mine, ref in (("greedy", s.returns, o.returns), ("training", s.final, o.final)):
+            if a not in mine or a not in ref:
+                outcomes.append("inconclusive")
+                continue
+            d = difference(mine[a], ref[a], SHARE)
+            outcomes.append(at_least(d, 0.0))
+            parts.append(f"{a} {what}: {fmt(mine[a])} minus {SHARE:.0%} of {fmt(ref[a])} = {interval(d)}")
+            parts[-1] += f" -> {outcomes[-1]}"
+        if a in o.final:
+            target = SHARE * o.final[a].mean
+            parts.append(f"{a} training mean reaches {target:.1f} {when(s.first_reached(a, target))}")
+    return Verdict(name, combine(outcomes), parts)
+
+
+def _stays_suboptimal(t: Mapping[tuple[str, str], Row], levels: Levels) -> Verdict:
+    name = "Claim 3: MAGAIL from sub-optimal demos stays at their level, not above it (Task I)."
+    if (SIL_SUB, "task1") not in t:
+        return _not_judged(name, t, [(SIL_SUB, "task1")])
+    m = t[SIL_SUB, "task1"]
+    parts, outcomes = [], []
+    for a in m.returns:
+        level = levels["suboptimal"][group_of(a)]
+        greedy = not_above(m.returns[a], level)
+        train = not_above(m.final[a], level) if a in m.final else "inconclusive"
+        outcomes += [greedy, train]
+        parts.append(
+            f"{a}: greedy {interval(m.returns[a])} -> {greedy}, training {_final(m, a)} -> {train}, vs the "
+            f"sub-optimal demos' {level:.1f} (+{CLOSE:.0%}: {level + CLOSE * abs(level):.1f}; training mean "
+            f"reaches the level {when(m.first_reached(a, level))})"
+        )
+    return Verdict(name, combine(outcomes), parts)
+
+
+def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels) -> Verdict:
+    name = (
+        f"Claim 4: MAGAIL from optimal demos reaches >= {SHARE:.0%} of their return with 100% greedy "
+        "success (Task I)."
+    )
+    if (SIL_OPT, "task1") not in t:
+        return _not_judged(name, t, [(SIL_OPT, "task1")])
+    o = t[SIL_OPT, "task1"]
+    parts, outcomes = [], []
+    for a in o.returns:
+        target = SHARE * levels["optimal"][group_of(a)]
+        greedy = at_least(o.returns[a], target)
+        train = at_least(o.final[a], target) if a in o.final else "inconclusive"
+        outcomes += [greedy, train]
+        parts.append(
+            f"{a}: greedy {interval(o.returns[a])} -> {greedy}, training {_final(o, a)} -> {train}, vs "
+            f"{SHARE:.0%} of the optimal demos' = {target:.1f} (training mean reaches it "
+            f"{when(o.first_reached(a, target))})"
+        )
+    success = "inconclusive" if math.isnan(o.success_rate) else ("yes" if o.success_rate >= 1.0 else "no")
+    outcomes.append(success)
+    parts.append(f"greedy success {_rate(o)} -> {success}")
+    return Verdict(name, combine(outcomes), parts)
+
+
+def _transfers(t: Mapping[tuple[str, str], Row]) -> Verdict:
+    name = (
+        "Claim 5: MAGAISIL's Task I policies succeed on Tasks II and III and score as well as "
+        f"MAGAIL-optimal's (within {CLOSE:.0%}; overlapping intervals below it: inconclusive)."
+    )
+    needed = [(k, task) for task in ("task2", "task3") for k in (SIL, SIL_OPT)]
+    if any(n not in t for n in needed):
+        return _not_judged(name, t, needed)
+    parts, outcomes = [], []
+    for task in ("task2", "task3"):
+        s, o = t[SIL, task], t[SIL_OPT, task]
+        success = "inconclusive" if math.isnan(s.success_rate) else ("yes" if s.success_rate >= 1 else "no")
+        outcomes.append(success)
+        parts.append(f"{TASK_LABELS[task]} success {_rate(s)} -> {success}")
+        for a in s.returns:
+            outcomes.append(as_well_as(s.returns[a], o.returns[a]))
+            vs = f"{interval(s.returns[a])} vs {interval(o.returns[a])}"
+            parts.append(f"{TASK_LABELS[task]} {a}: {vs} -> {outcomes[-1]}")
+    return Verdict(name, combine(outcomes), parts)
+
+
+def _final(row: Row, agent: str) -> str:
+    return interval(row.final[agent]) if agent in row.final else "n/a"
+
+
+def _rate(row: Row) -> str:
+    return "n/a" if math.isnan(row.success_rate) else f"{row.success_rate:.0%} of {row.episodes}"
+
+
+# ----------------------------------------------------------------------------------------- contributions
+
+# (what is measured, the row with it, the row without it): the difference is with - without.
+CONTRIBUTIONS = (
+    ("BC assist (warm start + refresh after swaps)", BC_ASSIST, SIL),
+    ("BC warm start alone", BC_WARMSTART, SIL),
+    ("The self-imitation pool (MAGAISIL vs MAGAIL, sub-optimal demos)", SIL, SIL_SUB),
+    ("GAIL + PPO over filtered BC", SIL, FILTERED_BC),
+    ("Trainer mistakes, epsilon 0.1 (vs the rational trainer)", NOISE[0], SIL),
+    ("Trainer mistakes, epsilon 0.25 (vs the rational trainer)", NOISE[1], SIL),
+    ("Stochastic trainer (vs the rational trainer)", NOISE[2], SIL),
+)
+
+
+def effect(d: Summary) -> str:
+    """From the interval of a difference: helps (above 0), hurts (below 0), else no measurable difference."""
+    if d.low > 0:
+        return "helps"
+    return "hurts" if d.high < 0 else "no measurable difference"
+
+
+def overall(effects: Iterable[str]) -> str:
+    found = set(effects)
+    if "helps" in found and "hurts" in found:
+        return "mixed (helps one measure, hurts another)"
+    return next((e for e in ("helps", "hurts") if e in found), "no measurable difference")
+
+
+def contributions(rows: Sequence[Row]) -> list[Verdict]:
+    """Each addition's effect on Task I, Welch intervals of (with - without) on the per-seed values."""
+    t = _table(rows)
+    out = []
+    for name, with_, without in CONTRIBUTIONS:
+        heading = f"{name}: {title(with_)} minus {title(without)}."
+        if (with_, "task1") not in t or (without, "task1") not in t:
+            out.append(_not_judged(heading, t, [(with_, "task1"), (without, "task1")]))
+            continue
+        w, wo = t[with_, "task1"], t[without, "task1"]
+        if min(w.seeds, wo.seeds) < 2:
+            out.append(
+                Verdict(heading, NOT_JUDGED, [f"seeds {w.seeds} and {wo.seeds}: an interval needs 2 each"])
+            )
+            continue
+        parts, effects = [], []
+        for a in w.returns:
+            for what, mine, ref in (("greedy", w.returns, wo.returns), ("training", w.final, wo.final)):
+                if a in mine and a in ref:
+                    d = difference(mine[a], ref[a])
+                    effects.append(effect(d))
+                    parts.append(f"{a} {what} {interval(d)} -> {effects[-1]}")
+        out.append(Verdict(heading, overall(effects), parts))
+    return out
