@@ -29,6 +29,8 @@ def _firsts(firsts: Mapping[str, int | None]) -> str:
 
 
 def _duration(s: Summary) -> str:
+    if math.isnan(s.mean):
+        return "n/a"
     if s.mean < 120:
         return f"{s.mean:.0f} ± {s.half:.0f} s"
     return f"{s.mean / 60:.1f} ± {s.half / 60:.1f} min"
