@@ -72,7 +72,12 @@ def summarize(values: Sequence[float], confidence: float = CONFIDENCE) -> Summar
 
 def difference(a: Summary, b: Summary, scale: float = 1.0, confidence: float = CONFIDENCE) -> Summary:
     """Welch's interval of ``a - scale * b`` from the per-seed values (one seed: no spread, as summarize)."""
-    terms = [(np.var(s.values, ddof=1) * c * c / s.n, s.n) for s, c in ((a, 1.0), (b, scale)) if s.n > 1]
+    pairs = ((a, 1.0), (b, scale))
+    terms = [
+        (np.var(s.values, ddof=1) * c * c / len(s.values), len(s.values))
+        for s, c in pairs
+        if len(s.values) > 1
+    ]
     se2 = sum(t for t, _ in terms)
     mean = a.mean - scale * b.mean
     if se2 == 0:
