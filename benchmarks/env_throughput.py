@@ -19,9 +19,10 @@ import numpy as np
 import torch
 
 from magaisil import make_env, make_parallel_env
+from magaisil.envs.sonar import CASTERS as SONAR_CASTERS
 
 BATCH_SIZES = (1, 64, 1024)
-CASTERS = ("sector", "beams")
+CASTERS = tuple(SONAR_CASTERS)  # the registry's names: "sector", "beams"
 
 
 def best_seconds_per_call(

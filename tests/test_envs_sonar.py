@@ -8,8 +8,18 @@ import numpy as np
 import pytest
 import torch
 
+from magaisil import make_env
+from magaisil.envs.config import env_config
 from magaisil.envs.geometry import BUILTIN_TASKS, load_task
-from magaisil.envs.sonar import CASTERS, SectorCaster, SonarSpec, cast_beams, cast_sectors
+from magaisil.envs.sonar import (
+    CASTERS,
+    Caster,
+    SectorCaster,
+    SonarSpec,
+    cast_beams,
+    cast_sectors,
+    make_caster,
+)
 
 SPEC = SonarSpec((math.radians(-60), math.radians(60)), sectors=6, beams=600, max_range=33.0)
 STEP_DEG = 120 / 599  # beam k points at -60 + k * 120/599 deg; sector i holds beams 100 i .. 100 i + 99
@@ -28,14 +38,25 @@ def cast(
     caster: str, segments: list, position: tuple[float, float] = (0.0, 0.0), heading: float = 0.0
 ) -> list[float]:
     seg = torch.tensor(segments, dtype=torch.float32)
-    out = CASTERS[caster](torch.tensor([position]), torch.tensor([heading]), seg, SPEC)
+    out = make_caster(caster, seg, SPEC)(torch.tensor([position]), torch.tensor([heading]))
     return out[0].tolist()
 
 
 @pytest.mark.parametrize("caster", CASTERS)
 def test_centred_in_a_straight_pipe(caster: str) -> None:
     assert cast(caster, PIPE) == pytest.approx(CENTRED, abs=1e-4)
-    assert CENTRED[0] == pytest.approx(17.3205, abs=1e-4)
+
+
+@pytest.mark.parametrize("caster", CASTERS)
+@pytest.mark.parametrize("task_name", BUILTIN_TASKS)
+def test_every_task_starts_with_the_centred_readings(caster: str, task_name: str) -> None:
+    # Both AUVs start on the centerline heading +x with at least 42 m of straight pipe ahead and no
+    # obstacle in range (Task II's come after the first bend): the outermost beams read the paper's safe
+    # distance 15 / sin(60 deg) = 17.32 m, which the evaluation reward is centred on.
+    env = make_env(task_name, sonar={"caster": caster})
+    readings = env.core.sonar_readings[0]
+    assert readings.tolist() == [pytest.approx(CENTRED, abs=1e-4)] * 2
+    assert env.cfg.reward.safe_distance == pytest.approx(readings[0, 0].item(), abs=0.05)
 
 
 @pytest.mark.parametrize("caster", CASTERS)
@@ -123,10 +144,14 @@ def test_sector_caster_matches_600_beam_reference(task_name: str) -> None:
     segments = torch.tensor(load_task(task_name).segments, dtype=torch.float32)
     position, heading = random_poses(task_name, 2000, seed=BUILTIN_TASKS.index(task_name))
     fast = cast_sectors(position, heading, segments, SPEC)
-    chunks = zip(position.split(250), heading.split(250))  # keeps the reference's temporaries small
-    reference = torch.cat([cast_beams(p, h, segments, SPEC) for p, h in chunks])
+    chunks = zip(position.double().split(250), heading.double().split(250))  # small temporaries
+    reference = torch.cat([cast_beams(p, h, segments.double(), SPEC) for p, h in chunks])
     assert fast.shape == reference.shape == (2000, 6)
-    assert (fast - reference).abs().max().item() < 0.01
+    # The promised precision: the float32 fast caster within 1e-4 m of the float64 600-beam cast ...
+    assert (fast.double() - reference).abs().max().item() < 1e-4
+    # ... and the same beams: in float64 both casters agree to rounding.
+    fast64 = cast_sectors(position.double(), heading.double(), segments.double(), SPEC)
+    assert (fast64 - reference).abs().max().item() < 1e-9
     assert (reference < 33).float().mean() > 0.5  # the poses do see walls, the check is not vacuous
 
 
@@ -154,8 +179,8 @@ def test_batched_leading_dims_are_kept() -> None:
     segments = torch.tensor(PIPE, dtype=torch.float32)
     position = torch.zeros(3, 2, 2)
     heading = torch.zeros(3, 2)
-    for caster in CASTERS.values():
-        out = caster(position, heading, segments, SPEC)
+    for name in CASTERS:
+        out = make_caster(name, segments, SPEC)(position, heading)
         assert out.shape == (3, 2, 6)
         assert out[1, 1].tolist() == pytest.approx(CENTRED, abs=1e-4)
 
@@ -167,3 +192,19 @@ def test_spec_validation() -> None:
         SonarSpec((-2.0, 2.0), sectors=6, beams=600, max_range=33.0)
     with pytest.raises(ValueError, match="max_range"):
         SonarSpec((-1.0, 1.0), sectors=6, beams=600, max_range=0.0)
+
+
+def test_one_registry_of_casters_checked_by_the_env_config() -> None:
+    assert sorted(CASTERS) == ["beams", "sector"]
+    segments = torch.tensor(PIPE, dtype=torch.float32)
+    for name in CASTERS:
+        caster: Caster = make_caster(name, segments, SPEC)
+        assert caster.spec is SPEC and len(caster.segs) == 2
+        flat = caster.readings(torch.zeros(1, 2), torch.zeros(1))
+        assert flat.tolist() == [pytest.approx(CENTRED, abs=1e-4)]
+    with pytest.raises(ValueError, match=r"^sonar.caster must be one of \['beams', 'sector'\], got 'rays'$"):
+        make_caster("rays", segments, SPEC)
+    with pytest.raises(
+        ValueError, match=r"^env.sonar.caster must be one of \['beams', 'sector'\], got 'rays'$"
+    ):
+        env_config({"sonar": {"caster": "rays"}})

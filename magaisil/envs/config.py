@@ -13,6 +13,7 @@ from typing import Any
 from omegaconf import MISSING, OmegaConf
 
 from magaisil.envs.geometry import CONF_DIR
+from magaisil.envs.sonar import CASTERS
 
 
 def _check(ok: bool, name: str, allowed: str, value: Any) -> None:
@@ -55,7 +56,7 @@ class SonarConfig:
     caster: str = MISSING
 
     def validate(self) -> None:
-        _check(self.caster in ("sector", "beams"), "sonar.caster", "one of ['sector', 'beams']", self.caster)
+        _check(self.caster in CASTERS, "sonar.caster", f"one of {sorted(CASTERS)}", self.caster)
         _check(
             len(self.fov) == 2 and self.fov[0] < self.fov[1], "sonar.fov", "[low, high] in degrees", self.fov
         )

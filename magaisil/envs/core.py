@@ -18,7 +18,7 @@ import torch
 from magaisil.envs.config import EnvConfig
 from magaisil.envs.dynamics import NomotoDynamics
 from magaisil.envs.geometry import Task, TaskError
-from magaisil.envs.sonar import CASTER_CLASSES, Segments, SonarSpec, proximity
+from magaisil.envs.sonar import Segments, SonarSpec, make_caster, proximity
 
 END_REASONS = (
     "running",
@@ -49,14 +49,6 @@ LEADER_OBS, FOLLOWER_OBS = 6, 8
 def wrap_angle(angle: torch.Tensor) -> torch.Tensor:
     """Wrap to (-pi, pi]."""
     return math.pi - torch.remainder(math.pi - angle, 2 * math.pi)
-
-
-def point_segment_distance(points: torch.Tensor, segments: torch.Tensor) -> torch.Tensor:
-    """Distance from points [..., 2] to each segment [S, 2, 2] -> [..., S]."""
-    a, d = segments[:, 0], segments[:, 1] - segments[:, 0]
-    rel = points[..., None, :] - a
-    t = ((rel * d).sum(-1) / (d * d).sum(-1)).clamp(0.0, 1.0)
-    return (rel - t[..., None] * d).norm(dim=-1)
 
 
 @dataclass
@@ -100,7 +92,7 @@ class FormationCore:
         s = cfg.sonar
         fov = (math.radians(s.fov[0]), math.radians(s.fov[1]))
         self.sonar = SonarSpec(fov, s.sectors, s.beams, s.max_range)
-        self._cast = CASTER_CLASSES[s.caster](Segments(self.segments), self.sonar)
+        self._cast = make_caster(s.caster, Segments(self.segments), self.sonar)
         self.target = torch.arange(self.n_followers, device=self.device)  # follower i tracks agent i
         start_pos, start_head = self._start_poses()
         self.start_position, self.start_heading = start_pos.to(**f32), start_head.to(**f32)

@@ -1,18 +1,20 @@
 """The forward-looking sonar: 600 beams over [-60, 60] deg in 6 sectors, 33 m range (paper Sec. State
 Representation). Each sector reports the shortest beam distance, ``max_range`` when nothing is hit.
 
-Two casters compute the same numbers:
+Two casters compute the same numbers, each a :class:`Caster` registered in :data:`CASTERS` under the name
+``sonar.caster`` selects:
 
-* :func:`cast_beams`, the reference: every beam against every segment (exact ray-segment intersection).
-  Cost B x agents x beams x segments.
-* :func:`cast_sectors`, the fast one. A sector reading is a minimum over beams of a minimum over
-  segments, and minima commute, so it is the minimum over segments of that segment's closest beam. Along
-  a straight segment the hit distance along a ray at angle phi is ``p / cos(phi - phi_n)`` (p the distance
-  to the segment's line, phi_n the direction of its foot), which grows with ``|phi - phi_n|``. So, per
-  segment and sector, the closest beam is the beam nearest to phi_n inside the range of beams that hit the
-  segment: O(1) work per (segment, sector) instead of O(beams), and the *same discrete beams* as the
-  reference, so it matches it to float32 rounding (within ~1e-4 m of a float64 cast at grazing incidence,
-  as the reference is; a test checks 1 cm on random poses).
+* ``beams`` (:class:`BeamCaster`, :func:`cast_beams`), the reference: every beam against every segment
+  (exact ray-segment intersection). Cost B x agents x beams x segments.
+* ``sector`` (:class:`SectorCaster`, :func:`cast_sectors`), the fast one. A sector reading is a minimum
+  over beams of a minimum over segments, and minima commute, so it is the minimum over segments of that
+  segment's closest beam. Along a straight segment the hit distance along a ray at angle phi is
+  ``p / cos(phi - phi_n)`` (p the distance to the segment's line, phi_n the direction of its foot), which
+  grows with ``|phi - phi_n|``. So, per segment and sector, the closest beam is the beam nearest to phi_n
+  inside the range of beams that hit the segment: O(1) work per (segment, sector) instead of O(beams), and
+  the *same discrete beams* as the reference, so it matches it to float32 rounding (within 1e-4 m of a
+  float64 cast, as the float32 reference is; a test checks 1e-4 m against a float64 reference on random
+  poses, and agreement to 1e-9 m when both run in float64).
 
 At small batches each torch op costs microseconds of dispatch whatever its size, so the fast caster is
 built for few ops: :class:`Segments` holds the per-segment constants, :func:`proximity` computes the
@@ -30,6 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 import torch
 
@@ -63,11 +66,6 @@ class SonarSpec:
         self, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32
     ) -> torch.Tensor:
         return self.fov[0] + torch.arange(self.beams, device=device, dtype=dtype) * self.beam_step
-
-
-def _wrap(angle: torch.Tensor) -> torch.Tensor:
-    """Wrap to [-pi, pi)."""
-    return torch.remainder(angle + math.pi, _TWO_PI) - math.pi
 
 
 def _to_local(
@@ -146,6 +144,28 @@ def proximity(position: torch.Tensor, segs: Segments) -> Proximity:
     closest = torch.addcmul(w, proj.clamp(segs.neg_one, segs.zero), segs.neg_edge[:, None, :])
     # hypot, not a norm over the outer axis, which is ~10x slower at large N
     return Proximity(w, proj, line, torch.hypot(closest[0], closest[1]))
+
+
+class Caster(Protocol):
+    """What the physics core asks of a sonar caster bound to one world's segments and one sonar.
+
+    ``readings`` takes flat poses and may reuse the step's :class:`Proximity` (the hull check computes it
+    anyway); calling the caster takes any leading dims. Every caster gives the same readings, to float32
+    rounding, so the choice is one of speed only.
+    """
+
+    segs: Segments
+    spec: SonarSpec
+
+    def readings(
+        self, position: torch.Tensor, heading: torch.Tensor, prox: Proximity | None = None
+    ) -> torch.Tensor:
+        """Readings [N, sectors] for position [N, 2] and heading [N]."""
+        ...
+
+    def __call__(self, position: torch.Tensor, heading: torch.Tensor) -> torch.Tensor:
+        """Readings [..., sectors] for position [..., 2] and heading [...]."""
+        ...
 
 
 class SectorCaster:
@@ -292,5 +312,12 @@ def cast_sectors(
     return SectorCaster(segments, spec)(position, heading)
 
 
-CASTERS = {"sector": cast_sectors, "beams": cast_beams}
-CASTER_CLASSES = {"sector": SectorCaster, "beams": BeamCaster}
+# The one registry of casters by their ``sonar.caster`` name; the env config validates against its keys.
+CASTERS: dict[str, type[Caster]] = {"sector": SectorCaster, "beams": BeamCaster}
+
+
+def make_caster(name: str, segments: torch.Tensor | Segments, spec: SonarSpec) -> Caster:
+    """The caster registered as ``name``, bound to ``segments`` and ``spec``."""
+    if name not in CASTERS:
+        raise ValueError(f"sonar.caster must be one of {sorted(CASTERS)}, got {name!r}")
+    return CASTERS[name](segments, spec)
