@@ -13,6 +13,7 @@ import torch
 
 from magaisil.envs.config import env_config
 from magaisil.envs.core import END_REASONS, FormationCore, StepOutput, wrap_angle
+from magaisil.envs.experts import PipeExpert, load_expert_config
 from magaisil.envs.geometry import TaskError, load_task
 
 GO_STRAIGHT = 2
@@ -166,10 +167,12 @@ def test_collision_takes_precedence_over_the_sonar_rules() -> None:
 
 
 def test_collision_with_an_obstacle_corner() -> None:
-    # task2's first obstacle spans x 30..50, y 10..15; the leader's hull brushes its corner (30, 10).
+    # task2's first obstacle spans x 55..60, y 25..45; the leader, heading -x, brushes its corner (60, 25).
     core = make_core(task="task2", sonar={"fov": [-10.0, 10.0]})
-    out = place(core, (28.0, 9.5, 0.0), (10.0, 0.0, 0.0))  # to (29.5, 9.5), 0.71 m from it
+    out = place(core, (62.0, 24.5, math.pi), (79.0, 24.5, math.pi))  # to (60.5, 24.5), 0.71 m from it
+    assert min(out.leader_obs[0, 0].tolist()) > 2  # the sonar looks past it: only the hull check fires
     assert reason(out) == "collision"
+    assert reason(place(core, (63.0, 24.5, math.pi), (80.0, 24.5, math.pi))) == "running"  # 1.58 m away
 
 
 def test_success_when_the_leader_passes_the_goal() -> None:
@@ -345,3 +348,23 @@ def test_current_drifts_and_sonar_noise_is_seeded() -> None:
     obs = [c.step(torch.full((1, 2), GO_STRAIGHT)).leader_obs for c in noisy]
     assert torch.equal(obs[0], obs[1]) and not torch.equal(obs[0], obs[2])
     assert (obs[0] >= 0).all() and (obs[0] <= 33).all()
+
+
+def test_task2_is_task1_until_the_leader_has_turned_the_first_bend() -> None:
+    # The paper's AUVs first meet Task II's obstacles after the first turn: the optimal expert (no
+    # exploration, no noise) senses exactly what it senses in Task I until then, and the same poses follow.
+    runs = {}
+    for task in ("task1", "task2"):
+        core = make_core(task=task)
+        expert = PipeExpert(core, load_expert_config("optimal"))
+        sonar, arc = [], []
+        for _ in range(80):
+            sonar.append(core.sonar_readings[0])
+            arc.append(core.arc_length(core.position[0, :1]).item())
+            assert not core.step(expert.act()).done.any()
+        runs[task] = torch.stack(sonar), arc
+    (sonar1, arc1), (sonar2, _) = runs["task1"], runs["task2"]
+    same = (sonar1 == sonar2).all(dim=-1)  # [steps, agents]
+    first = [int((~same[:, agent]).nonzero()[0]) for agent in (0, 1)]  # first step each agent sees one
+    assert arc1[first[0]] > load_task("task2").centerline_lengths[1]  # 130 m: the first bend
+    assert first[1] > first[0]  # the follower, 17 m behind, later

@@ -10,7 +10,14 @@ import pytest
 import yaml
 
 from magaisil import make_env
-from magaisil.envs.geometry import BUILTIN_TASKS, TaskError, load_task, project_on_polyline, task_from_dict
+from magaisil.envs.geometry import (
+    BUILTIN_TASKS,
+    Task,
+    TaskError,
+    load_task,
+    project_on_polyline,
+    task_from_dict,
+)
 
 
 def straight_task(**changes: object) -> dict:
@@ -66,10 +73,64 @@ def test_task2_obstacles_are_20_by_5_rectangles_touching_the_walls() -> None:
     task = load_task("task2")
     assert len(task.obstacles) == 6
     assert task.segments.shape == (11 + 4 * 6, 2, 2)
-    first = task.obstacles[0].corners()
-    np.testing.assert_allclose(first, [[50, 15], [30, 15], [30, 10], [50, 10]], atol=1e-9)
-    turned = task.obstacles[1].corners()  # heading 90 deg: 20 m along y, 5 m along x, against x = 55
-    np.testing.assert_allclose(turned, [[55, 35], [55, 15], [60, 15], [60, 35]], atol=1e-9)
+    assert all((o.length, o.width) == (20.0, 5.0) for o in task.obstacles)
+    first = task.obstacles[0].corners()  # heading 90 deg: 20 m along y, 5 m along x, against x = 55
+    np.testing.assert_allclose(first, [[55, 45], [55, 25], [60, 25], [60, 45]], atol=1e-9)
+    for k, o in enumerate(task.obstacles):  # one long side on a wall: two corners on it, two 5 m inside
+        _, to_wall = project_on_polyline(o.corners(), task.centerline)
+        assert sorted(np.round(to_wall, 9).tolist()) == [10.0, 10.0, 15.0, 15.0], k
+
+
+def test_task2_obstacles_come_after_the_first_bend() -> None:
+    task = load_task("task2")
+    first_bend = task.centerline_lengths[1]  # 130 m, the turn at (70, 0)
+    start = [float(task.arc_length(o.corners()).min()) for o in task.obstacles]
+    assert start == sorted(start) and min(start) == pytest.approx(first_bend + 25)  # 25 m into the 2nd leg
+    assert (
+        max(float(task.arc_length(o.corners()).max()) for o in task.obstacles)
+        < task.arc_length(task.goal[None])[0]
+    )  # all met before the goal
+
+
+def _segment_distance(p: np.ndarray, q: np.ndarray) -> float:
+    """Shortest distance between two non-crossing segments (2, 2): from an end point of one to the other."""
+
+    def point_to(x: np.ndarray, s: np.ndarray) -> float:
+        d = s[1] - s[0]
+        t = np.clip((x - s[0]) @ d / (d @ d), 0.0, 1.0)
+        return float(np.linalg.norm(x - s[0] - t * d))
+
+    return min(point_to(p[0], q), point_to(p[1], q), point_to(q[0], p), point_to(q[1], p))
+
+
+def narrowest_passage(task: Task) -> float:
+    """The pipe's minimum width: the shortest distance between everything on its left and on its right.
+
+    Each obstacle joins the side whose wall it touches; the start cap, which joins both walls, is left out.
+    """
+    n_left = len(task.left_wall) - 1
+    left, right = [task.wall_segments[:n_left]], [task.wall_segments[n_left:-1]]
+    for o in task.obstacles:
+        corners = o.corners()
+        edges = np.stack([corners, np.roll(corners, -1, axis=0)], axis=1)
+        gap = [min(_segment_distance(e, w) for e in edges for w in side[0]) for side in (left, right)]
+        (left if gap[0] < gap[1] else right).append(edges)
+    return min(_segment_distance(a, b) for a in np.concatenate(left) for b in np.concatenate(right))
+
+
+@pytest.mark.parametrize(("name", "width"), [("task1", 30.0), ("task2", 25.0), ("task3", 30.0)])
+def test_the_pipe_is_never_narrower_than_its_file_says(name: str, width: float) -> None:
+    # Task II: one obstacle narrows the pipe to 25 m; two facing each other would leave 20 m.
+    assert narrowest_passage(load_task(name)) == pytest.approx(width, abs=1e-9)
+
+
+def test_narrowest_passage_sees_two_facing_obstacles() -> None:
+    one = {"center": [50.0, 12.5], "length": 20.0, "width": 5.0}
+    assert narrowest_passage(task_from_dict(straight_task(obstacles=[one]))) == pytest.approx(25.0)
+    facing = {"center": [60.0, -12.5], "length": 20.0, "width": 5.0}  # overlaps the first by 10 m
+    assert narrowest_passage(task_from_dict(straight_task(obstacles=[one, facing]))) == pytest.approx(20.0)
+    diagonal = {"center": [85.0, -12.5], "length": 20.0, "width": 5.0}  # 15 m along, 20 m across
+    assert narrowest_passage(task_from_dict(straight_task(obstacles=[one, diagonal]))) == pytest.approx(25.0)
 
 
 def test_centerline_arc_length_and_point() -> None:
