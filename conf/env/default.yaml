@@ -1,8 +1,8 @@
 # Physics, sensing, termination and evaluation constants of the AUV formation world.
 # Section names refer to ../shared/paper/magaisil-paper.tex.
-dt: 1.0                 # s per env step; Task I then takes ~350 steps ("a few hundred steps")
+dt: 1.0                 # s per env step; an expert run of Task I or II then takes ~217-221 steps
 substeps: 2             # integration sub-steps per env step (exact yaw-rate update, chord of the arc)
-max_steps: 600          # time limit (truncation); an expert run of Task III takes ~430 steps
+max_steps: 600          # time limit (truncation); an expert run of Task III takes ~217-221 steps
 num_followers: 1        # paper Sec. State Representation: one leader, one follower ("easily extended")
 follower_spacing: 17.0  # m between consecutive spawn points of extra followers (Task I: leader 18, follower 1)
 dynamics:

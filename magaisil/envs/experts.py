@@ -3,10 +3,12 @@
 Both experts are one controller, :class:`PipeExpert`. Each AUV steers towards a point ``lookahead``
 metres ahead of its projection on the centerline, shifted sideways by a swing offset, choosing the rudder
 action whose steady yaw rate ``K * delta`` is closest to ``gain * heading_error``. With no swing it is the
-*optimal* expert: the leader keeps the middle of the pipe and the follower follows 17-18 m behind with a
-small heading deviation. The *sub-optimal* expert of the paper adds swings: after each turn the leader
-swings around the middle of the pipe (a decaying sinusoid), and the follower weaves, so its distance to
-the leader swings (roughly 12-25 m) and its heading oscillates. The swing parameters grade the quality.
+*optimal* expert: the leader keeps the middle of the pipe and the follower follows 16-18 m behind on
+straights and gentle bends (Task I's square turns still stretch and shrink the gap, 13-22 m). The
+*sub-optimal* expert of the paper adds swings: after each turn the leader swings around the middle of the
+pipe (a decaying sinusoid), and the follower weaves, so its distance to the leader swings (12-21 m on
+Task I, 12-19 m on Task III) and its heading oscillates. The swing parameters grade the quality; the
+measured numbers per task are in ``conf/expert/*.yaml``.
 """
 
 from __future__ import annotations
