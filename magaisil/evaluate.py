@@ -26,7 +26,7 @@ from magaisil.data.rollout import EpisodeTracker
 from magaisil.envs.config import env_config
 from magaisil.envs.geometry import Task, task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.models import ObservationNormalizer, make_actor, make_policy
+from magaisil.models import ActorCriticFactory, ObservationNormalizer, make_policy
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
 register_configs()
@@ -35,21 +35,11 @@ logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown t
 
 def load_policy(state: dict[str, Any], env: FormationEnv, device: torch.device | str = "cpu") -> nn.Module:
     """The actors of a checkpoint, rebuilt for ``env`` (which may be another task or follower count)."""
-    cfg = state["config"]
-    actors = {}
-    for g, names in env.group_map.items():
-        obs_dim = env.observation_spec[g, "observation"].shape[-1]
-        actors[g] = make_actor(
-            g,
-            obs_dim,
-            len(names),
-            env.n_actions,
-            ObservationNormalizer(obs_dim),
-            cfg["model"]["hidden"],
-            cfg["model"]["share_followers"],
-            env.full_action_spec[g, "action"],
-            device,
-        )
+    factory = ActorCriticFactory.from_config(state["config"]["model"], device)
+    actors = {
+        g: factory.actor(env, g, ObservationNormalizer(env.observation_spec[g, "observation"].shape[-1]))
+        for g in env.group_map
+    }
     module = nn.ModuleDict(actors)
     module.load_state_dict(state["algorithm"]["actors"])
     return make_policy(actors)

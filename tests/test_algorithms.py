@@ -136,7 +136,7 @@ def test_magail_relabel_is_softplus_of_the_discriminator_logit(followers: int) -
         obs, act = batch.get((g, "observation")), batch.get((g, "action"))
         features = torch.cat([obs, F.one_hot(act, algo.n_actions).float()], dim=-1)
         with torch.no_grad():
-            logits = algo.discriminators[g](features.reshape(-1, features.shape[-1]))
+            logits = algo.discriminators[g].module.head(features.reshape(-1, features.shape[-1]))
         expect = F.softplus(logits).reshape(B, T, n, 1)
         torch.testing.assert_close(reward, expect)
         assert (reward >= 0).all()
@@ -393,6 +393,19 @@ def count_steps(optimizer: torch.optim.Optimizer) -> list[int]:
     return steps
 
 
+def spy_outputs(loss: torch.nn.Module, key: str) -> list[float]:
+    """Record ``loss(td)[key]`` of every call from now on."""
+    seen, forward = [], loss.forward
+
+    def recording_forward(td):
+        out = forward(td)
+        seen.append(float(out[key]))
+        return out
+
+    loss.forward = recording_forward  # type: ignore[method-assign]
+    return seen
+
+
 @pytest.mark.parametrize("episodes_worth", [0.2, 1.0, 2.4, 6.0])
 def test_update_counts_follow_the_paper_ratio_per_episode(episodes_worth: float) -> None:
     """3 discriminator and 9 PPO steps per episode's worth of data (at least one of each per batch)."""
@@ -400,9 +413,12 @@ def test_update_counts_follow_the_paper_ratio_per_episode(episodes_worth: float)
     assert isinstance(algo, MAGAIL)
     batch = rollout(algo, env)  # B * T = 10 frames: 6 episodes' worth means minibatches under 2 frames
     steps = count_steps(algo.disc_optimizer)
+    seen = spy_outputs(algo.gail_losses["leader"], "accuracy_agent")
     disc_metrics = algo.update_reward_model(batch, episodes_worth)
     assert steps[0] == max(1, round(3 * episodes_worth))
-    assert 0.0 <= disc_metrics["disc/accuracy_agent_leader"] <= 1.0
+    assert (
+        disc_metrics["disc/accuracy_agent_leader"] == pytest.approx(np.mean(seen)) and len(seen) == steps[0]
+    )
     algo.relabel(batch)
     metrics = algo.update_policy(batch, episodes_worth)
     assert metrics["ppo/updates"] == 9 * max(1, round(episodes_worth))

@@ -22,7 +22,7 @@ from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import Episode
-from magaisil.models import ObservationNormalizer, make_actor, make_critic, make_policy
+from magaisil.models import ActorCriticFactory, ObservationNormalizer, make_policy
 
 
 def adam(params: list[nn.Parameter], lr: float) -> torch.optim.Adam:
@@ -41,36 +41,14 @@ class Algorithm:
         self.n_agents = {g: len(a) for g, a in env.group_map.items()}
         self.obs_dim = {g: env.observation_spec[g, "observation"].shape[-1] for g in self.groups}
         self.n_actions = env.n_actions
-        hidden, share = list(cfg.model.hidden), cfg.model.share_followers
         self.normalizers = nn.ModuleDict(
             {g: ObservationNormalizer(self.obs_dim[g]).to(device) for g in self.groups}
         )
         for g in self.groups:
             self.normalizers[g].fit(store.data(g).get("observation").to(device))
-        self.actors = nn.ModuleDict(
-            {
-                g: make_actor(
-                    g,
-                    self.obs_dim[g],
-                    self.n_agents[g],
-                    self.n_actions,
-                    self.normalizers[g],
-                    hidden,
-                    share,
-                    env.full_action_spec[g, "action"],
-                    device,
-                )
-                for g in self.groups
-            }
-        )
-        self.critics = nn.ModuleDict(
-            {
-                g: make_critic(
-                    g, self.obs_dim[g], self.n_agents[g], self.normalizers[g], hidden, share, device
-                )
-                for g in self.groups
-            }
-        )
+        factory = ActorCriticFactory.from_config(cfg.model, device)
+        self.actors = nn.ModuleDict({g: factory.actor(env, g, self.normalizers[g]) for g in self.groups})
+        self.critics = nn.ModuleDict({g: factory.critic(env, g, self.normalizers[g]) for g in self.groups})
         self.policy = make_policy(dict(self.actors))
         ppo = self.algo.ppo
         self.ppo_losses: dict[str, ClipPPOLoss] = {}

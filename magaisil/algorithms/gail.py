@@ -19,8 +19,8 @@ from magaisil.algorithms.base import Algorithm, adam
 from magaisil.data.demos import agent_trajectory_td, trajectory_id
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.base import Judge, make_offers
-from magaisil.models import NormalizedDiscriminator
-from magaisil.objectives.gail import GAILDiscriminatorLoss, make_discriminator
+from magaisil.models import make_discriminator
+from magaisil.objectives import GAILDiscriminatorLoss
 from magaisil.selfimitation import SelfImitationPool
 
 # Trajectory ids of the learner's own episodes start here, so they never collide with demonstration ids.
@@ -35,28 +35,45 @@ class MAGAIL(Algorithm):
         d = self.algo.discriminator
         self.discriminators = nn.ModuleDict(
             {
-                g: NormalizedDiscriminator(
-                    self.normalizers[g],
-                    make_discriminator(
-                        self.obs_dim[g], self.n_actions, tuple(d.hidden), spectral_norm=d.spectral_norm
-                    ),
+                g: make_discriminator(
+                    group=g,
+                    obs_dim=self.obs_dim[g],
+                    n_actions=self.n_actions,
+                    normalizer=self.normalizers[g],
+                    hidden=tuple(d.hidden),
+                    spectral_norm=d.spectral_norm,
                 ).to(device)
                 for g in self.groups
             }
         )
-        self.gail_losses = {
-            g: GAILDiscriminatorLoss(
-                self.discriminators[g], group=g, n_actions=self.n_actions, gradient_penalty=d.gradient_penalty
+        self.gail_losses: dict[str, GAILDiscriminatorLoss] = {}
+        for g in self.groups:
+            loss = GAILDiscriminatorLoss(self.discriminators[g], gradient_penalty=d.gradient_penalty)
+            loss.set_keys(
+                agent_observation=("agent", g, "observation"),
+                agent_action=("agent", g, "action"),
+                expert_observation=("expert", g, "observation"),
+                expert_action=("expert", g, "action"),
+                observation=(g, "observation"),
+                action=(g, "action"),
+                reward=("next", g, "reward"),
             )
-            for g in self.groups
-        }
-        params = [p for disc in self.discriminators.values() for p in disc.body.parameters()]
+            self.gail_losses[g] = loss
+        # The normalizers hold buffers only: these are the discriminators' MLP bodies.
+        params = [p for disc in self.discriminators.values() for p in disc.parameters()]
         self.disc_optimizer = adam(params, lr=d.lr)
 
+    _DISC_METRICS = ("loss_discriminator", "accuracy_expert", "accuracy_agent", "d_expert", "d_agent")
+
     def update_reward_model(self, batch: TensorDictBase, episodes_worth: float) -> dict[str, float]:
+        """``3 * episodes_worth`` steps on N rollout pairs against N demonstration pairs per group.
+
+        Metrics stay detached tensors until one reduction at the end (a single host sync per update).
+        """
         d = self.algo.discriminator
         steps = max(1, round(d.updates_per_episode * episodes_worth)) if d.updates_per_episode else 0
-        sums: dict[str, float] = {}
+        if not steps:
+            return {}
         flat = {
             g: (
                 batch.get((g, "observation")).reshape(-1, self.obs_dim[g]),
@@ -64,8 +81,10 @@ class MAGAIL(Algorithm):
             )
             for g in self.groups
         }
+        rows: list[torch.Tensor] = []
         for _ in range(steps):
             loss = torch.zeros((), device=self.device)
+            row = []
             for g in self.groups:
                 obs, act = flat[g]
                 idx = torch.randint(obs.shape[0], (d.batch_size,), generator=self.sample_generator).to(
@@ -83,17 +102,18 @@ class MAGAIL(Algorithm):
                 )
                 out = self.gail_losses[g](td)
                 loss = loss + out["loss_discriminator"] + out["loss_gradient_penalty"]
-                for k in ("loss_discriminator", "accuracy_expert", "accuracy_agent", "d_expert", "d_agent"):
-                    sums[f"disc/{k}_{g}"] = sums.get(f"disc/{k}_{g}", 0.0) + float(out[k].detach())
+                row.extend(out[k].detach() for k in self._DISC_METRICS)
             self.disc_optimizer.zero_grad()
             loss.backward()
             self.disc_optimizer.step()
-        return {k: v / steps for k, v in sums.items()} if steps else {}
+            rows.append(torch.stack(row))
+        means = torch.stack(rows).double().mean(0).tolist()
+        names = [f"disc/{k}_{g}" for g in self.groups for k in self._DISC_METRICS]
+        return dict(zip(names, means))
 
     def relabel(self, batch: TensorDictBase) -> None:
         for g in self.groups:
-            reward = self.gail_losses[g].reward(batch.get((g, "observation")), batch.get((g, "action")))
-            batch.set(("next", g, "reward"), reward)
+            self.gail_losses[g].reward(batch)
 
     def state_dict(self) -> dict[str, Any]:
         return super().state_dict() | {

@@ -1,5 +1,5 @@
 """Training objectives that torchrl does not provide in the multi-agent form we need."""
 
-from magaisil.objectives.gail import GAILDiscriminatorLoss, make_discriminator
+from magaisil.objectives.gail import GAILDiscriminatorLoss
 
-__all__ = ["GAILDiscriminatorLoss", "make_discriminator"]
+__all__ = ["GAILDiscriminatorLoss"]
