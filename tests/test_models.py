@@ -1,0 +1,149 @@
+"""The network builders: observation scaling, the TensorDict discriminator and the one actor/critic factory
+that training and evaluation share."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+import torch.nn.functional as F
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
+from tensordict import TensorDict
+from torch import nn
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+
+from magaisil.algorithms import algorithm_class
+from magaisil.data.demos import DemoStore, demo_paths
+from magaisil.envs.config import env_config
+from magaisil.envs.geometry import task_from_dict
+from magaisil.envs.torchrl_env import FormationEnv
+from magaisil.evaluate import load_policy
+from magaisil.models import ActorCriticFactory, ObservationNormalizer, make_discriminator
+from magaisil.train import CONF_DIR
+
+B = 2
+
+
+def make_cfg(*overrides: str):
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        return compose("train", overrides=[f"num_envs={B}", *overrides])
+
+
+def make_env(followers: int = 2) -> FormationEnv:
+    cfg = make_cfg(f"env.num_followers={followers}")
+    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), "task1")
+    return FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=B, seed=0)
+
+
+def n_params(module: nn.Module) -> int:
+    return sum(p.numel() for p in module.parameters())
+
+
+# --- observation scaling ----------------------------------------------------------------------------------
+def test_normalizer_fits_mean_and_clamped_std() -> None:
+    norm = ObservationNormalizer(2)
+    norm.fit(torch.tensor([[1.0, 5.0], [3.0, 5.0]]))
+    assert norm.mean.tolist() == [2.0, 5.0]
+    assert norm.std.tolist() == pytest.approx([2**0.5, 0.1])  # a constant column gets min_std
+    assert norm(torch.tensor([[2.0 + 2**0.5, 5.2]])).tolist()[0] == pytest.approx([1.0, 2.0])
+    assert [n for n, _ in norm.named_parameters()] == []  # statistics are buffers: no optimiser moves them
+
+
+# --- discriminator ----------------------------------------------------------------------------------------
+def test_discriminator_keys_normalises_and_one_hots_itself() -> None:
+    torch.manual_seed(0)
+    norm = ObservationNormalizer(3)
+    norm.mean.copy_(torch.tensor([1.0, -1.0, 0.0]))
+    norm.std.copy_(torch.tensor([2.0, 0.5, 1.0]))
+    disc = make_discriminator(group="follower", obs_dim=3, n_actions=4, normalizer=norm, hidden=(8,))
+    assert disc.in_keys == [("follower", "observation"), ("follower", "action")]
+    assert disc.out_keys == [("follower", "logit")]
+    obs, act = torch.randn(5, 2, 3), torch.randint(4, (5, 2))
+    td = disc(TensorDict({"follower": {"observation": obs, "action": act}}, batch_size=[5, 2]))
+    logit = td.get(("follower", "logit"))
+    assert logit.shape == (5, 2, 1)
+    by_hand = disc.module.body(torch.cat([(obs - norm.mean) / norm.std, F.one_hot(act, 4).float()], -1))
+    torch.testing.assert_close(logit, by_hand)
+    # a one-hot float action and an index of shape [..., 1] are the same input
+    torch.testing.assert_close(disc.module(obs, F.one_hot(act, 4).float()), logit)
+    torch.testing.assert_close(disc.module(obs, act[..., None]), logit)
+    assert disc.module.normalizer is norm  # shared with the group's actor and critic, not copied
+
+
+def test_discriminator_layers_and_spectral_norm() -> None:
+    plain = make_discriminator(group="leader", obs_dim=6, n_actions=5)
+    assert [m.out_features for m in plain.module.body if isinstance(m, nn.Linear)] == [64, 64, 1]
+    assert plain.module.body[0].in_features == 11
+    normed = make_discriminator(
+        group="leader", obs_dim=8, n_actions=5, hidden=(32,), activation=nn.ReLU, spectral_norm=True
+    )
+    assert isinstance(normed.module.body[1], nn.ReLU)
+    assert all(hasattr(m, "parametrizations") for m in normed.module.body if isinstance(m, nn.Linear))
+    assert normed.module(torch.zeros(2, 8), torch.zeros(2).long()).shape == (2, 1)
+
+
+def test_discriminator_rejects_bad_arguments_and_inputs() -> None:
+    with pytest.raises(ValueError, match="hidden must hold positive ints"):
+        make_discriminator(group="leader", obs_dim=6, n_actions=5, hidden=(0,))
+    with pytest.raises(ValueError, match="obs_dim must be a positive int"):
+        make_discriminator(group="leader", obs_dim=0, n_actions=5)
+    with pytest.raises(ValueError, match="group must be a non-empty str"):
+        make_discriminator(group="", obs_dim=6, n_actions=5)
+    with pytest.raises(ValueError, match=r"normalizer dim \(4,\) != obs_dim 6"):
+        make_discriminator(group="leader", obs_dim=6, n_actions=5, normalizer=ObservationNormalizer(4))
+    disc = make_discriminator(group="leader", obs_dim=2, n_actions=3).module
+    with pytest.raises(ValueError, match=r"one-hot of shape \(4, 3\)"):
+        disc(torch.zeros(4, 2), torch.zeros(4, 2))
+    with pytest.raises(ValueError, match=r"values must lie in \[0, 3\), got \[-1, 0\]"):
+        disc(torch.zeros(2, 2), torch.tensor([-1, 0]))
+
+
+# --- actor and critic factory ------------------------------------------------------------------------------
+def test_factory_from_config_reads_dictconfig_and_plain_dict_alike() -> None:
+    model = make_cfg().model
+    a = ActorCriticFactory.from_config(model)
+    b = ActorCriticFactory.from_config(OmegaConf.to_container(model))
+    assert a == b == ActorCriticFactory(hidden=(64, 64), share_followers=True)
+    with pytest.raises(ValueError, match=r"model.hidden must be a non-empty list of positive ints, got \[\]"):
+        ActorCriticFactory.from_config({"hidden": [], "share_followers": True})
+
+
+@pytest.mark.parametrize("share", [True, False])
+def test_factory_actor_and_critic_on_the_env(share: bool) -> None:
+    env = make_env(followers=2)
+    factory = ActorCriticFactory(hidden=(16,), share_followers=share)
+    torch.manual_seed(0)
+    norm = ObservationNormalizer(env.observation_spec["follower", "observation"].shape[-1])
+    actor, critic = factory.actor(env, "follower", norm), factory.critic(env, "follower", norm)
+    td = critic(actor(env.reset()))
+    assert td.get(("follower", "action")).shape == (B, 2)
+    assert td.get(("follower", "action_log_prob")).shape == (B, 2)
+    assert td.get(("follower", "logits")).shape == (B, 2, env.n_actions)
+    assert td.get(("follower", "state_value")).shape == (B, 2, 1)
+    obs_dim = norm.mean.shape[0]
+    per_agent = (obs_dim * 16 + 16) + (16 * env.n_actions + env.n_actions)
+    assert n_params(actor) == per_agent * (1 if share else 2)
+    assert actor.module[0].module[0] is norm and critic.module[0] is norm
+
+
+def test_evaluation_rebuilds_exactly_the_trained_actors() -> None:
+    """load_policy (evaluation) and Algorithm (training) share the factory: a trained state loads into the
+    evaluation actors with the same keys and gives the same greedy actions and logits."""
+    cfg = make_cfg("algo=ippo", "env.num_followers=2", "model.hidden=[32]", "model.share_followers=false")
+    env = make_env(followers=2)
+    store = DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu")
+    algo = algorithm_class("ippo")(cfg, env, store, torch.device("cpu"))
+    state = {
+        "config": OmegaConf.to_container(cfg, resolve=True),
+        "algorithm": {"actors": algo.actors.state_dict()},
+    }
+    # The fitted normalizer statistics travel inside the actors' state (the normalizer is their first layer),
+    # so the evaluation actors reproduce the training scaling too.
+    assert algo.normalizers["leader"].std.ne(1).any()
+    policy = load_policy(state, env)
+    td = env.reset()
+    with torch.no_grad(), set_exploration_type(ExplorationType.DETERMINISTIC):
+        trained, rebuilt = algo.policy(td.clone()), policy(td.clone())
+    for g in algo.groups:
+        torch.testing.assert_close(rebuilt.get((g, "logits")), trained.get((g, "logits")))
+        assert torch.equal(rebuilt.get((g, "action")), trained.get((g, "action")))
