@@ -1,3 +1,4 @@
+import copy
 import inspect
 import io
 import math
@@ -25,6 +26,8 @@ from magaisil.judges import (
     make_judge,
     make_offers,
 )
+from magaisil.judges.base import Judge
+from magaisil.judges.desk import OfferDesk
 from magaisil.judges.simulated import bradley_terry, myopic_return
 
 CONF = Path(__file__).resolve().parents[1] / "conf" / "trainer"
@@ -415,7 +418,8 @@ def test_trainer_configs_match_constructors(name):
     judge.close()
 
 
-def test_make_offers_reads_current_demonstrations():
+def small_store() -> DemoStore:
+    """Leader demonstrations of return 3.0 (rewards 1, 2), follower ones of 0.5."""
     metadata = {
         "task": "task1",
         "expert": "suboptimal",
@@ -439,11 +443,15 @@ def test_make_offers_reads_current_demonstrations():
             batch_size=[n],
         )
 
-    store = DemoStore(
+    return DemoStore(
         {"leader": rows("leader", 6, 0, [1.0, 2.0]), "follower": rows("follower", 8, 1, [0.5])},
         {"leader": {0: 3.0}, "follower": {1: 0.5}},
         metadata,
     )
+
+
+def test_make_offers_reads_current_demonstrations():
+    store = small_store()
     episode = Episode(
         7,
         "task1",
@@ -458,3 +466,150 @@ def test_make_offers_reads_current_demonstrations():
     ]
     assert [a.tolist() for a in offers[0].demo_eval_rewards] == [[1.0, 2.0]]
     assert offers[1].episode == 7 and offers[1].plot_path == "p.png" and offers[1].success
+
+
+# ------------------------------------------------------------------------------------ log truncation, desk
+
+
+def decision(offer_id: int, accepted: bool | None = True) -> Decision:
+    return Decision(offer_id, offer_id // 2, "leader_0", "leader", accepted, "console")
+
+
+def test_decision_log_truncate_keeps_earlier_offers_atomically(tmp_path, monkeypatch):
+    log = DecisionLog(tmp_path / "decisions.jsonl")
+    log.append([decision(i, i % 2 == 0) for i in (0, 1, 4, 2, 5, 3)])  # write order is not id order
+    log.truncate(keep_below_offer_id=3)
+    assert [(d.offer_id, d.accepted) for d in log.read()] == [(0, True), (1, False), (2, True)]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["decisions.jsonl"]  # no temp file left
+    log.append([decision(3, None)])  # appends stay valid after a truncation
+    assert [d.offer_id for d in DecisionLog(log.path).read()] == [0, 1, 2, 3]
+    log.truncate(keep_below_offer_id=100)
+    assert [d.offer_id for d in log.read()] == [0, 1, 2, 3]
+
+    before = log.path.read_bytes()
+
+    def crash(src, dst):
+        raise OSError("power cut")
+
+    monkeypatch.setattr("magaisil.judges.base.os.replace", crash)
+    with pytest.raises(OSError, match="power cut"):
+        log.truncate(keep_below_offer_id=1)
+    assert log.path.read_bytes() == before  # a crash mid-truncation leaves the old log whole
+    monkeypatch.undo()
+    log.truncate(keep_below_offer_id=0)
+    assert log.read() == [] and log.path.read_text() == ""
+
+
+class ScriptedJudge(Judge):
+    """A person stand-in: records what it is shown; the test answers with :meth:`answer`."""
+
+    def __init__(self, decision_log=None) -> None:
+        super().__init__(decision_log=decision_log)
+        self.shown: list[Offer] = []
+
+    def offer(self, offers: list[Offer]) -> None:
+        self.shown += offers
+
+    def answer(self, offer_id: int, accepted: bool | None) -> None:
+        (o,) = [o for o in self.shown if o.offer_id == offer_id]
+        with self._lock:
+            self._ready.append(Decision.for_offer(o, accepted, "console"))
+
+
+def two_agent_episode(number: int, leader: float = 4.0, follower: float = 1.0) -> Episode:
+    agents = {"leader_0": trajectory([leader]), "follower_0": trajectory([follower], "follower_0")}
+    return Episode(number, "task1", "success", True, agents)
+
+
+class Receiver:
+    """What the algorithm's ``accept`` would get, with one fake metric per call."""
+
+    def __init__(self) -> None:
+        self.got: list[tuple[int, int, str]] = []
+
+    def __call__(self, offer: Offer, agent_index: int) -> dict[str, float]:
+        self.got.append((offer.offer_id, agent_index, offer.agent))
+        return {f"pool/fill_{offer.group}": float(len(self.got))}
+
+
+def test_desk_offers_each_agent_and_hands_back_only_accepted(tmp_path):
+    judge = ScriptedJudge(decision_log=tmp_path / "decisions.jsonl")
+    plotted: list[int] = []
+
+    def plot(ep: Episode) -> Path:
+        plotted.append(ep.episode)
+        return tmp_path / f"episode_{ep.episode}.png"
+
+    desk, receive = OfferDesk(judge, small_store(), plot=plot), Receiver()
+    assert desk.exchange([two_agent_episode(5), two_agent_episode(6)], receive) == {}
+    assert [(o.offer_id, o.episode, o.agent, o.demo_return) for o in judge.shown] == [
+        (0, 5, "leader_0", 3.0),
+        (1, 5, "follower_0", 0.5),
+        (2, 6, "leader_0", 3.0),
+        (3, 6, "follower_0", 0.5),
+    ]
+    assert plotted == [5, 6] and judge.shown[2].plot_path == str(tmp_path / "episode_6.png")
+    judge.answer(1, True)
+    judge.answer(0, False)
+    judge.answer(2, None)
+    assert desk.exchange([], receive) == {"pool/fill_follower": 1.0}
+    assert receive.got == [(1, 1, "follower_0")]  # the follower is agent 1 of its episode
+    assert desk.metrics() == {"judge/accepted": 1.0, "judge/acceptance_rate": 0.5, "judge/pending": 1.0}
+    judge.answer(2, True)  # a second answer to a settled offer changes nothing
+    desk.exchange([], receive)
+    assert receive.got == [(1, 1, "follower_0")] and desk.decided == 2
+    assert [d.offer_id for d in DecisionLog(tmp_path / "decisions.jsonl").read()] == [1, 0, 2, 2]
+
+
+def test_desk_draws_no_plot_for_a_judge_that_does_not_look():
+    def plot(ep: Episode) -> Path:
+        raise AssertionError("the simulated judge reads returns, not plots")
+
+    judge = SimulatedJudge()
+    desk, receive = OfferDesk(judge, small_store(), plot=plot), Receiver()
+    metrics = desk.exchange([two_agent_episode(0, leader=4.0, follower=0.1)], receive)
+    assert receive.got == [(0, 0, "leader_0")] and metrics == {"pool/fill_leader": 1.0}  # 4 > 3, 0.1 < 0.5
+    assert desk.metrics() == {"judge/accepted": 1.0, "judge/acceptance_rate": 0.5, "judge/pending": 0.0}
+
+
+def test_desk_resume_replays_the_log_and_never_offers_a_decided_offer_twice(tmp_path):
+    log = tmp_path / "decisions.jsonl"
+    first = ScriptedJudge(decision_log=log)
+    desk = OfferDesk(first, small_store())
+    desk.exchange([two_agent_episode(0), two_agent_episode(1)], Receiver())  # offers 0-3, all pending
+    checkpoint = copy.deepcopy(desk.state_dict())
+    first.answer(0, True)  # pending at the checkpoint, answered after it
+    first.answer(1, False)
+    desk.exchange([two_agent_episode(2)], Receiver())  # offers 4, 5: made after the checkpoint
+    first.answer(4, True)
+    desk.exchange([], Receiver())  # the crash comes after this; only the log survives
+
+    second = ScriptedJudge(decision_log=log)
+    resumed, receive = OfferDesk(second, small_store()), Receiver()
+    resumed.load_state_dict(checkpoint)
+    resumed.resume(receive)
+    assert receive.got == [(0, 0, "leader_0")]  # offer 0 from the log, once
+    assert [o.offer_id for o in second.shown] == [2, 3]  # shown again at once; 0 and 1 are decided
+    resumed.exchange([two_agent_episode(2)], receive)  # the resumed run regenerates episode 2
+    assert receive.got == [(0, 0, "leader_0"), (4, 0, "leader_0")]
+    assert [o.offer_id for o in second.shown] == [2, 3, 5]  # offer 4 was answered before the crash
+    assert (resumed.accepted, resumed.decided, sorted(resumed.pending)) == (2, 3, [2, 3, 5])
+    assert [d.offer_id for d in DecisionLog(log).read()] == [0, 1, 4]  # nothing logged twice
+
+
+def test_desk_resume_cuts_the_log_for_a_judge_that_re_decides(tmp_path):
+    log = tmp_path / "decisions.jsonl"
+    episodes = [two_agent_episode(0, 3.2, 0.6), two_agent_episode(1, 3.1, 0.4)]
+    desk = OfferDesk(SimulatedJudge(beta=2.0, seed=3, decision_log=log), small_store())
+    desk.exchange(episodes[:1], Receiver())
+    checkpoint = copy.deepcopy(desk.state_dict())
+    desk.exchange(episodes[1:], Receiver())
+    uninterrupted = log.read_text()
+    assert [d.offer_id for d in DecisionLog(log).read()] == [0, 1, 2, 3]
+
+    resumed = OfferDesk(SimulatedJudge(beta=2.0, seed=3, decision_log=log), small_store())
+    resumed.load_state_dict(checkpoint)
+    resumed.resume(Receiver())
+    assert [d.offer_id for d in DecisionLog(log).read()] == [0, 1]
+    resumed.exchange(episodes[1:], Receiver())
+    assert log.read_text() == uninterrupted  # re-decided from the checkpointed generator: the same answers

@@ -8,6 +8,7 @@ from typing import Any
 from magaisil.judges.base import Decision, DecisionLog, Judge, Offer, QueuedJudge, make_offers
 from magaisil.judges.browser import BrowserJudge
 from magaisil.judges.console import ConsoleJudge
+from magaisil.judges.desk import OfferDesk
 from magaisil.judges.simulated import SimulatedJudge
 
 JUDGES: dict[str, type[Judge]] = {"simulated": SimulatedJudge, "console": ConsoleJudge}
@@ -33,6 +34,7 @@ __all__ = [
     "DecisionLog",
     "Judge",
     "Offer",
+    "OfferDesk",
     "QueuedJudge",
     "SimulatedJudge",
     "make_judge",

@@ -51,7 +51,9 @@ class Decision:
     agent: str
     group: str
     accepted: bool | None
-    source: str  # "simulated", "console", "timeout", "dropped", "closed", "eof"
+    # Who answered: "simulated", "console", "browser"; or why there is no answer: "timeout", "eof",
+    # "dropped" (queue full), "closed" (training ended first), "error" (the judge's worker failed).
+    source: str
 
     @classmethod
     def for_offer(cls, offer: Offer, accepted: bool | None, source: str) -> Decision:
@@ -124,6 +126,20 @@ class DecisionLog:
             f.flush()
             os.fsync(f.fileno())
 
+    def truncate(self, keep_below_offer_id: int) -> None:
+        """Keep only the decisions on offers ``< keep_below_offer_id`` (atomically: temp file + rename).
+
+        A resumed run regenerates the offers made after its checkpoint; a judge that re-decides them
+        (:attr:`Judge.replays_log_on_resume` false) must not find its old answers still in the log.
+        """
+        kept = [d for d in self.read() if d.offer_id < keep_below_offer_id]
+        tmp = self.path.with_name(self.path.name + ".tmp")
+        with tmp.open("w", encoding="utf-8") as f:
+            f.write("".join(json.dumps(asdict(d)) + "\n" for d in kept))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, self.path)
+
     def read(self) -> list[Decision]:
         """All decisions in the file, in write order."""
         if not self.path.is_file():
@@ -157,6 +173,11 @@ class Judge:
     # When decisions reach the decision log: at poll (instant, reproducible judges) or as soon as they
     # are made (a person's answers, which a crash before the next poll must not lose).
     log_on_poll: ClassVar[bool] = True
+    # Whether offers are shown with a plot of the episode (a person looks at it; a simulated one does not).
+    wants_plots: ClassVar[bool] = True
+    # After a resume, whether the logged answers are applied instead of asking again (a person must not be
+    # asked twice), or cut from the log and re-decided (a judge whose answers follow from checkpointed state).
+    replays_log_on_resume: ClassVar[bool] = True
 
     def __init__(self, *, decision_log: str | Path | None = None) -> None:
         self.decision_log = DecisionLog(decision_log) if decision_log is not None else None
@@ -207,9 +228,9 @@ class QueuedJudge(Judge):
     queue is full, ``on_full="drop_oldest"`` drops the oldest waiting offer, reported as
     ``Decision(accepted=None, source="dropped")``; ``on_full="wait"`` makes :meth:`offer` block until the
     worker takes the next offer. Offers still waiting at :meth:`close` are reported with source "closed".
-    Pending offers are not checkpointed: after a resume they are simply never decided. Each decision is
-    written to the decision log the moment it is made, so an answer given just before a crash is applied
-    on resume instead of being asked for again.
+    The queue itself is not checkpointed: after a resume the offer desk (:mod:`magaisil.judges.desk`) offers
+    the checkpoint's pending offers again. Each decision is written to the decision log the moment it is
+    made, so an answer given just before a crash is applied on resume instead of being asked for again.
     """
 
     log_on_poll: ClassVar[bool] = False

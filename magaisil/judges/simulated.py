@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -49,6 +49,11 @@ class SimulatedJudge(Judge):
     """Immediate, seeded decisions from evaluation returns, with optional B-Pref noise."""
 
     source = "simulated"
+    wants_plots: ClassVar[bool] = False  # it reads the returns, not the picture
+    # Its answers follow from its checkpointed generator: after a resume it re-decides the regenerated
+    # offers exactly as before. Replaying them from the log instead would leave the generator behind an
+    # uninterrupted run's, and every later noisy (beta, epsilon) decision would differ.
+    replays_log_on_resume: ClassVar[bool] = False
 
     def __init__(
         self,
