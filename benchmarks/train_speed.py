@@ -66,7 +66,7 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
 
     from magaisil.algorithms.base import Algorithm
     from magaisil.train import CONF_DIR
-    from magaisil.training.loop import Trainer
+    from magaisil.training.loop import TrainingLoop
     from magaisil.training.tracking import Tracker
 
     totals: dict[str, float] = defaultdict(float)
@@ -84,8 +84,8 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
         totals["mlflow_metrics"] += time.perf_counter() - t
 
     Tracker.log_metrics = log_and_sum  # type: ignore[method-assign]
-    timed(Trainer, "checkpoint", totals, "checkpoint")
-    timed(Trainer, "_finish", totals, "finish")
+    timed(TrainingLoop, "checkpoint", totals, "checkpoint")
+    timed(TrainingLoop, "_finish", totals, "finish")
     timed(Tracker, "__init__", totals, "mlflow_open")
     timed(Algorithm, "warm_start", totals, "warm_start")
 
@@ -105,15 +105,15 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
                 ],
             )
         t0 = time.perf_counter()
-        trainer = Trainer(cfg)
+        loop = TrainingLoop(cfg)
         setup_s = time.perf_counter() - t0
-        counted(trainer.algorithm.disc_optimizer, "step", counts, "disc_steps")
-        counted(trainer.algorithm.bc_optimizer, "step", counts, "bc_steps")  # after the warm start
+        counted(loop.algorithm.disc_optimizer, "step", counts, "disc_steps")
+        counted(loop.algorithm.bc_optimizer, "step", counts, "bc_steps")  # after the warm start
         profiler = cProfile.Profile() if profile else None
         t1 = time.perf_counter()
         if profiler:
             profiler.enable()
-        result = trainer.run()
+        result = loop.run()
         if profiler:
             profiler.disable()
         run_s = time.perf_counter() - t1
@@ -170,7 +170,7 @@ def run(episodes: int, overrides: list[str], profile: int) -> None:
         f"(~{frames / max(ppo_mb / 9, 1):.0f} frames per minibatch)"
     )
     print(f"  discriminator: {disc} steps, {1000 * phase_sums['discriminator'] / max(disc, 1):.1f} ms each")
-    swaps = len(getattr(trainer.algorithm, "swaps", []))
+    swaps = len(getattr(loop.algorithm, "swaps", []))
     print(
         f"  judge + pool: {swaps} pool swaps, each followed by {cfg.algo.bc_on_swap_steps} BC steps: "
         f"{counts['bc_steps']} BC steps in all"

@@ -35,9 +35,9 @@ def resolve_resume(cfg: DictConfig) -> DictConfig:
 
 
 def train(cfg: DictConfig) -> dict:
-    from magaisil.training.loop import Trainer
+    from magaisil.training.loop import TrainingLoop
 
-    result = Trainer(resolve_resume(cfg)).run()
+    result = TrainingLoop(resolve_resume(cfg)).run()
     r = result["last50"]
     agents = [k.split("/")[1] for k in r if k.startswith("eval_return/")]
     log.info(

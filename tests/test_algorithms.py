@@ -21,7 +21,8 @@ from magaisil.envs.config import env_config
 from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.judges.base import Decision, Judge, Offer
+from magaisil.judges.base import Decision, Judge, Offer, make_offers
+from magaisil.judges.desk import OfferDesk
 from magaisil.train import CONF_DIR
 
 B, T = 2, 5
@@ -197,6 +198,41 @@ def test_ppo_update_lowers_the_clipped_loss_and_changes_parameters() -> None:
     assert buffers and all(torch.equal(v, params[k]) for k, v in buffers.items())
 
 
+def test_ppo_metrics_are_the_minibatch_means_of_the_losses() -> None:
+    """One host sync per update: the reported numbers are still the plain means over the minibatches."""
+    algo, env = make_algo("ippo", 1, "algo.ppo.updates_per_episode=2")
+    batch = rollout(algo, env, steps=16)
+    algo.relabel(batch)
+    seen: dict[str, list[float]] = {}
+    for g, loss in algo.ppo_losses.items():
+        forward = loss.forward
+
+        def recording(td, _g=g, _forward=forward):
+            out = _forward(td)
+            for k in Algorithm.PPO_METRICS:
+                seen.setdefault(f"ppo/{k}_{_g}", []).append(float(out[k].detach()))
+            return out
+
+        loss.forward = recording  # type: ignore[method-assign]
+    metrics = algo.update_policy(batch, 3.0)
+    assert metrics["ppo/updates"] == 6.0
+    assert sorted(seen) == sorted(k for k in metrics if k != "ppo/updates")
+    for k, values in seen.items():
+        assert len(values) == 6 and metrics[k] == pytest.approx(float(np.mean(values)), rel=1e-6, abs=1e-9), k
+        assert isinstance(metrics[k], float)
+    assert len({round(v, 6) for v in seen["ppo/loss_critic_leader"]}) > 1  # a mean of distinct numbers
+
+
+def test_only_magaisil_takes_judged_trajectories() -> None:
+    assert sorted(n for n, cls in ALGORITHMS.items() if cls.uses_judge) == ["magaisil"]
+    algo, _ = make_algo("ippo")
+    offer = make_offers(episode(0, 1.0, 1.0), algo.store, 0)[0]
+    with pytest.raises(NotImplementedError, match="'ippo' takes no judged trajectories"):
+        algo.accept(offer, 0)
+    shipped = episode(99, 10.0, 10.0)
+    assert algo.reference_episode(shipped) is shipped
+
+
 def demo_cross_entropy(algo: Algorithm, n: int = 2048) -> dict[str, float]:
     """Cross-entropy of each group's actor on a fixed demonstration sample (its own generator)."""
     gen = torch.Generator().manual_seed(123)
@@ -348,22 +384,26 @@ def test_magaisil_plots_against_the_best_trajectory_of_the_current_demonstration
     """Capacity 8, 4-step trajectories: every second accepted trajectory of a group swaps the store."""
     overrides = ("algo.pool_capacity=8", "algo.bc_on_swap_steps=0")
     algo, _ = make_algo("magaisil", 1, *overrides)
-    algo.attach_judge(AcceptAll())
+    desk = OfferDesk(AcceptAll(), algo.store)
+
+    def judged(episodes: list[Episode]) -> None:  # as the training loop: the desk, then the algorithm
+        desk.exchange(episodes, algo.accept)
+        algo.on_episodes(episodes)
+
     shipped = episode(99, 10.0, 10.0)
     assert algo.reference_episode(shipped) is shipped and algo.reference_episode(None) is None
-    algo.on_episodes([episode(1, 80.0, 20.0), episode(2, 40.0, 30.0)])  # one swap per group
+    judged([episode(1, 80.0, 20.0), episode(2, 40.0, 30.0)])  # one swap per group
     assert len(algo.swaps) == 2
-    algo.on_episodes([episode(3, 500.0, 500.0)])  # in the next pool, not in the store: not the reference
+    judged([episode(3, 500.0, 500.0)])  # in the next pool, not in the store: not the reference
     ref = algo.reference_episode(shipped)
     assert list(ref.agents) == ["leader_0", "follower_0"]
     assert ref.agents["leader_0"].eval_return == pytest.approx(80.0)  # episode 1's leader
     assert ref.agents["follower_0"].eval_return == pytest.approx(30.0)  # episode 2's follower
     assert ref.agents["follower_0"].agent == "follower_0" and ref.agents["leader_0"].group == "leader"
-    algo.on_episodes([episode(4, 60.0, 60.0)])  # fills the pool again: episode 3's trajectories win
+    judged([episode(4, 60.0, 60.0)])  # fills the pool again: episode 3's trajectories win
     ref = algo.reference_episode(shipped)
     assert [ref.agents[a].eval_return for a in ("leader_0", "follower_0")] == pytest.approx([500.0, 500.0])
     fresh, _ = make_algo("magaisil", 1, *overrides)
-    fresh.attach_judge(AcceptAll())
     fresh.load_state_dict(algo.state_dict())
     again = fresh.reference_episode(shipped)
     assert [again.agents[a].eval_return for a in ("leader_0", "follower_0")] == pytest.approx([500.0, 500.0])

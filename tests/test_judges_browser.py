@@ -10,6 +10,7 @@ import threading
 import time
 import urllib.error
 import urllib.request
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,7 @@ from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.config import env_config
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.judges import Decision, DecisionLog, make_judge, make_offers
+from magaisil.judges import Decision, DecisionLog, OfferDesk, make_judge, make_offers
 from magaisil.judges.browser import TOKEN_HEADER, BrowserJudge
 from magaisil.train import CONF_DIR
 
@@ -64,16 +65,27 @@ def store() -> DemoStore:
     )
 
 
-def make_magaisil(judge: BrowserJudge, plot_offer=None) -> MAGAISIL:
-    """A real MAGAISIL (2 environments, Task I sub-optimal demonstrations) with ``judge`` attached."""
+@dataclass
+class Wired:
+    """A real MAGAISIL and the offer desk between it and its judge, stepped as the training loop does."""
+
+    algo: MAGAISIL
+    desk: OfferDesk
+
+    def on_episodes(self, episodes: list[Episode]) -> None:
+        self.desk.exchange(episodes, self.algo.accept)
+        self.algo.on_episodes(episodes)
+
+
+def make_magaisil(judge: BrowserJudge, plot_offer=None) -> Wired:
+    """A real MAGAISIL (2 environments, Task I sub-optimal demonstrations) with ``judge`` at its desk."""
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose("train", overrides=["num_envs=2", "algo=magaisil"])
     task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), "task1")
     env = FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=2, seed=0)
     demos = DemoStore.load(DEMOS, device="cpu")
     algo = MAGAISIL(cfg, env, demos, torch.device("cpu"))
-    algo.attach_judge(judge, plot_offer)
-    return algo
+    return Wired(algo, OfferDesk(judge, demos, plot=plot_offer))
 
 
 @pytest.fixture
@@ -142,14 +154,14 @@ def test_double_press_and_reload_apply_once(judge, tmp_path):
     assert body["decision"]["accepted"] is True
     assert post(client, 0, "reject").status_code == 409  # a changed mind on a stale page changes nothing
     wired.on_episodes([])
-    assert wired.pool.fill("leader") == 5 and wired.accepted == 1
+    assert wired.algo.pool.fill("leader") == 5 and wired.desk.accepted == 1
     # a reload: the page is served again and shows the offer as decided, and a press is refused
     assert client.get(f"/?token={TOKEN}").status_code == 200
     head = state(client)["head"]
     assert [(a["offer_id"], a["outcome"]) for a in head["agents"]] == [(0, "accepted"), (1, "pending")]
     assert post(client, 0, "accept").status_code == 409
     wired.on_episodes([])
-    assert wired.pool.fill("leader") == 5 and wired.accepted == 1
+    assert wired.algo.pool.fill("leader") == 5 and wired.desk.accepted == 1
     assert [d["offer_id"] for d in log_lines(tmp_path / "decisions.jsonl")] == [0]
 
 
@@ -490,25 +502,32 @@ def test_resume_loses_no_label_and_replays_none(tmp_path):
     first = BrowserJudge(token=TOKEN, decision_log=log_path)
     wired = make_magaisil(first)
     wired.on_episodes([episode(0), episode(1)])  # offers 0-3
-    checkpoint = copy.deepcopy({"algorithm": wired.state_dict(), "store": wired.store.state_dict()})
+    checkpoint = copy.deepcopy(
+        {
+            "algorithm": wired.algo.state_dict(),
+            "desk": wired.desk.state_dict(),
+            "store": wired.algo.store.state_dict(),
+        }
+    )
     client = first.app.test_client()
     assert post(client, 0, "accept").status_code == 200  # a pending offer of the checkpoint
     wired.on_episodes([episode(2)])  # offers 4, 5: made after the checkpoint
     assert post(client, 1, "reject").status_code == 200
     assert post(client, 4, "accept").status_code == 200
     wired.on_episodes([])
-    assert wired.pool.fill("leader") == 10  # applied before the crash, then lost with it
+    assert wired.algo.pool.fill("leader") == 10  # applied before the crash, then lost with it
     first.close()  # the crash: nothing after the checkpoint survives but the decision log
 
     second = BrowserJudge(token=TOKEN, decision_log=log_path)
     try:
-        resumed = make_magaisil(second)  # as Trainer._load: store, algorithm, then the log
-        resumed.store.load_state_dict(checkpoint["store"])
-        resumed.load_state_dict(checkpoint["algorithm"])
-        resumed.resume_from_log(second.decision_log.read())
-        assert resumed.pool.fill("leader") == 5  # offer 0, once
+        resumed = make_magaisil(second)  # as TrainingLoop._load: store, algorithm, desk, then the log
+        resumed.algo.store.load_state_dict(checkpoint["store"])
+        resumed.algo.load_state_dict(checkpoint["algorithm"])
+        resumed.desk.load_state_dict(checkpoint["desk"])
+        resumed.desk.resume(resumed.algo.accept)
+        assert resumed.algo.pool.fill("leader") == 5  # offer 0, once
         resumed.on_episodes([episode(2)])  # the resumed run regenerates episode 2: offer 4 from the log
-        assert resumed.pool.fill("leader") == 10
+        assert resumed.algo.pool.fill("leader") == 10
         client = second.app.test_client()
         s = state(client)
         assert s["head"]["episode"] == 1 and s["queue"]["waiting_episodes"] == [2]  # offers 2, 3 and 5
@@ -517,7 +536,8 @@ def test_resume_loses_no_label_and_replays_none(tmp_path):
             assert post(client, offer_id, "accept").get_json()["error"] == "not_pending"
         assert post(client, 2, "accept").status_code == 200
         resumed.on_episodes([])
-        assert resumed.pool.fill("leader") == 15 and resumed.accepted == 3 and resumed.decided == 4
+        assert resumed.algo.pool.fill("leader") == 15
+        assert resumed.desk.accepted == 3 and resumed.desk.decided == 4
         assert [d.offer_id for d in DecisionLog(log_path).read()] == [0, 1, 4, 2]
     finally:
         second.close()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 from contextlib import ExitStack
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.config import env_config
 from magaisil.envs.geometry import load_task
 from magaisil.envs.torchrl_env import FormationEnv
+from magaisil.judges import OfferDesk
 from magaisil.judges.browser import BrowserJudge
 from magaisil.judges.browser.headless import headless_chromium, missing_binaries
 from magaisil.plotting import plot_episode_panel, save_figure
@@ -72,16 +74,29 @@ def episode(number: int) -> Episode:
     return Episode(number, "task1", "truncated", False, agents)
 
 
-def report(algo: MAGAISIL) -> None:
+@dataclass
+class Wired:
+    """A real MAGAISIL and the offer desk between it and its judge, stepped as the training loop does."""
+
+    algo: MAGAISIL
+    desk: OfferDesk
+
+    def on_episodes(self, episodes: list[Episode]) -> None:
+        self.desk.exchange(episodes, self.algo.accept)
+        self.algo.on_episodes(episodes)
+
+
+def report(wired: Wired) -> None:
     """What the training loop reports to the judge after each batch."""
-    algo.judge.report_progress(
+    algo = wired.algo
+    wired.desk.judge.report_progress(
         {
             "episodes": 2,
             "budget": 10,
             "pool_capacity": algo.pool.capacity,
             "pool_fill": {g: float(algo.pool.fill(g)) for g in algo.groups},
             "swaps": float(len(algo.swaps)),
-            "accepted": float(algo.accepted),
+            "accepted": float(wired.desk.accepted),
             "demo_returns": {g: algo.store.mean_episode_return(g) for g in algo.groups},
             "learning_curve": {"leader_0": [20.0, 27.0], "follower_0": [19.0, 27.0]},
         }
@@ -116,8 +131,7 @@ def run(tmp_path):
     store = DemoStore.load(DEMOS, device="cpu")
     algo = MAGAISIL(cfg, env, store, torch.device("cpu"))
     judge = BrowserJudge(decision_log=tmp_path / "decisions.jsonl")
-    algo.attach_judge(judge, plot_offer)
-    yield algo, tmp_path / "decisions.jsonl"
+    yield Wired(algo, OfferDesk(judge, store, plot=plot_offer)), tmp_path / "decisions.jsonl"
     judge.close()
 
 
@@ -166,7 +180,7 @@ def test_review_page_in_chromium(driver, run):
     wired.on_episodes([episode(5), episode(6)])  # offers 0, 1 (episode 5) and 2, 3 (episode 6), with plots
     report(wired)
 
-    driver.get(wired.judge.url)
+    driver.get(wired.desk.judge.url)
     wait(driver, lambda d: title(d) == "Episode 5" and plot_loaded(d))
     assert driver.execute_script("return document.getElementById('plot').naturalWidth") > 300
     cards = driver.find_elements(By.CSS_SELECTOR, ".agent")
@@ -184,7 +198,7 @@ def test_review_page_in_chromium(driver, run):
 
     wired.on_episodes([])  # the next batch polls and fills the pool
     report(wired)
-    assert wired.pool.fill("leader") == STEPS and wired.pool.fill("follower") == 0
+    assert wired.algo.pool.fill("leader") == STEPS and wired.algo.pool.fill("follower") == 0
     wait(driver, lambda d: attr(d, '.pool[data-group="leader"]', "data-fill") == str(STEPS))
     assert attr(driver, '.pool[data-group="follower"]', "data-fill") == "0"
     wait(
@@ -214,7 +228,7 @@ def test_review_page_in_chromium(driver, run):
 
     wired.on_episodes([])
     assert log_entries(log_path) == [(0, True), (1, False), (2, True), (3, None)]
-    assert wired.pool.fill("leader") == 2 * STEPS and wired.pool.fill("follower") == 0
-    assert wired.accepted == 2 and wired.decided == 3 and not wired.pending
+    assert wired.algo.pool.fill("leader") == 2 * STEPS and wired.algo.pool.fill("follower") == 0
+    assert wired.desk.accepted == 2 and wired.desk.decided == 3 and not wired.desk.pending
     errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE" and "409" not in e["message"]]
     assert errors == []

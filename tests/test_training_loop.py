@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
@@ -22,7 +24,16 @@ from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from magaisil.train import CONF_DIR, train
-from magaisil.training.checkpoint import CHECKPOINT_NAME, CheckpointError, load_checkpoint, save_checkpoint
+from magaisil.training import loop
+from magaisil.training.checkpoint import (
+    CHECKPOINT_NAME,
+    FORMAT_VERSION,
+    CheckpointError,
+    load_checkpoint,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
 
 TINY = [
     "num_envs=4",
@@ -208,7 +219,9 @@ def test_resumed_run_equals_the_uninterrupted_one(
     assert len(sa["algorithm"]["swaps"]) > 0 and sa["algorithm"]["swaps"] == sb["algorithm"]["swaps"]
     for part in ("actors", "critics", "discriminators", "normalizers"):
         assert_same_tensors(dict(sa["algorithm"][part]), dict(sb["algorithm"][part]), part)
-    assert sa["algorithm"]["judge"] == sb["algorithm"]["judge"]
+    assert sa["desk"]["judge"] == sb["desk"]["judge"]
+    for key in ("next_offer_id", "accepted", "decided"):
+        assert sa["desk"][key] == sb["desk"][key] > 0, key
     assert (root_a / "A" / "decisions.jsonl").read_text() == (root / "B" / "decisions.jsonl").read_text()
 
     r = only_run(c)
@@ -221,6 +234,117 @@ def test_resumed_run_equals_the_uninterrupted_one(
     assert len(history(c, run_id, "time.wall_s")) == b["batches"]  # one point per batch, none twice
     for metric in ("ppo.updates", "pool.swaps", "judge.accepted", "disc.loss_discriminator_leader"):
         assert history(c, run_id, metric) == history(ca, a["mlflow_run_id"], metric), metric
+
+
+NOISY = [  # ocean current and sonar noise: the environments' generator must be restored too
+    "env.disturbance.current_velocity=[0.1,0.05]",
+    "env.disturbance.current_noise_std=0.05",
+    "env.disturbance.sonar_noise_std=0.2",
+]
+
+
+def assert_same_run(root_a: Path, a: dict[str, Any], root_b: Path, b: dict[str, Any], name_b: str) -> None:
+    """Run B (crashed, then resumed) ended exactly as run A: counters, weights, store, MLflow curves."""
+    for key in ("episodes", "batches", "frames", "last50", "demo_returns"):
+        assert b[key] == a[key], key
+    sa, sb = load_checkpoint(Path(a["run_dir"])), load_checkpoint(root_b / name_b)
+    assert sa["history"] == sb["history"] and sa["end_reasons"] == sb["end_reasons"]
+    assert_same_tensors(sa["store"]["groups"], sb["store"]["groups"], "store")
+    for part in ("actors", "critics", "normalizers", "policy_optimizer"):
+        assert_same_tensors(dict(sa["algorithm"][part]), dict(sb["algorithm"][part]), part)
+    assert_same_tensors(sa["env_generator"], sb["env_generator"], "env_generator")
+    ca, cb = client(root_a), client(root_b)
+    for metric in (*EPISODE_METRICS, "ppo.updates", "ppo.loss_critic_leader"):
+        points = history(cb, b["mlflow_run_id"], metric)
+        assert [s for s, _ in points] == [s for s, _ in history(ca, a["mlflow_run_id"], metric)], metric
+        assert points == history(ca, a["mlflow_run_id"], metric), metric  # none lost, none twice
+    assert len(history(cb, b["mlflow_run_id"], "time.wall_s")) == b["batches"]
+
+
+@pytest.mark.parametrize("algo", ["gasil", "ippo"])
+def test_resume_is_exact_for_other_algorithms_with_disturbances(
+    tmp_path: Path, empty_db: Path, algo: str
+) -> None:
+    # GASIL: a top-K above the 20 demonstration episodes, so that own episodes enter it and refresh the store
+    setup = [f"algo={algo}", *NOISY, *(["algo.top_k=25"] if algo == "gasil" else [])]
+    root_a = new_root(tmp_path / "a", empty_db)
+    a = run(root_a, "A", *setup)
+    root = new_root(tmp_path / "b", empty_db)
+    crashed = run(root, "B", *setup, "stop_after_batches=3")
+    assert crashed["status"] == "KILLED"
+    b = run(root, "B", *setup, f"resume={root / 'B'}")
+    assert b["status"] == "FINISHED"
+    assert_same_run(root_a, a, root, b, "B")
+    if algo == "gasil":
+        sa, sb = load_checkpoint(root_a / "A"), load_checkpoint(root / "B")
+        assert sa["algorithm"]["refreshes"] == sb["algorithm"]["refreshes"] > 0
+        assert_same_tensors(dict(sa["algorithm"]["discriminators"]), dict(sb["algorithm"]["discriminators"]))
+    quiet = run(new_root(tmp_path / "q", empty_db), "Q", *setup[:1], *setup[4:])  # disturbances matter
+    assert quiet["last50"] != a["last50"]
+
+
+def test_crash_between_metrics_write_and_checkpoint_logs_nothing_twice(
+    uninterrupted: tuple[Path, dict[str, Any]], tmp_path: Path, empty_db: Path, monkeypatch
+) -> None:
+    """The second checkpoint fails after its metrics reached MLflow: the resumed run redoes batches 3-4
+    from the first checkpoint and logs none of their points again."""
+    root_a, a = uninterrupted
+    root = new_root(tmp_path, empty_db)
+    calls = []
+
+    def failing_save(path, state):
+        calls.append(state["counters"]["batches"])
+        if len(calls) == 2:
+            raise OSError("disk full")
+        return save_checkpoint(path, state)
+
+    monkeypatch.setattr(loop, "save_checkpoint", failing_save)
+    with pytest.raises(OSError, match="disk full"):
+        run(root, "B")
+    monkeypatch.undo()
+    assert calls == [2, 4] and load_checkpoint(root / "B")["counters"]["batches"] == 2
+    c = client(root)
+    run_id = only_run(c).info.run_id
+    assert c.get_run(run_id).info.status == "FAILED"
+    assert len(history(c, run_id, "time.wall_s")) == 4  # batches 3 and 4 reached MLflow
+    b = run(root, "B", f"resume={root / 'B'}")
+    assert b["status"] == "FINISHED" and b["mlflow_run_id"] == run_id
+    assert_same_run(root_a, a, root, b, "B")
+    for metric in ("pool.swaps", "judge.accepted"):
+        assert [s for s, _ in history(c, run_id, metric)] == [
+            s for s, _ in history(client(root_a), a["mlflow_run_id"], metric)
+        ]
+    assert (root_a / "A" / "decisions.jsonl").read_text() == (root / "B" / "decisions.jsonl").read_text()
+
+
+def test_rng_state_round_trips_cpu_and_cuda() -> None:
+    """Python, NumPy and torch CPU here; every CUDA device's generator too where there is one."""
+    saved = rng_state()
+    cuda = torch.cuda.is_available()
+    assert (len(saved["cuda"]) == torch.cuda.device_count()) if cuda else saved["cuda"] is None
+    first = (random.random(), float(np.random.rand()), torch.rand(3))
+    cuda_first = torch.rand(3, device="cuda") if cuda else None
+    set_rng_state(saved)
+    assert (random.random(), float(np.random.rand())) == first[:2] and torch.equal(torch.rand(3), first[2])
+    if cuda_first is not None:
+        assert torch.equal(torch.rand(3, device="cuda"), cuda_first)
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_rng_state_reaches_the_checkpoint(tmp_path: Path) -> None:
+    path = save_checkpoint(tmp_path / CHECKPOINT_NAME, {"rng": rng_state()})
+    expected = torch.rand(4, device="cuda")
+    set_rng_state(load_checkpoint(path)["rng"])
+    assert torch.equal(torch.rand(4, device="cuda"), expected)
+
+
+def test_cuda_states_for_another_device_count_warn_and_leave_cpu_exact() -> None:
+    saved = rng_state()
+    saved["cuda"] = [torch.zeros(16, dtype=torch.uint8)] * (torch.cuda.device_count() + 1)
+    expected = torch.rand(3)
+    with pytest.warns(UserWarning, match="CUDA sampling will not repeat"):
+        set_rng_state(saved)
+    assert torch.equal(torch.rand(3), expected)
 
 
 # --- (c) damaged checkpoints ------------------------------------------------------------------------------
@@ -242,9 +366,9 @@ def test_damaged_checkpoints_are_a_clear_error(tmp_path: Path) -> None:
             load_checkpoint(path)
     old = tmp_path / "old.pt"
     torch.save({"format_version": 0, "step": 1}, old)
-    with pytest.raises(CheckpointError, match="has format version 0, expected 1"):
+    with pytest.raises(CheckpointError, match=f"has format version 0, expected {FORMAT_VERSION}"):
         load_checkpoint(old)
-    with pytest.raises(CheckpointError, match="has format version list, expected 1"):
+    with pytest.raises(CheckpointError, match=f"has format version list, expected {FORMAT_VERSION}"):
         torch.save([1, 2], old)
         load_checkpoint(old)
 

@@ -22,6 +22,7 @@ from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import Episode
+from magaisil.judges.base import Offer
 from magaisil.models import ObservationNormalizer, make_actor, make_critic, make_policy
 
 
@@ -34,6 +35,9 @@ class Algorithm:
     """IPPO over the agent groups of a :class:`~magaisil.envs.torchrl_env.FormationEnv`."""
 
     name: ClassVar[str] = "base"
+    # Capabilities the training loop asks for (it never checks a concrete class).
+    uses_judge: ClassVar[bool] = False  # True: a judge's accepted trajectories reach :meth:`accept`
+    PPO_METRICS: ClassVar[tuple[str, ...]] = ("loss_objective", "loss_critic", "entropy")
 
     def __init__(self, cfg: Any, env, store: DemoStore, device: torch.device) -> None:
         self.cfg, self.algo, self.store, self.device = cfg, cfg.algo, store, device
@@ -123,6 +127,15 @@ class Algorithm:
         """React to the episodes that finished in the last batch (judge, pool, top-K...)."""
         return {}
 
+    def accept(self, offer: Offer, agent_index: int) -> dict[str, float]:
+        """Take one trajectory the judge accepted (only called when :attr:`uses_judge` is true)."""
+        raise NotImplementedError(f"algorithm {self.name!r} takes no judged trajectories (uses_judge false)")
+
+    def reference_episode(self, initial: Episode | None) -> Episode | None:
+        """The demonstration episode plots compare against: the shipped one unless the algorithm has
+        replaced its demonstrations."""
+        return initial
+
     def warm_start(self) -> dict[str, float]:
         """Optional behaviour cloning on the demonstrations before any rollout."""
         steps = self.algo.bc_warmstart_steps
@@ -131,7 +144,7 @@ class Algorithm:
     # --- shared updates ------------------------------------------------------------------------------
     def behaviour_cloning(self, steps: int, prefix: str = "bc") -> dict[str, float]:
         """Cross-entropy of the actors on demonstration pairs, ``steps`` minibatches per group."""
-        metrics: dict[str, float] = {}
+        last: dict[str, torch.Tensor] = {}  # detached: one host sync at the end, not one per step
         for _ in range(steps):
             loss = torch.zeros((), device=self.device)
             for g in self.groups:
@@ -143,11 +156,11 @@ class Algorithm:
                 target = demo.get("action")[:, None].expand(-1, n)
                 g_loss = nn.functional.cross_entropy(logits.flatten(0, 1), target.flatten())
                 loss = loss + g_loss
-                metrics[f"{prefix}/loss_{g}"] = float(g_loss.detach())
+                last[f"{prefix}/loss_{g}"] = g_loss.detach()
             self.bc_optimizer.zero_grad()
             loss.backward()
             self.bc_optimizer.step()
-        return metrics
+        return {k: float(v) for k, v in last.items()}  # the last step's losses
 
     def _expand_done(self, batch: TensorDictBase) -> None:
         for g in self.groups:
@@ -171,24 +184,27 @@ class Algorithm:
         # PPO phase. The minibatches hold the same samples in the same order as indexing by perm chunks.
         flat = batch.select(*self._ppo_keys).reshape(-1)
         n_mb = max(1, round(episodes_worth))
-        sums: dict[str, float] = {}
-        count = 0
+        # Metrics stay detached tensors, one row per minibatch, reduced once per update (torchrl's
+        # mappo_ippo pattern): no host sync per minibatch.
+        names = [f"ppo/{k}_{g}" for g in self.groups for k in self.PPO_METRICS]
+        rows: list[torch.Tensor] = []
         for _ in range(ppo.updates_per_episode):
             perm = torch.randperm(flat.shape[0], device=flat.device)
             sizes = [len(c) for c in perm.tensor_split(n_mb)]  # exactly n_mb (chunk() may give fewer)
             for mb in flat[perm].split(sizes):
                 loss_total = torch.zeros((), device=self.device)
+                row = []
                 for g in self.groups:
                     out = self.ppo_losses[g](mb)
                     loss_total = loss_total + out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
-                    for k in ("loss_objective", "loss_critic", "entropy"):
-                        sums[f"ppo/{k}_{g}"] = sums.get(f"ppo/{k}_{g}", 0.0) + float(out[k].detach())
+                    row += [out[k].detach() for k in self.PPO_METRICS]
+                rows.append(torch.stack(row))
                 self.policy_optimizer.zero_grad()
                 loss_total.backward()
                 nn.utils.clip_grad_norm_(self.policy_optimizer.param_groups[0]["params"], ppo.max_grad_norm)
                 self.policy_optimizer.step()
-                count += 1
-        return {k: v / count for k, v in sums.items()} | {"ppo/updates": float(count)}
+        means = torch.stack(rows).double().mean(0).tolist() if rows else []  # 0 epochs: GAE only
+        return dict(zip(names, means)) | {"ppo/updates": float(len(rows))}
 
     # --- checkpoints ---------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:

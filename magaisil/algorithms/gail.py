@@ -18,7 +18,7 @@ from torch import nn
 from magaisil.algorithms.base import Algorithm, adam
 from magaisil.data.demos import agent_trajectory_td, trajectory_id
 from magaisil.data.episode import AgentTrajectory, Episode
-from magaisil.judges.base import Judge, make_offers
+from magaisil.judges.base import Offer
 from magaisil.models import NormalizedDiscriminator
 from magaisil.objectives.gail import GAILDiscriminatorLoss, make_discriminator
 from magaisil.selfimitation import SelfImitationPool
@@ -110,24 +110,17 @@ class MAGAIL(Algorithm):
 class MAGAISIL(MAGAIL):
     """MAGAIL whose demonstrations are gradually replaced by trajectories the trainer accepts (paper Fig. 1).
 
-    The judge's decision log is the record of every label. After a resume, offers that were pending at the
-    checkpoint come back from it; any of them, and any later offer, that the log already holds a decision
-    for (made before the crash) gets that decision applied once, without asking the trainer again; the
-    rest are offered anew. Resumed runs regenerate the same episodes, so the same offer ids.
+    The offers themselves (pending, decided, the decision log after a resume) are the offer desk's
+    (:mod:`magaisil.judges.desk`); this class receives the accepted trajectories (:meth:`accept`), fills
+    the pool with them and swaps it into the demonstration store.
     """
 
     name: ClassVar[str] = "magaisil"
+    uses_judge: ClassVar[bool] = True
 
     def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
         super().__init__(cfg, env, store, device)
         self.pool = SelfImitationPool(store, capacity=self.algo.pool_capacity, enabled=self.algo.pool)
-        self.judge: Judge | None = None
-        self.plot_offer = None  # callable(episode) -> path, set by the loop for judges that look at plots
-        self.pending: dict[int, tuple[Any, int]] = {}  # offer id -> (offer, agent index)
-        self.logged: dict[int, Any] = {}  # decisions from the log not applied yet (after a resume)
-        self.to_reoffer: list[Any] = []
-        self.next_offer_id = 0
-        self.accepted = self.decided = 0
         self.swaps: list = []
         self.swapped = False
         # Per group, the best-return trajectory of the current demonstrations (once a swap made them ours)
@@ -135,17 +128,9 @@ class MAGAISIL(MAGAIL):
         self.demo_reference: dict[str, AgentTrajectory] = {}
         self._pool_best: dict[str, AgentTrajectory] = {}
 
-    def attach_judge(self, judge: Judge, plot_offer=None) -> None:
-        self.judge, self.plot_offer = judge, plot_offer
-
-    def _apply(self, decision, metrics: dict[str, float]) -> None:
-        offer, agent_index = self.pending.pop(decision.offer_id)
-        if decision.accepted is None:
-            return
-        self.decided += 1
-        if not decision.accepted:
-            return
-        self.accepted += 1
+    def accept(self, offer: Offer, agent_index: int) -> dict[str, float]:
+        """Add one accepted trajectory to its group's pool; a full pool swaps into the store."""
+        metrics: dict[str, float] = {}
         traj, g = offer.trajectory, offer.group
         if g not in self._pool_best or traj.eval_return > self._pool_best[g].eval_return:
             self._pool_best[g] = traj
@@ -158,6 +143,7 @@ class MAGAISIL(MAGAIL):
             metrics[f"pool/swap_old_return_{swap.group}"] = swap.old_mean_return
         if self.pool.fill(g) and g not in self._pool_best:  # the rest of it opened the next pool
             self._pool_best[g] = traj
+        return metrics
 
     def reference_episode(self, initial: Episode | None) -> Episode | None:
         """The demonstration the trainer's plots compare against: per agent, the best-return trajectory of
@@ -174,60 +160,19 @@ class MAGAISIL(MAGAIL):
         return Episode(initial.episode, initial.task, initial.end_reason, initial.success, agents)
 
     def on_episodes(self, episodes: list[Episode]) -> dict[str, float]:
-        assert self.judge is not None, "MAGAISIL needs a judge: call attach_judge() first"
+        """After the batch's accepted trajectories arrived: behaviour cloning after a swap, pool metrics."""
         metrics: dict[str, float] = {}
-        if self.to_reoffer:
-            self.judge.offer(self.to_reoffer)
-            self.to_reoffer = []
-        for ep in episodes:
-            plot = self.plot_offer(ep) if self.plot_offer else None
-            offers = make_offers(ep, self.store, self.next_offer_id, None if plot is None else str(plot))
-            self.next_offer_id += len(offers)
-            index = {name: i for i, name in enumerate(ep.agents)}
-            fresh = []
-            for o in offers:
-                self.pending[o.offer_id] = (o, index[o.agent])
-                if o.offer_id in self.logged:
-                    self._apply(self.logged.pop(o.offer_id), metrics)
-                else:
-                    fresh.append(o)
-            if fresh:
-                self.judge.offer(fresh)
-        for decision in self.judge.poll():
-            if decision.offer_id in self.pending:
-                self._apply(decision, metrics)
         if self.swapped and self.algo.bc_on_swap_steps:
             metrics |= self.behaviour_cloning(self.algo.bc_on_swap_steps, prefix="bc_on_swap")
         self.swapped = False
         metrics |= {f"pool/fill_{g}": float(self.pool.fill(g)) for g in self.groups}
         metrics |= {f"demos/mean_return_{g}": self.store.mean_episode_return(g) for g in self.groups}
         metrics["pool/swaps"] = float(len(self.swaps))
-        metrics["judge/accepted"] = float(self.accepted)
-        metrics["judge/acceptance_rate"] = self.accepted / self.decided if self.decided else 0.0
-        metrics["judge/pending"] = float(len(self.pending))
         return metrics
-
-    def resume_from_log(self, decisions: list) -> None:
-        """Apply logged decisions for offers pending at the checkpoint; keep those for later offers."""
-        metrics: dict[str, float] = {}
-        later = {d.offer_id: d for d in decisions if d.offer_id >= self.next_offer_id}
-        for d in decisions:
-            if d.offer_id in self.pending:
-                self._apply(d, metrics)
-        self.logged = later
-        self.to_reoffer = [offer for offer, _ in self.pending.values()]
-        if self.judge is not None and self.to_reoffer:  # show them again right away, not after a batch
-            self.judge.offer(self.to_reoffer)
-            self.to_reoffer = []
 
     def state_dict(self) -> dict[str, Any]:
         return super().state_dict() | {
             "pool": self.pool.state_dict(),
-            "judge": self.judge.state_dict() if self.judge else None,
-            "pending": self.pending,
-            "next_offer_id": self.next_offer_id,
-            "accepted": self.accepted,
-            "decided": self.decided,
             "swaps": [vars(s) for s in self.swaps],
             "demo_reference": dict(self.demo_reference),
             "pool_best": dict(self._pool_best),
@@ -238,14 +183,6 @@ class MAGAISIL(MAGAIL):
 
         super().load_state_dict(state)
         self.pool.load_state_dict(state["pool"])
-        if self.judge is not None and state["judge"] is not None:
-            self.judge.load_state_dict(state["judge"])
-        self.pending = dict(state["pending"])
-        self.next_offer_id, self.accepted, self.decided = (
-            state["next_offer_id"],
-            state["accepted"],
-            state["decided"],
-        )
         self.swaps = [SwapEvent(**s) for s in state["swaps"]]
         self.demo_reference = dict(state["demo_reference"])
         self._pool_best = dict(state["pool_best"])

@@ -1,22 +1,21 @@
 """The training loop, top to bottom. One iteration:
 
 collector batch -> reward-model update (discriminator vs demo store) -> relabel rewards -> GAE + PPO
-epochs -> finished episodes -> trainer's judgement -> pool -> (full) swap of the demo store -> MLflow.
+epochs -> finished episodes -> offer desk and judge (for an algorithm that ``uses_judge``) -> the
+algorithm's episode hook (pool, swap, top-K...) -> MLflow.
+
+The loop knows algorithms and judges only by the capabilities they declare, never by class.
 
 Checkpoints are taken at batch boundaries; right after each, the environments are reset, so a resumed
 run (which starts from freshly reset environments) continues exactly as the uninterrupted one would.
-Metrics reach MLflow just before each checkpoint, and a resumed run skips the steps already logged, so a
-crash neither loses nor duplicates a point of the learning curve.
+Metrics reach MLflow just before each checkpoint, and a resumed run skips the episodes and batches already
+logged (a crash may fall between that write and the checkpoint), so it neither loses nor duplicates a point.
 """
 
 from __future__ import annotations
 
-import json
-import logging
-import os
 import random
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -27,20 +26,25 @@ from torchrl.collectors import Collector
 from tqdm import tqdm
 
 from magaisil.algorithms import algorithm_class
-from magaisil.algorithms.gail import MAGAISIL
 from magaisil.config import validate_train
 from magaisil.data.demos import DemoStore, demo_paths
 from magaisil.data.episode import Episode, load_episodes
 from magaisil.data.rollout import EpisodeTracker
 from magaisil.envs.config import env_config
-from magaisil.envs.core import END_REASONS, FOLLOWER_OBS, LEADER_OBS
+from magaisil.envs.core import END_REASONS, FOLLOWER_OBS, LEADER_OBS, group_of
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.judges import SimulatedJudge, make_judge
-from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
+from magaisil.judges import OfferDesk, make_judge
+from magaisil.training.checkpoint import (
+    CHECKPOINT_NAME,
+    load_checkpoint,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
 from magaisil.training.tracking import Tracker, flatten
 
-log = logging.getLogger(__name__)
+BATCH_MARKER = "time/wall_s"  # a metric every batch logs exactly once
 
 
 def seed_everything(seed: int) -> None:
@@ -49,17 +53,7 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
-def _rng_state() -> dict[str, Any]:
-    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state()}
-
-
-def _set_rng_state(state: dict[str, Any]) -> None:
-    random.setstate(state["python"])
-    np.random.set_state(state["numpy"])
-    torch.set_rng_state(state["torch"])
-
-
-class Trainer:
+class TrainingLoop:
     """Builds everything a job needs from its config, then :meth:`run` trains until the episode budget."""
 
     def __init__(self, cfg: DictConfig) -> None:
@@ -93,17 +87,14 @@ class Trainer:
         )
 
         self.algorithm = algorithm_class(cfg.algo.name)(cfg, self.env, self.store, self.device)
-        if isinstance(self.algorithm, MAGAISIL):
+        self.judge, self.desk = None, None
+        if self.algorithm.uses_judge:
             trainer_cfg = OmegaConf.to_container(cfg.trainer, resolve=True)
             trainer_cfg["decision_log"] = str(self.run_dir / "decisions.jsonl")
             if "seed" in trainer_cfg:
                 trainer_cfg["seed"] = cfg.seed
             self.judge = make_judge(**trainer_cfg)
-            self.algorithm.attach_judge(
-                self.judge, None if trainer_cfg["name"] == "simulated" else self._plot_offer
-            )
-        else:
-            self.judge = None
+            self.desk = OfferDesk(self.judge, self.store, plot=self._plot_offer)
 
         frames = cfg.num_envs * cfg.rollout_steps
         self.collector = Collector(
@@ -114,7 +105,7 @@ class Trainer:
             device=self.device,
             auto_register_policy_transforms=False,
         )
-        self.tracker = EpisodeTracker(
+        self.episode_tracker = EpisodeTracker(
             self.task.name, self.env.group_map, cfg.num_envs, self.env.cfg.sonar.sectors
         )
         self.agents = [a for names in self.env.group_map.values() for a in names]
@@ -124,14 +115,15 @@ class Trainer:
         self.history |= {"episode/length": [], "episode/success": []}
         self.end_reasons: dict[str, int] = {r: 0 for r in END_REASONS[1:]}
         self.recent_lengths: list[int] = []
-        self.pending_rows: list[tuple[int, dict[str, float]]] = []
+        # Metric rows not yet in MLflow: (step, metrics, batch number or None for an episode's row).
+        self.pending_rows: list[tuple[int, dict[str, float], int | None]] = []
 
         state = None
         if cfg.resume:
             state = load_checkpoint(Path(cfg.resume) / CHECKPOINT_NAME, map_location=self.device)
         experiment = cfg.mlflow.experiment or self.task.name
         run_name = cfg.mlflow.run_name or f"{cfg.label}-seed{cfg.seed}"
-        self.mlflow = Tracker(
+        self.mlflow_run = Tracker(
             cfg.mlflow.tracking_uri,
             experiment,
             run_name,
@@ -141,13 +133,16 @@ class Trainer:
         if state:
             self._load(state)
         else:
-            self.mlflow.log_params(flatten(OmegaConf.to_container(cfg, resolve=True)))
-            self.mlflow.set_tag("run_dir", str(self.run_dir.resolve()))
-            self.mlflow.set_tag("label", cfg.label)
+            self.mlflow_run.log_params(flatten(OmegaConf.to_container(cfg, resolve=True)))
+            self.mlflow_run.set_tag("run_dir", str(self.run_dir.resolve()))
+            self.mlflow_run.set_tag("label", cfg.label)
             (self.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
-            self.mlflow.log_artifact(self.run_dir / "config.yaml")
+            self.mlflow_run.log_artifact(self.run_dir / "config.yaml")
             self.warmstart_metrics = self.algorithm.warm_start()
-        self.logged_upto = self.mlflow.last_step("episode/length")
+        # What a crash between the metrics write and the checkpoint left in MLflow: the last episode and
+        # the number of batches logged (one time/wall_s point each), skipped when the resumed run redoes them.
+        self.logged_upto = self.mlflow_run.last_step("episode/length")
+        self.batches_logged = self.mlflow_run.points(BATCH_MARKER)
 
     # --- the loop ------------------------------------------------------------------------------------
     def run(self) -> dict[str, Any]:
@@ -172,7 +167,7 @@ class Trainer:
                 self.frames += batch.numel()
                 self.wall_time += time.perf_counter() - t_batch
                 metrics["time/wall_s"] = self.wall_time
-                self.pending_rows.append((self.episodes, metrics))
+                self.pending_rows.append((self.episodes, metrics, self.batches))
                 if self.judge is not None:
                     self.judge.report_progress(self._progress_status(metrics))
                 bar.update(min(self.episodes, cfg.episodes) - bar.n)
@@ -181,7 +176,7 @@ class Trainer:
                 if done or self.batches % cfg.checkpoint_every == 0:
                     self.checkpoint()
                     self.collector.reset()
-                    self.tracker.reset()
+                    self.episode_tracker.reset()
                 if done:
                     break
                 if cfg.stop_after_batches and self.batches >= cfg.stop_after_batches:
@@ -198,7 +193,7 @@ class Trainer:
                 self.judge.close()
             if status == "FINISHED":
                 self._finish()
-            self.mlflow.end(status)
+            self.mlflow_run.end(status)
         return self.summary(status)
 
     def _iteration(self, batch) -> dict[str, float]:
@@ -213,11 +208,15 @@ class Trainer:
         metrics |= algo.update_policy(batch, episodes_worth)
         laps.append(time.perf_counter())
         first = self.episodes
-        finished = self.tracker.process(batch)  # numbered from the run's episode counter
+        finished = self.episode_tracker.process(batch)  # numbered from the run's episode counter
         for ep in finished:
             self._record_episode(ep)
         laps.append(time.perf_counter())
+        if self.desk is not None:
+            metrics |= self.desk.exchange(finished, algo.accept)
         metrics |= algo.on_episodes(finished)
+        if self.desk is not None:
+            metrics |= self.desk.metrics()
         laps.append(time.perf_counter())
         every = self.cfg.plot_every
         if finished and every and first // every != self.episodes // every:
@@ -242,7 +241,7 @@ class Trainer:
         self.history["episode/success"].append(float(ep.success))
         self.end_reasons[ep.end_reason] += 1
         self.recent_lengths.append(ep.length)
-        self.pending_rows.append((ep.episode, row))
+        self.pending_rows.append((ep.episode, row, None))
         self.episodes += 1
 
     def _progress_status(self, metrics: dict[str, float]) -> dict[str, Any]:
@@ -278,9 +277,7 @@ class Trainer:
     def _plot_episode(self, ep: Episode, path: Path, agent: str | None = None) -> Path:
         from magaisil.plotting import plot_episode_panel, save_figure
 
-        reference = self.reference
-        if isinstance(self.algorithm, MAGAISIL):  # against the demonstrations as they are now
-            reference = self.algorithm.reference_episode(reference)
+        reference = self.algorithm.reference_episode(self.reference)  # the demonstrations as they are now
         return save_figure(plot_episode_panel(self.task, ep, reference=reference, agent=agent), path)
 
     def _plot_offer(self, ep: Episode) -> Path:
@@ -291,7 +288,7 @@ class Trainer:
 
         plots = self.run_dir / "plots"
         for agent in self.agents:
-            group = "leader" if agent.startswith("leader") else "follower"
+            group = group_of(agent)
             levels = {
                 f"{self.cfg.demos.name} demos": self.initial_demo_returns[group],
                 "final demo store": self.store.mean_episode_return(group),
@@ -302,19 +299,24 @@ class Trainer:
             )
             save_figure(fig, plots / f"learning_curve_{agent}.png")
         for p in sorted(plots.glob("*.png")):
-            self.mlflow.log_artifact(p, "plots")
-        self.mlflow.log_artifact(self.run_dir / CHECKPOINT_NAME, "checkpoint")
+            self.mlflow_run.log_artifact(p, "plots")
+        self.mlflow_run.log_artifact(self.run_dir / CHECKPOINT_NAME, "checkpoint")
 
     # --- checkpoints ---------------------------------------------------------------------------------
     def checkpoint(self) -> Path:
-        rows = [(s, m) for s, m in self.pending_rows if s > self.logged_upto or "episode/length" not in m]
-        self.mlflow.log_metrics(rows)
+        rows = [
+            (s, m)
+            for s, m, batch in self.pending_rows
+            if (s > self.logged_upto if batch is None else batch > self.batches_logged)
+        ]
+        self.mlflow_run.log_metrics(rows)
         self.pending_rows = []
         path = save_checkpoint(
             self.run_dir / CHECKPOINT_NAME,
             {
                 "config": OmegaConf.to_container(self.cfg, resolve=True),
                 "algorithm": self.algorithm.state_dict(),
+                "desk": self.desk.state_dict() if self.desk is not None else None,
                 "store": self.store.state_dict(),
                 "counters": {
                     "batches": self.batches,
@@ -327,11 +329,12 @@ class Trainer:
                 "end_reasons": self.end_reasons,
                 "recent_lengths": self.recent_lengths[-100:],
                 "env_generator": self.env.core.generator.get_state(),
-                "rng": _rng_state(),
-                "mlflow_run_id": self.mlflow.run_id,
+                "rng": rng_state(),
+                "mlflow_run_id": self.mlflow_run.run_id,
             },
         )
         self.logged_upto = max(self.logged_upto, self.episodes - 1)
+        self.batches_logged = max(self.batches_logged, self.batches)
         return path
 
     def _load(self, state: dict[str, Any]) -> None:
@@ -347,28 +350,13 @@ class Trainer:
         self.history, self.end_reasons = state["history"], state["end_reasons"]
         self.initial_demo_returns = state["initial_demo_returns"]
         self.recent_lengths = list(state["recent_lengths"])
-        self.tracker.finished = self.episodes
-        if isinstance(self.algorithm, MAGAISIL) and self.judge.decision_log is not None:
-            if isinstance(self.judge, SimulatedJudge):
-                self._forget_decisions_after(self.algorithm.next_offer_id)
-            else:
-                self.algorithm.resume_from_log(self.judge.decision_log.read())
+        self.episode_tracker.finished = self.episodes
+        if self.desk is not None:
+            self.desk.load_state_dict(state["desk"])
+            self.desk.resume(self.algorithm.accept)
         self.env.core.generator.set_state(state["env_generator"])
-        _set_rng_state(state["rng"])
+        set_rng_state(state["rng"])
         self.collector.reset()
-
-    def _forget_decisions_after(self, next_offer_id: int) -> None:
-        """Cut a simulated trainer's decisions on offers made after the checkpoint from its log.
-
-        They follow from its checkpointed generator, so it re-decides the regenerated offers as before.
-        Replaying them from the log instead (right for a person, who must not be asked twice) would leave its
-        generator behind an uninterrupted run's, and every later noisy (beta, epsilon) decision would differ.
-        """
-        log = self.judge.decision_log
-        kept = [d for d in log.read() if d.offer_id < next_offer_id]
-        tmp = log.path.with_name(log.path.name + ".tmp")
-        tmp.write_text("".join(json.dumps(asdict(d)) + "\n" for d in kept), encoding="utf-8")
-        os.replace(tmp, log.path)
 
     def summary(self, status: str) -> dict[str, Any]:
         last = {k: float(np.mean(v[-50:])) if v else float("nan") for k, v in self.history.items()}
@@ -379,8 +367,8 @@ class Trainer:
             "frames": self.frames,
             "wall_time_s": self.wall_time,
             "run_dir": str(self.run_dir),
-            "mlflow_run_id": self.mlflow.run_id,
-            "tracking_uri": self.mlflow.tracking_uri,
+            "mlflow_run_id": self.mlflow_run.run_id,
+            "tracking_uri": self.mlflow_run.tracking_uri,
             "last50": last,
             "initial_demo_returns": self.initial_demo_returns,
             "demo_returns": {g: self.store.mean_episode_return(g) for g in self.store.groups},

@@ -109,6 +109,10 @@ class Tracker:
         history = self.client.get_metric_history(self.run_id, metric.replace("/", "."))
         return max((m.step for m in history), default=-1)
 
+    def points(self, metric: str) -> int:
+        """How many points ``metric`` has (a resumed job skips the batches already logged)."""
+        return len(self.client.get_metric_history(self.run_id, metric.replace("/", ".")))
+
     def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
         if Path(path).exists():
             self._write(self.client.log_artifact, self.run_id, str(path), artifact_path)

@@ -9,7 +9,7 @@ defaults:
 
 partition: null       # the queue to submit to (sbatch --partition); null: the cluster's default partition
 timeout_min: 120      # wall-clock limit per job in minutes; a 1000-episode CPU run takes a few minutes, keep headroom
-cpus_per_task: 2      # CPU cores per job; matches the default torch_threads=2
+cpus_per_task: 2      # CPU cores per job; keep it >= torch_threads (default 1: see conf/train.yaml)
 mem_gb: 8             # memory per job in GB (a training job peaks at about 1-2 GB)
 gpus_per_node: 0      # GPUs per job; set 1 together with device=cuda
 tasks_per_node: 1     # one training process per job
