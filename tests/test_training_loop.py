@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import re
 import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -345,6 +346,24 @@ def test_cuda_states_for_another_device_count_warn_and_leave_cpu_exact() -> None
     with pytest.warns(UserWarning, match="CUDA sampling will not repeat"):
         set_rng_state(saved)
     assert torch.equal(torch.rand(3), expected)
+
+
+def test_the_training_package_names_no_concrete_algorithm_or_judge() -> None:
+    """The loop asks capabilities; a new algorithm or judge needs no edit here (issue 10)."""
+    import magaisil.algorithms
+    import magaisil.judges
+
+    concrete = [*(c.__name__ for c in magaisil.algorithms.ALGORITHMS.values()), "MAGAISIL"]
+    concrete += [c.__name__ for c in magaisil.judges.JUDGES.values()]
+    concrete += [f'"{name}"' for name in (*magaisil.algorithms.ALGORITHMS, *magaisil.judges.JUDGES)]
+    files = sorted((Path(loop.__file__).parent).glob("*.py"))
+    assert [f.name for f in files] == ["checkpoint.py", "loop.py", "tracking.py"]
+    for f in files:
+        text = f.read_text()
+        assert [c for c in concrete if re.search(rf"(?<![\w.]){re.escape(c)}(?!\w)", text)] == [], f.name
+        assert not re.search(r"from magaisil\.(algorithms|judges)\.\w+ import", text), f.name
+    # the check finds what it looks for
+    assert re.search(rf"(?<![\w.]){re.escape('MAGAISIL')}(?!\w)", "if isinstance(a, MAGAISIL):")
 
 
 # --- (c) damaged checkpoints ------------------------------------------------------------------------------
