@@ -1,9 +1,11 @@
 """What every algorithm shares: per-group IPPO actor-critics, GAE and clipped-PPO updates.
 
-An algorithm differs from another in three hooks only: which learning reward it writes into a batch
-(:meth:`Algorithm.relabel`), how it updates its reward model (:meth:`update_reward_model`) and what it
-does with finished episodes (:meth:`on_episodes`). The training loop calls them in that order, then
-:meth:`update_policy`.
+An algorithm differs from another in a few small hooks, which the training loop calls per batch in this
+order: :meth:`Algorithm.update_reward_model`, :meth:`relabel` (the learning reward written into the
+batch), :meth:`update_policy` (PPO here) and :meth:`on_episodes` (the batch's finished episodes);
+:meth:`warm_start` once before the first rollout. An algorithm that declares :attr:`uses_judge` also
+receives the trajectories its judge accepts (:meth:`accept`, from the offer desk, just before
+:meth:`on_episodes`), and :meth:`reference_episode` tells the plots what its demonstrations are now.
 
 Update counts follow the paper per *finished episode* (3 discriminator and 9 generator updates). With B
 parallel environments a batch holds ``E = frames / mean episode length`` episodes' worth of data, so a
