@@ -274,6 +274,18 @@ def validate_train(cfg: TrainConfig) -> None:
         raise ValueError(f"device must be 'cpu', 'cuda' or 'cuda:N', got {cfg.device!r}")
 
 
+def typed_train_config(saved: dict) -> Any:
+    """A saved (plain) training config merged back into its schemas, the algorithm's included: a resumed
+    job's config is then typed and validated exactly as a freshly composed one."""
+    from omegaconf import OmegaConf
+
+    name = saved["algo"]["name"]
+    check_choice("algo.name", name, list(ALGO_SCHEMAS))
+    typed = OmegaConf.structured(TrainConfig)
+    typed.algo = OmegaConf.structured(ALGO_SCHEMAS[name])
+    return OmegaConf.merge(typed, saved)
+
+
 def register_configs() -> None:
     cs = ConfigStore.instance()
     cs.store(name="demos_schema", node=DemosAppConfig)

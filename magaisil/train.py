@@ -11,9 +11,9 @@ import logging
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
-from magaisil.config import TrainConfig, register_configs
+from magaisil.config import register_configs, typed_train_config
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
 register_configs()
@@ -27,7 +27,7 @@ def resolve_resume(cfg: DictConfig) -> DictConfig:
     ``progress`` may change. Merged into the schema so it stays typed (``validate_train`` needs that)."""
     if not cfg.resume:
         return cfg
-    saved = OmegaConf.merge(TrainConfig, load_checkpoint(Path(cfg.resume) / CHECKPOINT_NAME)["config"])
+    saved = typed_train_config(load_checkpoint(Path(cfg.resume) / CHECKPOINT_NAME)["config"])
     saved.resume = cfg.resume
     saved.stop_after_batches = cfg.stop_after_batches
     saved.progress = cfg.progress

@@ -223,8 +223,8 @@ def test_ppo_metrics_are_the_minibatch_means_of_the_losses() -> None:
     assert len({round(v, 6) for v in seen["ppo/loss_critic_leader"]}) > 1  # a mean of distinct numbers
 
 
-def test_only_magaisil_takes_judged_trajectories() -> None:
-    assert sorted(n for n, cls in ALGORITHMS.items() if cls.uses_judge) == ["magaisil"]
+def test_only_the_pool_algorithms_take_judged_trajectories() -> None:
+    assert sorted(n for n, cls in ALGORITHMS.items() if cls.uses_judge) == ["filtered_bc", "magaisil"]
     algo, _ = make_algo("ippo")
     offer = make_offers(episode(0, 1.0, 1.0), algo.store, 0)[0]
     with pytest.raises(NotImplementedError, match="'ippo' takes no judged trajectories"):
@@ -470,3 +470,75 @@ def test_bc_update_count_matches_ppo_steps_per_episode() -> None:
     steps = count_steps(algo.bc_optimizer)
     algo.update_policy(None, 1.3)  # type: ignore[arg-type]
     assert steps[0] == round(9 * 1.3)
+
+
+# --- issue 9: the faithful method clones no behaviour; filtered BC uses neither PPO nor a discriminator
+def one_swap(algo: Algorithm) -> dict[str, float]:
+    """Accept enough leader trajectories that the pool swaps into the store, then let the batch end."""
+    metrics: dict[str, float] = {}
+    n = 0
+    while not algo.swaps:
+        offer = make_offers(episode(1000 + n, 400.0, 400.0, length=50), algo.store, 2 * n)[0]
+        metrics |= algo.accept(offer, 0)
+        n += 1
+    return metrics | algo.on_episodes([])
+
+
+@pytest.mark.parametrize("name", ["magail", "magaisil", "gasil"])
+def test_the_faithful_configuration_runs_no_behaviour_cloning(name: str) -> None:
+    algo, env = make_algo(name, 1, "algo.pool_capacity=100" if name == "magaisil" else "seed=0")
+    bc_steps = count_steps(algo.bc_optimizer)
+    assert algo.warm_start() == {}
+    batch = rollout(algo, env)
+    algo.update_reward_model(batch, 2.0)
+    algo.relabel(batch)
+    algo.update_policy(batch, 2.0)
+    if name == "magaisil":
+        one_swap(algo)
+    else:
+        algo.on_episodes([episode(5000, 400.0, 400.0)])
+    assert bc_steps[0] == 0
+
+
+def test_the_bc_assist_variant_does_clone_on_warm_start_and_swap() -> None:
+    algo, _ = make_algo(
+        "magaisil",
+        1,
+        "+variant=bc_assist",
+        "algo.pool_capacity=100",
+        "algo.bc_warmstart_steps=7",
+        "algo.bc_on_swap_steps=3",
+    )
+    bc_steps = count_steps(algo.bc_optimizer)
+    algo.warm_start()
+    assert bc_steps[0] == 7
+    one_swap(algo)
+    assert bc_steps[0] == 7 + 3
+
+
+def test_filtered_bc_never_calls_ppo_or_a_discriminator(monkeypatch: pytest.MonkeyPatch) -> None:
+    from torchrl.objectives import ClipPPOLoss
+
+    from magaisil.objectives import GAILDiscriminatorLoss
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("filtered BC must not call PPO or a discriminator")
+
+    monkeypatch.setattr(ClipPPOLoss, "forward", forbidden)
+    monkeypatch.setattr(GAILDiscriminatorLoss, "forward", forbidden)
+    monkeypatch.setattr(GAILDiscriminatorLoss, "reward", forbidden)
+    algo, env = make_algo("filtered_bc", 1, "algo.pool_capacity=100")
+    assert not algo.uses_ppo and not algo.ppo_losses and not hasattr(algo, "discriminators")
+    assert not hasattr(algo, "policy_optimizer")
+    bc_steps = count_steps(algo.bc_optimizer)
+    batch = rollout(algo, env)
+    assert algo.update_reward_model(batch, 2.0) == {}
+    algo.relabel(batch)
+    assert ("next", "leader", "reward") not in batch.keys(include_nested=True)  # no learning reward
+    metrics = algo.update_policy(batch, 2.0)
+    assert bc_steps[0] == 2 * algo.algo.updates_per_episode == 18
+    assert set(metrics) == {"bc/loss_leader", "bc/loss_follower"}
+    swap = one_swap(algo)
+    assert swap["pool/swaps"] == 1.0 and algo.store.mean_episode_return("leader") > 300
+    state = algo.state_dict()
+    assert "discriminators" not in state and state["policy_optimizer"] is None

@@ -44,13 +44,25 @@ TINY = [
     "progress=false",
     "task.goal=[40.0,0.0]",
     "trainer.beta=0.001",
-    "algo.pool_capacity=40",
-    "algo.discriminator.batch_size=64",
-    "algo.bc_batch_size=64",
-    "algo.bc_warmstart_steps=10",
-    "algo.bc_on_swap_steps=5",
     "plot_every=0",
 ]
+# Per algorithm, the small settings of the keys its schema has (a key it lacks would fail composition).
+_BC = ["algo.bc_batch_size=64", "algo.bc_warmstart_steps=10"]
+_GAIL = [*_BC, "algo.discriminator.batch_size=64", "algo.bc_on_swap_steps=5"]
+TINY_ALGO = {
+    "magaisil": [*_GAIL, "algo.pool_capacity=40"],
+    "magail": _GAIL,
+    "gasil": _GAIL,
+    "bc": _BC,
+    "filtered_bc": [*_BC, "algo.pool_capacity=40"],
+    "ippo": [],
+}
+
+
+def tiny(*overrides: str) -> list[str]:
+    """TINY plus the small algorithm settings of the algorithm ``overrides`` choose (default magaisil)."""
+    algo = next((o.split("=", 1)[1] for o in overrides if o.startswith("algo=")), "magaisil")
+    return [*TINY, *TINY_ALGO[algo]]
 EPISODE_METRICS = (
     "eval_return.leader_0",
     "eval_return.follower_0",
@@ -83,7 +95,7 @@ def make_cfg(root: Path, name: str, *overrides: str) -> DictConfig:
         return compose(
             "train",
             overrides=[
-                *TINY,
+                *tiny(*overrides),
                 f"episodes={BUDGET}",
                 f"run_dir={root / name}",
                 f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
