@@ -63,6 +63,8 @@ def tiny(*overrides: str) -> list[str]:
     """TINY plus the small algorithm settings of the algorithm ``overrides`` choose (default magaisil)."""
     algo = next((o.split("=", 1)[1] for o in overrides if o.startswith("algo=")), "magaisil")
     return [*TINY, *TINY_ALGO[algo]]
+
+
 EPISODE_METRICS = (
     "eval_return.leader_0",
     "eval_return.follower_0",
