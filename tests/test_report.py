@@ -43,7 +43,16 @@ from magaisil.report import (
     title,
 )
 from magaisil.report.figures import write_learning_curves
-from magaisil.report.labels import BC_ASSIST, FILTERED_BC, NOISE, SIL, SIL_OPT, SIL_SUB, curve_figures
+from magaisil.report.labels import (
+    BC_ASSIST,
+    FILTERED_BC,
+    NOISE,
+    SIL,
+    SIL_OPT,
+    SIL_SUB,
+    TITLES,
+    curve_figures,
+)
 from magaisil.train import CONF_DIR
 from magaisil.training.checkpoint import load_checkpoint
 
@@ -58,7 +67,6 @@ TINY = [
     "plot_every=0",
     "task.goal=[40.0,0.0]",
     "algo.discriminator.batch_size=64",
-    "algo.pool_capacity=40",
 ]
 PAIRS = ("magaisil_suboptimal", "magail_optimal")
 TASK_FIGURES = (
@@ -106,32 +114,40 @@ def report_md(sweep: Path) -> Path:
     return path
 
 
-def test_paper_preset_is_six_pairs_times_three_seeds(tmp_path: Path) -> None:
-    """The sweep Hydra would expand from the preset, each job composed: 18 jobs, the paper's 6 pairs."""
+def test_paper_preset_is_twelve_rows_times_three_seeds(tmp_path: Path) -> None:
+    """The sweep Hydra would expand from the preset, each job composed: 36 jobs, the rows of issue 9."""
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose("train", overrides=["+experiment=paper"], return_hydra_config=True)
         OmegaConf.save(cfg, tmp_path / "multirun.yaml")
         jobs = [compose("train", overrides=list(o)) for o in planned_overrides(tmp_path)]
         full = compose("train", overrides=["+experiment=paper_full"], return_hydra_config=True)
     assert cfg.hydra.launcher.n_jobs == 2 and cfg.hydra.sweep.dir == "outputs/sweeps/paper"
-    assert sorted((j.algo.name, j.demos.name, j.seed) for j in jobs) == sorted(
-        (a, d, s)
-        for a, d in [
-            ("magaisil", "suboptimal"),
-            ("magail", "suboptimal"),
-            ("magail", "optimal"),
-            ("gasil", "suboptimal"),
-            ("bc", "suboptimal"),
-            ("ippo", "suboptimal"),
-        ]
-        for s in (0, 1, 2)
-    )
-    assert {(j.episodes, j.torch_threads, j.task.name, j.mlflow.experiment) for j in jobs} == {
-        (800, 1, "task1", "paper-task1")
+    rows = {
+        "magaisil-suboptimal": ("magaisil", "suboptimal"),
+        "magail-suboptimal": ("magail", "suboptimal"),
+        "magail-optimal": ("magail", "optimal"),
+        "magaisil_bc_assist-suboptimal": ("magaisil", "suboptimal"),
+        "magaisil_bc_warmstart-suboptimal": ("magaisil", "suboptimal"),
+        "filtered_bc-suboptimal": ("filtered_bc", "suboptimal"),
+        "gasil-suboptimal": ("gasil", "suboptimal"),
+        "bc-suboptimal": ("bc", "suboptimal"),
+        "ippo-suboptimal": ("ippo", "suboptimal"),
+        "magaisil-suboptimal-eps0.1": ("magaisil", "suboptimal"),
+        "magaisil-suboptimal-eps0.25": ("magaisil", "suboptimal"),
+        "magaisil-suboptimal-stochastic": ("magaisil", "suboptimal"),
     }
-    assert {j.algo.reward for j in jobs if j.algo.name == "ippo"} == {"eval"}
+    assert sorted((j.label, j.algo.name, j.demos.name, j.seed) for j in jobs) == sorted(
+        (label, a, d, s) for label, (a, d) in rows.items() for s in (0, 1, 2)
+    )
+    assert set(rows) <= set(TITLES)  # every row of the experiment has a title in the report
+    assert {(j.episodes, j.torch_threads, j.task.name, j.mlflow.experiment) for j in jobs} == {
+        (1000, 1, "task1", "paper-task1")
+    }
+    faithful = [j for j in jobs if j.label in ("magaisil-suboptimal", "magail-optimal", "magail-suboptimal")]
+    assert {(j.algo.bc_warmstart_steps, j.algo.bc_on_swap_steps) for j in faithful} == {(0, 0)}
+    assert {j.trainer.epsilon for j in jobs if j.label == "magaisil-suboptimal-eps0.25"} == {0.25}
     assert (full.episodes, full.mlflow.experiment, full.hydra.sweep.dir) == (
-        1000,
+        1500,
         "paper-task1-full",
         "outputs/sweeps/paper_full",
     )

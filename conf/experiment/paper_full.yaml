@@ -3,14 +3,13 @@
 #   python -m magaisil.train +experiment=paper_full hydra.launcher.n_jobs=18   # one core per job
 #   python -m magaisil.train +experiment=paper_full hydra/launcher=slurm
 #   python -m magaisil.report outputs/sweeps/paper_full
-# 1000 episodes a job (conf/train.yaml's default budget): the paper reports no total, but its MAGAISIL reaches
-# the optimal demos' level after about 400 episodes and "stabilised afterwards"; 1000 shows 600 episodes of
-# that plateau. On the 2-core machine this takes ~40 min more than paper.yaml, which is sized for it.
+# 1500 episodes a job: issue 9's window for MAGAISIL from sub-optimal demos (paper.yaml runs 1000, sized for
+# the 2-core machine); the longer budget shows whether every row stays where it settled.
 defaults:
   - paper
   - _self_
 
-episodes: 1000
+episodes: 1500
 mlflow:
   experiment: paper-task1-full
 
