@@ -18,10 +18,16 @@ venv: $(VENV)/.installed
 
 # Main job: MAGAISIL from sub-optimal demonstrations on Task I with the simulated trainer, then a greedy
 # evaluation on Tasks I-III. MLflow store: outputs/mlflow.db (open with the `mlflow ui` line printed).
+# A second `make train` refuses, in one line, to reuse outputs/runs/main, which holds the first run:
+#   make train TRAIN_ARGS=resume=outputs/runs/main    continues it (after a crash)
+#   make train TRAIN_ARGS=overwrite=true              replaces it
+# The evaluations belong to the run just trained (or resumed), so they replace their own earlier ones.
+TRAIN_ARGS ?=
 train: venv
 	$(PY) -m magaisil.train task=task1 algo=magaisil demos=suboptimal trainer=simulated seed=0 \
-		run_dir=outputs/runs/main
-	for t in task1 task2 task3; do $(PY) -m magaisil.evaluate checkpoint=outputs/runs/main task=$$t; done
+		run_dir=outputs/runs/main $(TRAIN_ARGS)
+	for t in task1 task2 task3; do \
+		$(PY) -m magaisil.evaluate checkpoint=outputs/runs/main task=$$t overwrite=true || exit 1; done
 	@echo "MLflow: $(VENV)/bin/mlflow ui --backend-store-uri sqlite:///outputs/mlflow.db  (then http://127.0.0.1:5000)"
 
 # The review page's end-to-end tests drive Debian's chromium through chromium-driver. Best effort: when
@@ -41,8 +47,10 @@ test: venv browser-deps
 	$(VENV)/bin/ruff format --check .
 	$(PY) -m pytest -q
 
+# Re-records the six shipped datasets: refused while they exist, unless `make demos OVERWRITE=true`.
+OVERWRITE ?= false
 demos: venv
-	$(PY) -m magaisil.demos --multirun task=task1,task2,task3 expert=optimal,suboptimal
+	$(PY) -m magaisil.demos --multirun task=task1,task2,task3 expert=optimal,suboptimal overwrite=$(OVERWRITE)
 
 benchmark: venv
 	$(PY) benchmarks/env_throughput.py

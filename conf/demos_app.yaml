@@ -12,6 +12,7 @@ seed: 0
 device: cpu
 out: null             # default: datasets/<task>_<expert>.pt in the repository
 plots: 3              # episodes drawn into outputs/demos/.../ (0: none)
+overwrite: false      # true: replace an existing store (the shipped datasets/ included); default: refuse
 
 hydra:
   run:

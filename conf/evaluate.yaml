@@ -10,6 +10,7 @@ episodes: 3         # episodes run in parallel (identical when greedy and withou
 greedy: true        # most likely action instead of sampling
 reference: auto     # auto: this task's sub-optimal demonstrations if present; optimal | suboptimal | none | a path
 out_dir: null       # default: <run dir>/eval/<task>
+overwrite: false    # true: replace an evaluation already in out_dir (default: refuse)
 device: cpu
 seed: 0
 

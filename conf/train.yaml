@@ -17,6 +17,8 @@ torch_threads: 1      # the networks are tiny: a second thread only adds content
 checkpoint_every: 10  # collector batches between checkpoints (also at the end)
 plot_every: 100       # finished episodes between trajectory plots saved as artifacts
 resume: null          # a run directory to continue (same MLflow run)
+overwrite: false      # true: replace the run already in run_dir (default: refuse, naming what is there)
+verbose: false        # true: torchrl's and MLflow's INFO lines on the console too
 # A row of a comparison (the report groups runs by it); experiment rows (conf/combo/) set their own.
 label: ${algo.name}-${demos.name}
 run_dir: outputs/runs/${task.name}/${label}/seed${seed}
@@ -31,6 +33,9 @@ mlflow:
   run_name: null      # default: <label>-seed<seed>
 
 hydra:
+  callbacks:            # refuse a run_dir or sweep dir that holds earlier work before Hydra writes into it
+    refuse_existing:
+      _target_: magaisil.rundir.RefuseExistingRuns
   run:
     dir: ${run_dir}
   sweep:

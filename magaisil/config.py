@@ -35,6 +35,7 @@ class DemosAppConfig:
     device: str = MISSING
     out: str | None = None
     plots: int = MISSING
+    overwrite: bool = False  # replace an existing demonstration store
 
 
 @dataclass
@@ -118,6 +119,8 @@ class TrainConfig:
     run_dir: str = MISSING
     progress: bool = MISSING
     stop_after_batches: int | None = None
+    overwrite: bool = False  # replace a run already in run_dir (default: refuse)
+    verbose: bool = False  # third-party INFO logs (torchrl, MLflow) on the console
 
 
 @dataclass
@@ -131,6 +134,7 @@ class EvaluateConfig:
     out_dir: str | None = None
     device: str = MISSING
     seed: int = MISSING
+    overwrite: bool = False  # replace an existing evaluation in out_dir
 
 
 REWARDS = ("discriminator", "eval", "none")

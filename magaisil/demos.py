@@ -2,18 +2,20 @@
 
 Writes the demonstration store (``datasets/<task>_<expert>.pt``), a few reference episodes with
 positions for plots (``..._episodes.npz``) and PNG plots under ``outputs/demos/``. All six shipped
-datasets: ``python -m magaisil.demos --multirun task=task1,task2,task3 expert=optimal,suboptimal``.
+datasets: ``python -m magaisil.demos --multirun task=task1,task2,task3 expert=optimal,suboptimal
+overwrite=true`` (an existing store is only replaced with ``overwrite=true``). A task file of your own:
+``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml``.
 """
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs
 from magaisil.data.demos import DemoStore, demo_paths
 from magaisil.data.episode import save_episodes
@@ -22,9 +24,9 @@ from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS
 from magaisil.envs.experts import ExpertConfig
 from magaisil.envs.geometry import task_from_dict
 from magaisil.plotting import plot_episode_panel, plot_trajectories, save_figure
+from magaisil.rundir import refuse_existing_output
 
 register_configs()
-logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown the progress bar
 
 
 def record(cfg: DictConfig) -> dict[str, float]:
@@ -33,6 +35,8 @@ def record(cfg: DictConfig) -> dict[str, float]:
         OmegaConf.merge(OmegaConf.structured(ExpertConfig), cfg.expert)
     )
     env_overrides = OmegaConf.to_container(cfg.env, resolve=True)
+    store_path, episodes_path = demo_paths(task.name, expert.name, cfg.out)
+    refuse_existing_output(store_path, "out", cfg.overwrite)  # before minutes of recording
     episodes, success_rate = record_episodes(
         task,
         expert,
@@ -50,7 +54,6 @@ def record(cfg: DictConfig) -> dict[str, float]:
         obs_dims={"leader": LEADER_OBS, "follower": FOLLOWER_OBS},
     )
     store.metadata["expert_success_rate"] = success_rate
-    store_path, episodes_path = demo_paths(task.name, expert.name, cfg.out)
     store.save(store_path)
     save_episodes(episodes_path, episodes[: max(1, cfg.plots)])
     out_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
@@ -75,9 +78,11 @@ def record(cfg: DictConfig) -> dict[str, float]:
 @hydra.main(
     config_path=str(Path(__file__).resolve().parents[1] / "conf"), config_name="demos_app", version_base="1.3"
 )
+@job
 def main(cfg: DictConfig) -> None:
+    quiet_libraries()
     record(cfg)
 
 
 if __name__ == "__main__":
-    main()
+    run_app(main, "magaisil.demos")

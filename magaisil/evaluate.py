@@ -2,13 +2,14 @@
 
 Runs the policy (greedy by default) on any task, and writes the paper's plots (trajectories, distance
 to the wall per AUV, leader-follower distance, follower heading deviation), against a demonstration
-when one is given, plus ``metrics.json``. :func:`evaluate_checkpoint` is what reports reuse.
+when one is given, plus ``metrics.json``. :func:`evaluate_checkpoint` is what reports reuse. An existing
+evaluation in ``out_dir`` is only replaced with ``overwrite=true``; a task file of your own:
+``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml``.
 """
 
 from __future__ import annotations
 
 import json
-import logging
 from pathlib import Path
 from typing import Any
 
@@ -19,6 +20,7 @@ from omegaconf import DictConfig, OmegaConf
 from torch import nn
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
+from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs
 from magaisil.data.demos import demo_paths
 from magaisil.data.episode import Episode, load_episodes
@@ -27,10 +29,10 @@ from magaisil.envs.config import env_config
 from magaisil.envs.geometry import Task, task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.models import ObservationNormalizer, make_actor, make_policy
+from magaisil.rundir import refuse_existing_output
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
 register_configs()
-logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown the progress bar
 
 
 def load_policy(state: dict[str, Any], env: FormationEnv, device: torch.device | str = "cpu") -> nn.Module:
@@ -159,6 +161,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     ckpt = Path(cfg.checkpoint)
     run_dir = ckpt if ckpt.is_dir() else ckpt.parent
     out_dir = Path(cfg.out_dir) if cfg.out_dir else run_dir / "eval" / task.name
+    refuse_existing_output(out_dir / "metrics.json", "out_dir", cfg.overwrite)
     overrides = OmegaConf.to_container(cfg.env, resolve=True) if cfg.env is not None else None
     episodes = evaluate_checkpoint(
         ckpt if ckpt.suffix else ckpt / CHECKPOINT_NAME,
@@ -186,9 +189,11 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 @hydra.main(
     config_path=str(Path(__file__).resolve().parents[1] / "conf"), config_name="evaluate", version_base="1.3"
 )
+@job
 def main(cfg: DictConfig) -> None:
+    quiet_libraries()
     evaluate(cfg)
 
 
 if __name__ == "__main__":
-    main()
+    run_app(main, "magaisil.evaluate")

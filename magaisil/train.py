@@ -2,7 +2,9 @@
 
 Sweeps: ``python -m magaisil.train --multirun algo=magaisil,magail demos=optimal,suboptimal seed=0,1,2``
 (add ``hydra/launcher=joblib`` to run jobs in parallel, ``hydra/launcher=slurm`` for a cluster).
-``resume=<run dir>`` continues a crashed job from its last checkpoint, in the same MLflow run.
+``resume=<run dir>`` continues a crashed job from its last checkpoint, in the same MLflow run. A run dir
+that already holds a run is never reused by accident: the new run refuses (``overwrite=true`` replaces it).
+A task file of your own: ``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml`` (same in every app).
 """
 
 from __future__ import annotations
@@ -13,11 +15,12 @@ from pathlib import Path
 import hydra
 from omegaconf import DictConfig, OmegaConf
 
+from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import TrainConfig, register_configs
+from magaisil.rundir import claim_run_dir, release_claim
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
 register_configs()
-logging.getLogger("torchrl").setLevel(logging.WARNING)  # its INFO lines drown the progress bar
 log = logging.getLogger(__name__)
 CONF_DIR = str(Path(__file__).resolve().parents[1] / "conf")
 
@@ -35,9 +38,19 @@ def resolve_resume(cfg: DictConfig) -> DictConfig:
 
 
 def train(cfg: DictConfig) -> dict:
+    quiet_libraries(cfg.verbose, ("torchrl", "mlflow"))  # their INFO lines would break into the bar
     from magaisil.training.loop import Trainer
 
-    result = Trainer(resolve_resume(cfg)).run()
+    claim = None
+    if not cfg.resume:  # before the Trainer creates its MLflow run: refuse, or claim the directory
+        claim = claim_run_dir(cfg.run_dir, OmegaConf.to_yaml(cfg, resolve=True), cfg.overwrite)
+    try:
+        trainer = Trainer(resolve_resume(cfg))
+    except BaseException:
+        if claim is not None:
+            release_claim(claim)
+        raise
+    result = trainer.run()
     r = result["last50"]
     agents = [k.split("/")[1] for k in r if k.startswith("eval_return/")]
     log.info(
@@ -55,10 +68,11 @@ def train(cfg: DictConfig) -> dict:
 
 
 @hydra.main(config_path=CONF_DIR, config_name="train", version_base="1.3")
+@job
 def main(cfg: DictConfig) -> float:
     result = train(cfg)
     return float(sum(v for k, v in result["last50"].items() if k.startswith("eval_return/")))
 
 
 if __name__ == "__main__":
-    main()
+    run_app(main, "magaisil.train")

@@ -164,7 +164,7 @@ def test_magaisil_run_writes_artifacts_and_one_complete_mlflow_run(tmp_path: Pat
     assert all(v % 9 == 0 and v >= 9 for _, v in ppo)  # 9 PPO epochs of whole episodes' worth
     artifacts = {a.path for a in c.list_artifacts(r.info.run_id)}
     assert {"config.yaml", "plots", "checkpoint"} <= artifacts
-    assert (root / "outputs" / "mlartifacts").is_dir()  # the artifacts stayed in the test's directory
+    assert (root / "mlartifacts").is_dir()  # the artifacts went next to the store (root/mlflow.db)
 
 
 # --- (b) resume -------------------------------------------------------------------------------------------

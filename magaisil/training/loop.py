@@ -136,7 +136,6 @@ class Trainer:
             experiment,
             run_name,
             run_id=state["mlflow_run_id"] if state else None,
-            artifact_root=Path("outputs") / "mlartifacts",
         )
         if state:
             self._load(state)

@@ -2,7 +2,8 @@
 
 Parallel jobs of a sweep share one local sqlite store, whose writers would race on schema creation and
 lock each other; every write here takes an exclusive file lock beside the database and retries on a
-transient "database is locked", so a sweep neither loses nor corrupts a run.
+transient "database is locked", so a sweep neither loses nor corrupts a run. Artifacts go next to the store
+(``sqlite:///X/mlflow.db`` -> ``X/mlartifacts``), wherever the job was started from.
 """
 
 from __future__ import annotations
@@ -20,6 +21,12 @@ from mlflow.tracking import MlflowClient
 
 def _sqlite_path(uri: str) -> Path | None:
     return Path(uri.removeprefix("sqlite:///")) if uri.startswith("sqlite:///") else None
+
+
+def artifact_root_of(tracking_uri: str) -> Path | None:
+    """``X/mlartifacts`` for a sqlite store at ``X/mlflow.db``; None (the server's default) otherwise."""
+    db = _sqlite_path(tracking_uri)
+    return db.resolve().parent / "mlartifacts" if db is not None else None
 
 
 def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
@@ -43,8 +50,10 @@ class Tracker:
         experiment: str,
         run_name: str,
         run_id: str | None = None,
-        artifact_root: str | Path = "outputs/mlartifacts",
+        artifact_root: str | Path | None = None,
     ) -> None:
+        """``artifact_root`` (default: next to a sqlite store) holds a new experiment's artifacts."""
+        artifact_root = artifact_root if artifact_root is not None else artifact_root_of(tracking_uri)
         db = _sqlite_path(tracking_uri)
         if db is not None:
             db = db.resolve()
@@ -58,8 +67,8 @@ class Tracker:
             self.client = MlflowClient(tracking_uri=tracking_uri)
             exp = self.client.get_experiment_by_name(experiment)
             if exp is None:
-                location = Path(artifact_root).resolve() / experiment
-                exp_id = self.client.create_experiment(experiment, artifact_location=location.as_uri())
+                location = (Path(artifact_root).resolve() / experiment).as_uri() if artifact_root else None
+                exp_id = self.client.create_experiment(experiment, artifact_location=location)
             else:
                 exp_id = exp.experiment_id
             if run_id is None:

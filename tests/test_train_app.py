@@ -1,0 +1,256 @@
+"""The train command as a user runs it: run dirs never reused by accident, a quiet console, one-line config
+errors, a user's own task file through demos, train and evaluate."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hydra import compose, initialize_config_dir
+from mlflow.tracking import MlflowClient
+
+from magaisil.rundir import OutputExistsError
+from magaisil.train import CONF_DIR, train
+
+REPO = Path(CONF_DIR).parent
+TINY = [
+    "num_envs=4",
+    "rollout_steps=16",
+    "episodes=8",
+    "checkpoint_every=1",
+    "torch_threads=1",
+    "plot_every=4",
+    "algo.discriminator.batch_size=64",
+    "algo.bc_warmstart_steps=0",
+    "algo.bc_on_swap_steps=0",
+]
+STRAIGHT = """\
+name: straight
+width: 30.0
+centerline: [[-60.0, 0.0], [120.0, 0.0]]
+goal: [60.0, 0.0]
+leader_start: {position: [18.0, 0.0], heading_deg: 0.0}
+follower_start: {position: [1.0, 0.0], heading_deg: 0.0}
+obstacles: []
+"""
+# What the quiet console must not show (torchrl's storage lines, MLflow's and alembic's store set-up).
+CHATTER = (
+    "[torchrl][INFO]",
+    "Initialized LazyTensorStorage",
+    "INFO mlflow",
+    "Creating initial MLflow",
+    "alembic",
+)
+
+
+def cli(app: str, *args: str, cwd: Path, full_error: bool = False) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    env.pop("HYDRA_FULL_ERROR", None)
+    if full_error:
+        env["HYDRA_FULL_ERROR"] = "1"
+    return subprocess.run(
+        [sys.executable, "-m", f"magaisil.{app}", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def n_runs(db: Path, experiment: str = "task1") -> int:
+    c = MlflowClient(f"sqlite:///{db}")
+    exp = c.get_experiment_by_name(experiment)
+    return 0 if exp is None else len(c.search_runs([exp.experiment_id]))
+
+
+@pytest.fixture(scope="module")
+def first(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess]:
+    """One CLI run into a fresh store (so MLflow creates its tables), in its own working directory."""
+    root = tmp_path_factory.mktemp("app")
+    proc = cli(
+        "train",
+        *TINY,
+        "task.goal=[40.0,0.0]",
+        f"run_dir={root / 'run'}",
+        f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
+        cwd=root,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return root, proc
+
+
+def test_console_holds_no_third_party_info_lines(first) -> None:
+    root, proc = first
+    out = proc.stdout + proc.stderr
+    assert not [line for line in out.splitlines() if any(c in line for c in CHATTER)]
+    assert "FINISHED after 8 episodes" in out  # the run's own finish line stays
+    assert (root / "mlartifacts").is_dir()  # artifacts went next to the store
+
+
+def test_second_run_into_the_same_run_dir_refuses_and_keeps_the_first(first) -> None:
+    root, _ = first
+    run = root / "run"
+    before = {p: digest(p) for p in run.rglob("*") if p.is_file()}
+    proc = cli(
+        "train",
+        *TINY,
+        "task.goal=[40.0,0.0]",
+        "algo.ppo.lr=0.0003",  # one override changed: the same default run dir
+        f"run_dir={run}",
+        f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
+        cwd=root,
+    )
+    assert proc.returncode == 1
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert f"run_dir={run} already holds a run (checkpoint.pt, config.yaml)" in lines[0]
+    assert f"resume={run}" in lines[0] and "overwrite=true" in lines[0]
+    assert {p: digest(p) for p in run.rglob("*") if p.is_file()} == before  # .hydra/ and the log too
+    assert n_runs(root / "mlflow.db") == 1  # refused before any MLflow run was created
+
+
+def compose_train(root: Path, *overrides: str):
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        return compose(
+            "train",
+            overrides=[
+                *TINY,
+                "progress=false",
+                "task.goal=[40.0,0.0]",
+                f"run_dir={root / 'run'}",
+                f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
+                *overrides,
+            ],
+        )
+
+
+def test_api_refuses_overwrite_replaces_resume_continues(first, tmp_path: Path) -> None:
+    src, _ = first
+    shutil.copytree(src / "run", tmp_path / "run")
+    shutil.copy(src / "mlflow.db", tmp_path / "mlflow.db")
+    ckpt = tmp_path / "run" / "checkpoint.pt"
+    old = digest(ckpt)
+    with pytest.raises(OutputExistsError, match=r"already holds a run .*overwrite=true"):
+        train(compose_train(tmp_path, "seed=1"))
+    assert digest(ckpt) == old and n_runs(tmp_path / "mlflow.db") == 1
+
+    (tmp_path / "run" / "eval" / "task1").mkdir(parents=True)  # an evaluation of the old run
+    (tmp_path / "run" / "plots" / "old.png").write_bytes(b"old")
+    old_decisions = (tmp_path / "run" / "decisions.jsonl").read_text().splitlines()
+    result = train(compose_train(tmp_path, "seed=1", "overwrite=true", "stop_after_batches=1"))
+    assert result["status"] == "KILLED" and result["episodes"] < 8
+    assert digest(ckpt) != old and n_runs(tmp_path / "mlflow.db") == 2
+    assert not (tmp_path / "run" / "eval").exists()  # the old run's files went with it
+    assert not (tmp_path / "run" / "plots" / "old.png").exists()
+    decisions = (tmp_path / "run" / "decisions.jsonl").read_text().splitlines()
+    assert max(json.loads(d)["episode"] for d in old_decisions) >= 7
+    assert decisions and all(json.loads(d)["episode"] < result["episodes"] for d in decisions)
+
+    resumed = train(compose_train(tmp_path, f"resume={tmp_path / 'run'}"))
+    assert resumed["status"] == "FINISHED" and resumed["episodes"] >= 8
+    assert resumed["mlflow_run_id"] == result["mlflow_run_id"] and n_runs(tmp_path / "mlflow.db") == 2
+
+
+@pytest.mark.parametrize("verbose", [False, True])
+def test_training_logger_levels(tmp_path: Path, empty_db: Path, verbose: bool) -> None:
+    shutil.copy(empty_db, tmp_path / "mlflow.db")
+    cfg = compose_train(tmp_path, "episodes=4", f"verbose={str(verbose).lower()}", "plot_every=0")
+    assert train(cfg)["status"] == "FINISHED"
+    level = logging.INFO if verbose else logging.WARNING
+    for name in ("torchrl", "mlflow", "alembic"):
+        assert logging.getLogger(name).level == level, name
+
+
+def test_config_error_is_one_line_naming_the_field(tmp_path: Path) -> None:
+    args = (
+        "algo.ppo.gamma=2",
+        f"run_dir={tmp_path / 'run'}",
+        f"mlflow.tracking_uri=sqlite:///{tmp_path}/m.db",
+    )
+    proc = cli("train", *args, cwd=tmp_path)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        "magaisil.train: error: algo.ppo.gamma must be in (0, 1] and algo.ppo.lmbda in [0, 1], got 2.0, 1.0"
+        "  (HYDRA_FULL_ERROR=1 for the full traceback)"
+    ]
+    assert not (tmp_path / "run" / "config.yaml").exists() and not (tmp_path / "m.db").exists()
+    full = cli("train", *args, cwd=tmp_path, full_error=True)
+    assert full.returncode == 1 and "Traceback (most recent call last)" in full.stderr
+    assert "ValueError: algo.ppo.gamma must be in (0, 1]" in full.stderr
+
+
+def test_hydra_errors_are_one_line_too(tmp_path: Path) -> None:
+    proc = cli("train", "algo.ppo.nosuch=1", cwd=tmp_path)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        "magaisil.train: error: Could not override 'algo.ppo.nosuch'. To append to your config use "
+        "+algo.ppo.nosuch=1: Key 'nosuch' not in 'PPOConfig'  (HYDRA_FULL_ERROR=1 for the full traceback)"
+    ]
+    path = cli("evaluate", "checkpoint=x", f"task={tmp_path}/my_task.yaml", cwd=tmp_path)
+    assert path.returncode == 1
+    assert path.stderr.strip().splitlines() == [
+        f"magaisil.evaluate: error: task={tmp_path}/my_task.yaml: a task file is given as --config-dir DIR "
+        f"task=NAME, for DIR/task/NAME.yaml (here: put it in {tmp_path}/task/ and pass --config-dir "
+        f"{tmp_path} task=my_task)"
+    ]
+
+
+def test_second_sweep_into_the_same_sweep_dir_refuses(tmp_path: Path) -> None:
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    (sweep / "multirun.yaml").write_text("earlier: sweep\n")
+    proc = cli("train", "--multirun", "seed=0,1", f"hydra.sweep.dir={sweep}", cwd=tmp_path)
+    assert proc.returncode == 1
+    assert (
+        proc.stderr.strip()
+        .splitlines()[-1]
+        .startswith(f"magaisil.train: error: hydra.sweep.dir={sweep} already holds a sweep (multirun.yaml)")
+    )
+    assert [p.name for p in sweep.iterdir()] == ["multirun.yaml"]
+    assert (sweep / "multirun.yaml").read_text() == "earlier: sweep\n"
+
+
+def test_a_users_task_file_through_demos_train_and_evaluate(tmp_path: Path, empty_db: Path) -> None:
+    """``--config-dir DIR task=NAME`` in every app, on a task file this test writes."""
+    (tmp_path / "mine" / "task").mkdir(parents=True)
+    (tmp_path / "mine" / "task" / "straight.yaml").write_text(STRAIGHT)
+    shutil.copy(empty_db, tmp_path / "mlflow.db")
+    user = ("--config-dir", str(tmp_path / "mine"), "task=straight")
+    store = tmp_path / "straight_demos.pt"
+    demos = cli("demos", *user, "episodes=4", "num_envs=4", "plots=0", f"out={store}", cwd=tmp_path)
+    assert demos.returncode == 0, demos.stderr[-3000:]
+    assert "straight suboptimal: 4 completed episodes" in demos.stdout and store.is_file()
+    train_ = cli(
+        "train",
+        *user,
+        *TINY,
+        f"demos.path={store}",
+        "env.max_steps=32",  # episodes end within two batches whatever the untrained policy does
+        f"run_dir={tmp_path / 'run'}",
+        f"mlflow.tracking_uri=sqlite:///{tmp_path}/mlflow.db",
+        cwd=tmp_path,
+    )
+    assert train_.returncode == 0, train_.stderr[-3000:]
+    c = MlflowClient(f"sqlite:///{tmp_path}/mlflow.db")
+    (run,) = c.search_runs([c.get_experiment_by_name("straight").experiment_id])
+    assert run.data.params["task.goal"] == "[60.0, 0.0]" and run.info.status == "FINISHED"
+    out = tmp_path / "eval"
+    ev = cli(
+        "evaluate", *user, f"checkpoint={tmp_path / 'run'}", f"out_dir={out}", "episodes=2", cwd=tmp_path
+    )
+    assert ev.returncode == 0, ev.stderr[-3000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert ev.stdout.startswith(f"straight: success {metrics['success_rate']:.0%}")
+    assert metrics["mean_length"] <= 600
