@@ -52,12 +52,7 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory, empty_db: Path) -> Path:
     ]
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose("train", overrides=overrides)
-    old = Path.cwd()
-    os.chdir(root)  # MLflow's artifact root is relative to the working directory
-    try:
-        assert train(cfg)["status"] == "FINISHED"
-    finally:
-        os.chdir(old)
+    assert train(cfg)["status"] == "FINISHED"  # MLflow's artifacts go next to its store, in root
     return root / "run"
 
 
@@ -83,7 +78,7 @@ def check_outputs(out: Path, episodes: int) -> dict:
         np.mean([ep["eval_return"]["leader_0"] for ep in saved["episodes"]])
     )
     assert saved["mean_length"] == pytest.approx(np.mean([ep["length"] for ep in saved["episodes"]]))
-    assert 0.0 <= saved["success_rate"] <= 1.0
+    assert saved["success_rate"] == pytest.approx(np.mean([ep["success"] for ep in saved["episodes"]]))
     for name in PLOTS:
         path = out / name
         assert path.is_file(), name
@@ -119,8 +114,46 @@ def test_evaluate_cli_on_task2(run_dir: Path, tmp_path: Path) -> None:
         env={**os.environ, "PYTHONPATH": str(REPO)},
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    assert "task2: success" in proc.stdout
-    check_outputs(out, 2)
+    saved = check_outputs(out, 2)
+    assert proc.stdout.splitlines() == summary_lines("task2", saved, out)
+    # greedy and without disturbances, both episodes are the same one
+    assert saved["episodes"][0] == {**saved["episodes"][1], "episode": 0}
+    assert saved["success_rate"] == float(saved["episodes"][0]["end_reason"] == "success")
+
+
+def summary_lines(task: str, m: dict, out: Path) -> list[str]:
+    """The two lines evaluate prints, rebuilt from metrics.json."""
+    returns = ", ".join(f"{a} {r:.1f}" for a, r in m["mean_eval_return"].items())
+    ends = [e["end_reason"] for e in m["episodes"]]
+    return [
+        f"{task}: success {m['success_rate']:.0%}, mean eval return {returns}, "
+        f"mean length {m['mean_length']:.0f}; ends: {ends}",
+        f"  metrics and {len(PLOTS)} plots in {out}",
+    ]
+
+
+def test_a_goal_two_steps_ahead_is_reached_by_any_policy(run_dir: Path, tmp_path: Path) -> None:
+    """A scripted outcome: the leader starts at x=18 at 1.5 m/s, so a goal at x=20.5 is crossed at the
+    second step whatever the rudder does (a turn costs < 0.1 m of arc in two steps)."""
+    out = tmp_path / "near"
+    metrics = evaluate(evaluate_cfg(run_dir, "task1", out, "task.goal=[20.5,0.0]", "reference=none"))
+    assert metrics["success_rate"] == 1.0 and metrics["mean_length"] == 2.0
+    assert [e["end_reason"] for e in metrics["episodes"]] == ["success"] * 3
+    check_outputs(out, 3)
+
+
+def test_an_existing_evaluation_is_only_replaced_with_overwrite(run_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "again"
+    first = evaluate(evaluate_cfg(run_dir, "task1", out, "task.goal=[20.5,0.0]", "episodes=1"))
+    before = (out / "metrics.json").read_bytes()
+    with pytest.raises(FileExistsError, match=r"metrics.json already exists: overwrite=true replaces it"):
+        evaluate(evaluate_cfg(run_dir, "task1", out, "episodes=2"))
+    assert (out / "metrics.json").read_bytes() == before
+    second = evaluate(
+        evaluate_cfg(run_dir, "task1", out, "task.goal=[20.5,0.0]", "episodes=2", "overwrite=true")
+    )
+    assert len(first["episodes"]) == 1 and len(second["episodes"]) == 2
+    assert json.loads((out / "metrics.json").read_text()) == json.loads(json.dumps(second))
 
 
 def test_greedy_evaluation_is_deterministic(run_dir: Path) -> None:

@@ -1,7 +1,7 @@
 """Sweeps through the real CLI: parallel jobs share one sqlite MLflow store and each logs one complete run.
 
-Jobs run with the working directory in a temporary folder, so their default run directories and MLflow
-artifacts (both relative paths) stay out of the repository.
+Jobs run with the working directory in a temporary folder, so their default run directories (relative
+paths) stay out of the repository; MLflow's artifacts go next to the store, in the same folder.
 """
 
 from __future__ import annotations
@@ -86,6 +86,7 @@ def check_two_complete_runs(tmp: Path) -> None:
         job = tmp / "sweep" / "task1" / "magaisil-suboptimal" / f"seed{seed}"
         assert (job / ".hydra" / "config.yaml").is_file()
     assert (tmp / "sweep" / "multirun.yaml").is_file()
+    assert len(list((tmp / "mlartifacts" / "task1").glob("*/artifacts/checkpoint/checkpoint.pt"))) == 2
 
 
 def test_joblib_sweep_runs_two_jobs_in_parallel(tmp_path: Path, empty_db: Path) -> None:

@@ -24,9 +24,8 @@ TINY = [
     "num_envs=4",
     "rollout_steps=16",
     "episodes=8",
-    "checkpoint_every=1",
     "torch_threads=1",
-    "plot_every=4",
+    "plot_every=0",  # matplotlib is the slow part of a tiny run
     "algo.discriminator.batch_size=64",
     "algo.bc_warmstart_steps=0",
     "algo.bc_on_swap_steps=0",
@@ -128,6 +127,7 @@ def compose_train(root: Path, *overrides: str):
             overrides=[
                 *TINY,
                 "progress=false",
+                "checkpoint_every=1",  # stop_after_batches=1 leaves a checkpoint to resume from
                 "task.goal=[40.0,0.0]",
                 f"run_dir={root / 'run'}",
                 f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
@@ -147,6 +147,7 @@ def test_api_refuses_overwrite_replaces_resume_continues(first, tmp_path: Path) 
     assert digest(ckpt) == old and n_runs(tmp_path / "mlflow.db") == 1
 
     (tmp_path / "run" / "eval" / "task1").mkdir(parents=True)  # an evaluation of the old run
+    (tmp_path / "run" / "plots").mkdir(exist_ok=True)
     (tmp_path / "run" / "plots" / "old.png").write_bytes(b"old")
     old_decisions = (tmp_path / "run" / "decisions.jsonl").read_text().splitlines()
     result = train(compose_train(tmp_path, "seed=1", "overwrite=true", "stop_after_batches=1"))
@@ -166,7 +167,7 @@ def test_api_refuses_overwrite_replaces_resume_continues(first, tmp_path: Path) 
 @pytest.mark.parametrize("verbose", [False, True])
 def test_training_logger_levels(tmp_path: Path, empty_db: Path, verbose: bool) -> None:
     shutil.copy(empty_db, tmp_path / "mlflow.db")
-    cfg = compose_train(tmp_path, "episodes=4", f"verbose={str(verbose).lower()}", "plot_every=0")
+    cfg = compose_train(tmp_path, "episodes=4", f"verbose={str(verbose).lower()}")
     assert train(cfg)["status"] == "FINISHED"
     level = logging.INFO if verbose else logging.WARNING
     for name in ("torchrl", "mlflow", "alembic"):

@@ -1,0 +1,79 @@
+"""The demos command: an existing store (a shipped dataset included) is only replaced with overwrite=true;
+a user's task file is read through --config-dir and a bad one fails in one line naming the field."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from magaisil.data.demos import DemoStore, demo_paths
+from magaisil.train import CONF_DIR
+
+REPO = Path(CONF_DIR).parent
+SMALL = ("episodes=2", "num_envs=2", "plots=0")
+TASK = """\
+name: straight
+width: {width}
+centerline: [[-60.0, 0.0], [120.0, 0.0]]
+goal: [60.0, 0.0]
+leader_start: {{position: [18.0, 0.0], heading_deg: 0.0}}
+follower_start: {{position: [1.0, 0.0], heading_deg: 0.0}}
+obstacles: []
+"""
+
+
+def demos(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    env.pop("HYDRA_FULL_ERROR", None)
+    return subprocess.run(
+        [sys.executable, "-m", "magaisil.demos", *args, f"hydra.run.dir={cwd / 'plots'}"],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def user_task(tmp_path: Path, width: float) -> tuple[str, str, str]:
+    (tmp_path / "mine" / "task").mkdir(parents=True, exist_ok=True)
+    (tmp_path / "mine" / "task" / "straight.yaml").write_text(TASK.format(width=width))
+    return "--config-dir", str(tmp_path / "mine"), "task=straight"
+
+
+def test_a_shipped_dataset_is_not_replaced_without_overwrite(tmp_path: Path) -> None:
+    shipped = demo_paths("task1", "suboptimal")[0]
+    before = hashlib.sha256(shipped.read_bytes()).hexdigest()
+    proc = demos("task=task1", "expert=suboptimal", *SMALL, cwd=tmp_path)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        f"magaisil.demos: error: {shipped} already exists: overwrite=true replaces it, or another out=... "
+        "keeps it  (HYDRA_FULL_ERROR=1 for the full traceback)"
+    ]
+    assert hashlib.sha256(shipped.read_bytes()).hexdigest() == before
+
+
+def test_overwrite_replaces_a_store_recorded_on_a_users_task(tmp_path: Path) -> None:
+    out = tmp_path / "straight.pt"
+    out.write_bytes(b"an earlier store")
+    refused = demos(*user_task(tmp_path, 30.0), *SMALL, f"out={out}", cwd=tmp_path)
+    assert refused.returncode == 1 and f"{out} already exists" in refused.stderr
+    assert out.read_bytes() == b"an earlier store"
+    proc = demos(*user_task(tmp_path, 30.0), *SMALL, f"out={out}", "overwrite=true", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    store = DemoStore.load(out)
+    assert store.metadata["task"] == "straight" and store.metadata["expert_success_rate"] > 0
+    assert proc.stdout.startswith("straight suboptimal: 2 completed episodes")
+
+
+def test_a_bad_task_file_fails_in_one_line_naming_the_field(tmp_path: Path) -> None:
+    proc = demos(*user_task(tmp_path, -1.0), *SMALL, f"out={tmp_path / 'x.pt'}", cwd=tmp_path)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        "magaisil.demos: error: task straight: width must be > 0 m, got -1.0"
+        "  (HYDRA_FULL_ERROR=1 for the full traceback)"
+    ]
+    assert not (tmp_path / "x.pt").exists()
