@@ -16,7 +16,7 @@ import os
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 # library -> the loggers it configures on import
 LIBRARY_LOGGERS = {"torchrl": ("torchrl",), "mlflow": ("mlflow", "alembic")}
@@ -79,7 +79,7 @@ _APP = "magaisil"
 _ONE_LINE = False  # set by run_app (the command line) unless HYDRA_FULL_ERROR=1; the Python API raises
 
 
-def fail(err: Exception) -> None:
+def fail(err: Exception) -> NoReturn:
     """Raise ``err`` as one line on the command line of a single run; as itself otherwise (a sweep's
     jobs, the Python API, ``HYDRA_FULL_ERROR=1``)."""
     from hydra.core.hydra_config import HydraConfig
