@@ -13,7 +13,7 @@ import logging
 from pathlib import Path
 
 import hydra
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs, typed_train_config
