@@ -16,7 +16,6 @@ from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges import (
     JUDGES,
-    ConsoleJudge,
     Decision,
     DecisionLog,
     Offer,
@@ -296,67 +295,7 @@ def test_decision_log_bad_middle_line_raises(tmp_path):
         DecisionLog(other).read()
 
 
-# ------------------------------------------------------------------------------------------ console
-
-
-class FeedStream:
-    """A blocking input stream the test writes lines into."""
-
-    def __init__(self, *lines: str) -> None:
-        self.lines: queue.Queue = queue.Queue()
-        for line in lines:
-            self.lines.put(line)
-
-    def readline(self) -> str:
-        return self.lines.get()
-
-
-def test_console_judge_reads_answers_and_times_out():
-    out = io.StringIO()
-    feed = FeedStream("y\n", "maybe\n", "N\n", "s\n")
-    judge = ConsoleJudge(timeout_s=0.3, input_stream=feed, output_stream=out)
-    offers = [offer([6.0], 5.0, offer_id=i) for i in range(4)]
-    offers[0].plot_path = "/tmp/episode_0.png"
-    judge.offer(offers)
-    decisions = collect(judge, 4)
-    assert [(d.accepted, d.source) for d in decisions] == [
-        (True, "console"),
-        (False, "console"),  # "maybe" is asked again, then "N"
-        (None, "console"),  # skip
-        (None, "timeout"),
-    ]
-    text = out.getvalue()
-    assert "episode 0, leader_0 (leader), 1 steps, ended: success" in text
-    assert "evaluation return 6.00 vs demonstrations 5.00 (+1.00)" in text
-    assert "plot: /tmp/episode_0.png" in text
-    assert "please answer y, n or s" in text and "no answer" in text
-    feed.lines.put("n\n")  # a late answer to the timed-out prompt: discarded when the next prompt opens
-    time.sleep(0.05)
-    judge.offer([offer([6.0], 5.0, offer_id=4)])
-    deadline = time.monotonic() + 5
-    while "of episode 2?" not in out.getvalue() and time.monotonic() < deadline:
-        time.sleep(0.005)
-    feed.lines.put("y\n")
-    assert [(d.offer_id, d.accepted, d.source) for d in collect(judge, 1)] == [(4, True, "console")]
-    judge.close()
-    feed.lines.put("")
-
-
-def test_console_answers_are_logged_when_given_not_at_poll(tmp_path):
-    """A person's answer is durable before training polls it: a crash in between must not lose it."""
-    path = tmp_path / "decisions.jsonl"
-    judge = ConsoleJudge(
-        timeout_s=5.0, input_stream=FeedStream("y\n"), output_stream=io.StringIO(), decision_log=path
-    )
-    judge.offer([offer([6.0], 5.0, offer_id=7)])
-    deadline = time.monotonic() + 5
-    while not DecisionLog(path).read() and time.monotonic() < deadline:
-        time.sleep(0.005)
-    logged = DecisionLog(path).read()
-    assert [(d.offer_id, d.accepted, d.source) for d in logged] == [(7, True, "console")]
-    assert judge.poll() == logged  # handed over once, and not written a second time
-    assert DecisionLog(path).read() == logged
-    judge.close()
+# ------------------------------------------------------------------------------------------ queued judges
 
 
 def test_dropped_and_closed_offers_are_logged_too(tmp_path):
@@ -374,17 +313,6 @@ def test_dropped_and_closed_offers_are_logged_too(tmp_path):
     ]
     assert [d.offer_id for d in judge.poll()] == [1, 0, 2]
     assert len(DecisionLog(path).read()) == 3
-
-
-def test_console_judge_end_of_input():
-    judge = ConsoleJudge(timeout_s=5.0, input_stream=io.StringIO("yes\n"), output_stream=io.StringIO())
-    judge.offer([offer([6.0], 5.0, offer_id=0), offer([6.0], 5.0, offer_id=1), offer([6.0], 5.0, offer_id=2)])
-    assert [(d.accepted, d.source) for d in collect(judge, 3)] == [
-        (True, "console"),
-        (None, "eof"),
-        (None, "eof"),
-    ]
-    judge.close()
 
 
 # ------------------------------------------------------------------------------------------ registry, configs

@@ -1,8 +1,13 @@
 """A person at the terminal judges each agent's trajectory while training goes on.
 
-A background thread shows one offer at a time and waits up to ``timeout_s`` for ``y`` (accept), ``n``
-(reject) or ``s`` (skip). Lines are read by a second thread, so an answer typed ahead is used for the next
-prompt; after a timeout, lines typed before the next prompt are discarded as late answers to the old one.
+A background thread shows one offer at a time and waits up to ``timeout_s`` for a key of
+:mod:`magaisil.judges.keys` (``a`` accept, ``r`` reject, ``s`` skip: the review page's keys). Everything is
+printed through ``tqdm.write``, which lifts the training loop's progress bar, prints whole lines above it
+and draws the bar again below: the question stays on screen while the bar moves on, instead of being
+overwritten by its next redraw. Lines are read by a second thread, so an answer typed ahead is used for the
+next prompt; after a timeout, lines typed before the next prompt are discarded as late answers to the old
+one. By default the person sees what the paper's trainer judges from (the trajectory's plot and its
+distances); the evaluation return, the paper's test metric, only with ``show_returns=True``.
 """
 
 from __future__ import annotations
@@ -14,11 +19,41 @@ import time
 from pathlib import Path
 from typing import TextIO
 
-from magaisil.judges.base import Decision, Offer, QueuedJudge
+import numpy as np
+from tqdm import tqdm
 
-ANSWERS = {"y": True, "yes": True, "n": False, "no": False, "s": None, "skip": None}
+from magaisil.judges.base import Decision, Offer, QueuedJudge
+from magaisil.judges.keys import CHOICES, key_list, parse_answer
+
 _EOF = object()
 _CLOSE = object()
+OUTCOME = {True: "accepted", False: "rejected", None: "skipped"}
+
+
+def describe(offer: Offer, show_returns: bool = False) -> str:
+    """What the person reads about one offer: the episode's end, its distances, its plot's path, and its
+    evaluation return against the demonstrations' only when ``show_returns``."""
+    traj = offer.trajectory
+    facts = [f"{traj.length} steps", f"ended: {offer.end_reason}"]
+    if traj.length:
+        facts.append(f"closest wall {float(np.min(traj.wall_distance)):.1f} m")
+        if traj.leader_distance is not None:
+            facts.append(f"mean distance to leader {float(np.mean(traj.leader_distance)):.1f} m")
+        if traj.heading_deviation is not None:
+            deviation = float(np.degrees(np.max(np.abs(traj.heading_deviation))))
+            facts.append(f"max heading deviation {deviation:.0f} deg")
+    lines = [f"[trainer] episode {offer.episode}, {offer.agent} ({offer.group}): {', '.join(facts)}"]
+    if show_returns:
+        diff = traj.eval_return - offer.demo_return
+        lines.append(
+            f"          evaluation return {traj.eval_return:.2f} vs demonstrations {offer.demo_return:.2f} "
+            f"({diff:+.2f})"
+        )
+    if offer.plot_path:
+        lines.append(
+            f"          plot (trajectory and time series against the demonstrations): {offer.plot_path}"
+        )
+    return "\n".join(lines)
 
 
 class ConsoleJudge(QueuedJudge):
@@ -31,13 +66,17 @@ class ConsoleJudge(QueuedJudge):
         timeout_s: float = 30.0,
         max_pending: int = 16,
         on_full: str = "drop_oldest",
+        show_returns: bool = False,
         input_stream: TextIO | None = None,
         output_stream: TextIO | None = None,
         decision_log: str | Path | None = None,
     ) -> None:
-        if not timeout_s > 0:
-            raise ValueError(f"ConsoleJudge: timeout_s must be > 0, got {timeout_s!r}")
+        if isinstance(timeout_s, bool) or not isinstance(timeout_s, (int, float)) or not timeout_s > 0:
+            raise ValueError(f"ConsoleJudge: timeout_s must be a number > 0, got {timeout_s!r}")
+        if not isinstance(show_returns, bool):
+            raise ValueError(f"ConsoleJudge: show_returns must be true or false, got {show_returns!r}")
         self.timeout_s = float(timeout_s)
+        self.show_returns = show_returns
         self._in = input_stream if input_stream is not None else sys.stdin
         self._out = output_stream if output_stream is not None else sys.stdout
         self._lines: queue.Queue = queue.Queue()
@@ -49,7 +88,7 @@ class ConsoleJudge(QueuedJudge):
     def _read_lines(self) -> None:
         try:
             for line in iter(self._in.readline, ""):
-                self._lines.put(line.strip().lower())
+                self._lines.put(line.strip())
         except (OSError, ValueError):  # a closed or unreadable stream is the end of input
             pass
         self._lines.put(_EOF)
@@ -57,23 +96,21 @@ class ConsoleJudge(QueuedJudge):
     def _interrupt(self) -> None:
         self._lines.put(_CLOSE)
 
-    def _say(self, text: str, end: str = "\n") -> None:
-        self._out.write(text + end)
+    def _say(self, text: str) -> None:
+        """Whole lines above the progress bar (tqdm clears it, prints, draws it again)."""
+        tqdm.write(text, file=self._out)
         self._out.flush()
 
     def summary(self, offer: Offer) -> str:
         """What the person sees about one offer."""
-        traj = offer.trajectory
-        diff = traj.eval_return - offer.demo_return
-        lines = [
-            f"[trainer] episode {offer.episode}, {offer.agent} ({offer.group}), {traj.length} steps, "
-            f"ended: {offer.end_reason}",
-            f"          evaluation return {traj.eval_return:.2f} vs demonstrations {offer.demo_return:.2f} "
-            f"({diff:+.2f})",
-        ]
-        if offer.plot_path:
-            lines.append(f"          plot: {offer.plot_path}")
-        return "\n".join(lines)
+        return describe(offer, self.show_returns)
+
+    def prompt(self, offer: Offer) -> str:
+        """The question, with its keys, on one line."""
+        return (
+            f"[trainer] accept {offer.agent} of episode {offer.episode}? {key_list()} "
+            f"(then Enter; {self.timeout_s:g} s)"
+        )
 
     def _drain_stale(self) -> None:
         eof = False
@@ -93,9 +130,8 @@ class ConsoleJudge(QueuedJudge):
         if self._stale:
             self._drain_stale()
             self._stale = False
-        self._say(self.summary(offer))
-        prompt = f"accept {offer.agent} of episode {offer.episode}? [y/n/s] ({self.timeout_s:g} s): "
-        self._say(prompt, end="")
+        prompt = self.prompt(offer)
+        self._say(f"{self.summary(offer)}\n{prompt}")
         deadline = time.monotonic() + self.timeout_s
         while True:
             remaining = deadline - time.monotonic()
@@ -105,13 +141,16 @@ class ConsoleJudge(QueuedJudge):
                 line = self._lines.get(timeout=remaining)
             except queue.Empty:
                 self._stale = True
-                self._say("\n[trainer] no answer: skipped")
+                self._say(f"[trainer] no answer for {offer.agent} of episode {offer.episode}: skipped")
                 return Decision.for_offer(offer, None, "timeout")
             if line is _EOF:
                 self._lines.put(_EOF)  # every later prompt sees the end of input too
                 return Decision.for_offer(offer, None, "eof")
             if line is _CLOSE:
                 return Decision.for_offer(offer, None, "closed")
-            if line in ANSWERS:
-                return Decision.for_offer(offer, ANSWERS[line], self.source)
-            self._say(f"please answer y, n or s: {prompt}", end="")
+            choice = parse_answer(line)
+            if choice is not None:
+                accepted = CHOICES[choice]
+                self._say(f"[trainer] {offer.agent} of episode {offer.episode}: {OUTCOME[accepted]}")
+                return Decision.for_offer(offer, accepted, self.source)
+            self._say(f"[trainer] {line!r} is not a key; the keys are: {key_list()}\n{prompt}")

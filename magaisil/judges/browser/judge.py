@@ -13,6 +13,11 @@ training can :meth:`poll` it: a crash right after a click loses nothing, and sin
 every offer it has settled, pressing twice, reloading or a stale tab cannot label an offer twice.
 Decisions made up at :meth:`close` (``source="closed"``) are not logged: they say nothing about the
 trajectory, and leaving them out lets a resumed run offer those trajectories again.
+
+By default the page shows what the paper's trainer judges from: the trajectories in the pipe and the time
+series against the current demonstrations (the offer's plot), the pool and the decisions. Evaluation
+returns, their difference to the demonstrations' and the learning curve are the paper's test metric, which
+the method exists to do without: they are shown only with ``show_returns=True``.
 """
 
 from __future__ import annotations
@@ -36,13 +41,14 @@ from matplotlib.figure import Figure
 
 from magaisil.judges.base import ON_FULL, Decision, Judge, Offer
 from magaisil.judges.browser.server import ReviewServer, create_app, is_loopback
+from magaisil.judges.keys import CHOICES
 
 log = logging.getLogger(__name__)
 
-CHOICES: dict[str, bool | None] = {"accept": True, "reject": False, "skip": None}
 TOKEN_PATTERN = re.compile(r"[A-Za-z0-9_-]{16,}")
 HISTORY_SHOWN = 15  # recent decisions listed on the page
 CURVE_MIN_INTERVAL_S = 5.0  # the learning curve is redrawn at most this often
+RETURN_FIGURES = ("learning_curve", "demo_returns")  # progress items kept only with show_returns
 
 
 def outcome(decision: Decision) -> str:
@@ -60,18 +66,19 @@ def _num(value: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _agent_facts(offer: Offer) -> dict[str, Any]:
-    """What the page lists about one agent beside the plot."""
+def _agent_facts(offer: Offer, show_returns: bool) -> dict[str, Any]:
+    """What the page lists about one agent beside the plot; returns only when ``show_returns``."""
     traj = offer.trajectory
     facts: dict[str, Any] = {
         "offer_id": offer.offer_id,
         "agent": offer.agent,
         "group": offer.group,
         "steps": traj.length,
-        "eval_return": _num(traj.eval_return),
-        "demo_return": _num(offer.demo_return),
         "min_wall_distance": _num(np.min(traj.wall_distance)) if traj.length else None,
     }
+    if show_returns:
+        facts["eval_return"] = _num(traj.eval_return)
+        facts["demo_return"] = _num(offer.demo_return)
     if traj.leader_distance is not None and traj.length:
         facts["mean_leader_distance"] = _num(np.mean(traj.leader_distance))
     if traj.heading_deviation is not None and traj.length:
@@ -86,7 +93,7 @@ class BrowserJudge(Judge):
     Binding to anything but a loopback address needs ``allow_remote=True`` and logs a warning. ``timeout_s``
     (None: wait for the person) turns the episode on screen into no-answer decisions (``source="timeout"``)
     after that many seconds. Plot images are served only from ``offers_dir`` (default: ``offers`` beside
-    the decision log, where the training loop draws them).
+    the decision log, where the training loop draws them). ``show_returns`` adds the evaluation figures.
     """
 
     source = "browser"
@@ -101,6 +108,7 @@ class BrowserJudge(Judge):
         max_pending: int = 16,
         on_full: str = "drop_oldest",
         timeout_s: float | None = None,
+        show_returns: bool = False,
         offers_dir: str | Path | None = None,
         decision_log: str | Path | None = None,
     ) -> None:
@@ -110,6 +118,8 @@ class BrowserJudge(Judge):
             raise ValueError(f"BrowserJudge: on_full must be one of {list(ON_FULL)}, got {on_full!r}")
         if timeout_s is not None and not timeout_s > 0:
             raise ValueError(f"BrowserJudge: timeout_s must be > 0 or None, got {timeout_s!r}")
+        if not isinstance(show_returns, bool):
+            raise ValueError(f"BrowserJudge: show_returns must be true or false, got {show_returns!r}")
         if not isinstance(port, int) or not 0 <= port <= 65535:
             raise ValueError(f"BrowserJudge: port must be an int in [0, 65535] (0 = any free), got {port!r}")
         if token is not None and not TOKEN_PATTERN.fullmatch(str(token)):
@@ -122,6 +132,7 @@ class BrowserJudge(Judge):
         super().__init__(decision_log=decision_log)
         self.host, self.max_pending, self.on_full = host, max_pending, on_full
         self.timeout_s = None if timeout_s is None else float(timeout_s)
+        self.show_returns = show_returns
         self.token = str(token) if token is not None else secrets.token_urlsafe(24)
         if offers_dir is not None:
             self.offers_dir: Path | None = Path(offers_dir).resolve()
@@ -200,7 +211,7 @@ class BrowserJudge(Judge):
                 for item in fresh:
                     self._pending[item.offer_id] = item
                     self._episodes.setdefault(item.episode, []).append(item)
-                    self._facts[item.offer_id] = _agent_facts(item)
+                    self._facts[item.offer_id] = _agent_facts(item, self.show_returns)
                     if item.plot_path:
                         self._plots[item.offer_id] = item.plot_path
                     if item.plot_path and self.offers_dir is None and not self._unserved_warned:
@@ -233,9 +244,13 @@ class BrowserJudge(Judge):
         self._server.stop()
 
     def report_progress(self, status: dict[str, Any]) -> None:
-        """Keep a copy of training's progress for the status panel and the learning curve."""
-        copy = {k: v for k, v in status.items() if k != "learning_curve"}
-        copy["learning_curve"] = {a: list(v) for a, v in status.get("learning_curve", {}).items()}
+        """Keep a copy of training's progress for the status panel (and, with ``show_returns``, the
+        demonstrations' returns and the learning curve; without, they are not even kept)."""
+        copy = {k: v for k, v in status.items() if k not in RETURN_FIGURES}
+        curves = status.get("learning_curve", {}) if self.show_returns else {}
+        copy["learning_curve"] = {a: list(v) for a, v in curves.items()}
+        if self.show_returns and "demo_returns" in status:
+            copy["demo_returns"] = dict(status["demo_returns"])
         with self._lock:
             self._progress = copy
             self._progress_version += 1
@@ -321,6 +336,7 @@ class BrowserJudge(Judge):
             return {
                 "version": self._version,
                 "closed": self._closed,
+                "show_returns": self.show_returns,
                 "head": head,
                 "queue": {
                     "waiting_episodes": waiting,
@@ -339,7 +355,10 @@ class BrowserJudge(Judge):
             }
 
     def curve_png(self) -> bytes | None:
-        """The learning curve of the last report, redrawn at most every few seconds; None before any."""
+        """The learning curve of the last report, redrawn at most every few seconds; None before any and
+        always without ``show_returns``."""
+        if not self.show_returns:
+            return None
         with self._lock:
             version, progress = self._progress_version, self._progress
         with self._curve_lock:

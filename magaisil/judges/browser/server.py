@@ -14,7 +14,9 @@ guards the page, since any other web page open in the same browser can send requ
 
 from __future__ import annotations
 
+import html
 import ipaddress
+import json
 import logging
 import secrets
 import socket
@@ -26,6 +28,8 @@ from urllib.parse import urlsplit
 from flask import Flask, Response, jsonify, request, send_file
 from werkzeug.exceptions import HTTPException
 from werkzeug.serving import WSGIRequestHandler, get_sockaddr, make_server, select_address_family
+
+from magaisil.judges.keys import CHOICES, KEYS
 
 if TYPE_CHECKING:
     from magaisil.judges.browser.judge import BrowserJudge
@@ -68,7 +72,12 @@ def create_app(judge: BrowserJudge) -> Flask:
     app.config["MAX_CONTENT_LENGTH"] = 16 * 1024
     app.json.sort_keys = False  # type: ignore[attr-defined]  # agents and groups keep training's order
     check_host = is_loopback(judge.host)
-    index_html = (STATIC_DIR / "index.html").read_text(encoding="utf-8").replace("__TOKEN__", judge.token)
+    index_html = (
+        (STATIC_DIR / "index.html")
+        .read_text(encoding="utf-8")
+        .replace("__TOKEN__", judge.token)
+        .replace("__KEYS__", html.escape(json.dumps(KEYS), quote=True))  # the console's keys, one set
+    )
 
     def refusal() -> tuple[Response, int] | None:
         """Why this request may not be served, or None."""
@@ -151,8 +160,8 @@ def create_app(judge: BrowserJudge) -> Flask:
         offer_id, choice = body.get("offer_id"), body.get("decision")
         if not isinstance(offer_id, int) or isinstance(offer_id, bool):
             return _error(400, "bad_offer_id", "offer_id must be an integer.")
-        if choice not in ("accept", "reject", "skip"):
-            return _error(400, "bad_decision", "decision must be one of accept, reject, skip.")
+        if choice not in CHOICES:
+            return _error(400, "bad_decision", f"decision must be one of {', '.join(CHOICES)}.")
         status, payload = judge.decide(offer_id, choice)
         return jsonify(payload), status
 

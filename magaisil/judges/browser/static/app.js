@@ -6,7 +6,9 @@
   const TOKEN = document.querySelector('meta[name="magaisil-token"]').content;
   const POLL_MS = 1000;
   const CURVE_MIN_MS = 5000; // the server redraws at most this often as well
-  const KEYS = { a: "accept", r: "reject", s: "skip" };
+  // key -> choice, the console trainer's keys too (magaisil/judges/keys.py, put in the page by the server)
+  const KEYS = JSON.parse(document.querySelector('meta[name="magaisil-keys"]').content);
+  const KEY_TEXT = { accept: "accept the selected agent", reject: "reject the selected agent", skip: "skip it (no answer)" };
   const OUTCOME_TEXT = {
     accepted: "accepted", rejected: "rejected", skipped: "skipped", timeout: "timed out", dropped: "dropped",
     closed: "not decided",
@@ -206,12 +208,14 @@
     name.append(el("span", "group", agent.group));
     card.append(name);
 
-    const numbers = el("div", "numbers");
-    const diff = agent.eval_return !== null && agent.demo_return !== null ? agent.eval_return - agent.demo_return : null;
-    numbers.append(el("span", "muted", "evaluation return "), el("b", "", fmt(agent.eval_return)));
-    numbers.append(el("span", "muted", ` vs demonstrations ${fmt(agent.demo_return)} `));
-    if (diff !== null) numbers.append(el("span", `diff ${diff > 0 ? "up" : "down"}`, `${diff > 0 ? "+" : ""}${fmt(diff)}`));
-    card.append(numbers);
+    if (state.show_returns) { // only with trainer.show_returns=true: the paper's test metric
+      const numbers = el("div", "numbers");
+      const diff = agent.eval_return !== null && agent.demo_return !== null ? agent.eval_return - agent.demo_return : null;
+      numbers.append(el("span", "muted", "evaluation return "), el("b", "", fmt(agent.eval_return)));
+      numbers.append(el("span", "muted", ` vs demonstrations ${fmt(agent.demo_return)} `));
+      if (diff !== null) numbers.append(el("span", `diff ${diff > 0 ? "up" : "down"}`, `${diff > 0 ? "+" : ""}${fmt(diff)}`));
+      card.append(numbers);
+    }
 
     const facts = [`${agent.steps} steps`, `closest wall ${fmt(agent.min_wall_distance)} m`];
     if (agent.mean_leader_distance !== undefined) facts.push(`mean distance to leader ${fmt(agent.mean_leader_distance)} m`);
@@ -313,7 +317,8 @@
 
   function renderCurve() {
     const p = state && state.progress;
-    if (!p || !p.has_curve) return;
+    $("curve-panel").hidden = !(state && state.show_returns);
+    if (!p || !p.has_curve || !state.show_returns) return;
     const now = Date.now();
     if (state.curve_version === curveShown || now - curveAt < CURVE_MIN_MS) return;
     curveShown = state.curve_version;
@@ -347,7 +352,20 @@
     }
   });
 
+  function renderKeys() {
+    const list = $("keys-list");
+    const arrows = [...list.children];
+    list.replaceChildren();
+    for (const [key, choice] of Object.entries(KEYS)) {
+      const term = el("dt");
+      term.append(el("kbd", "", key));
+      list.append(term, el("dd", "", KEY_TEXT[choice] || choice));
+    }
+    list.append(...arrows);
+  }
+
   window.magaisil = { decide, refresh }; // for the browser tests and the developer console
+  renderKeys();
   refresh();
   setInterval(refresh, POLL_MS);
 })();
