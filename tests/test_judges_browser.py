@@ -5,6 +5,8 @@ from __future__ import annotations
 import copy
 import json
 import logging
+import os
+import shutil
 import socket
 import threading
 import time
@@ -24,9 +26,10 @@ from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.config import env_config
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.judges import Decision, DecisionLog, make_judge, make_offers
+from magaisil.judges import DecisionLog, make_judge, make_offers
 from magaisil.judges.browser import TOKEN_HEADER, BrowserJudge
 from magaisil.train import CONF_DIR
+from magaisil.training.checkpoint import load_checkpoint
 
 DEMOS = Path(CONF_DIR).parent / "datasets" / "task1_suboptimal.pt"
 TOKEN = "test-token-0123456789abcdef"
@@ -173,14 +176,27 @@ def test_unknown_offer_and_bad_bodies(judge):
 # ---------------------------------------------------------------------------------------- token and origin
 
 
-@pytest.mark.parametrize("path", ["/", "/api/state", "/api/plot/0", "/api/curve.png", "/static/app.js"])
+EMPTY_JUDGE_ANSWERS = {  # path -> (status, what the body holds) with the token, before any offer or report
+    "/": (200, 'content="test-token-0123456789abcdef"'),
+    "/api/state": (200, '"head": null'),
+    "/api/plot/0": (404, '"error": "no_plot"'),
+    "/api/curve.png": (404, '"error": "no_curve"'),
+    "/static/app.js": (200, "window.magaisil = { decide, refresh }"),
+}
+
+
+@pytest.mark.parametrize("path", sorted(EMPTY_JUDGE_ANSWERS))
 def test_every_get_needs_the_token(judge, path):
     client = judge.app.test_client()
     assert client.get(path).status_code == 401
     assert client.get(f"{path}?token=wrong-token-0123456789").status_code == 401
     assert client.get(path, headers={TOKEN_HEADER: "x" * 30}).status_code == 401
-    assert client.get(f"{path}?token={TOKEN}").status_code in (200, 404)  # 404: no plot or curve yet
-    assert client.get(path, headers={TOKEN_HEADER: TOKEN}).status_code in (200, 404)
+    status, holds = EMPTY_JUDGE_ANSWERS[path]
+    for response in (client.get(f"{path}?token={TOKEN}"), client.get(path, headers={TOKEN_HEADER: TOKEN})):
+        body = response.get_data(as_text=True)
+        if response.is_json:
+            body = json.dumps(response.get_json())
+        assert response.status_code == status and holds in body, (path, response.status_code, body[:200])
 
 
 def test_post_needs_the_token_header(judge):
@@ -322,7 +338,75 @@ def test_agents_drawn_apart_get_their_own_picture(tmp_path):
         judge.close()
 
 
-def test_learning_curve_is_drawn_from_the_last_report_and_cached(judge):
+REPORT = {
+    "episodes": 3,
+    "budget": 10,
+    "pool_capacity": 2000,
+    "pool_fill": {"leader": 5.0, "follower": 0.0},
+    "swaps": 0.0,
+    "accepted": 1.0,
+    "demo_returns": {"leader": 2.5, "follower": 1.75},
+    "learning_curve": {"leader_0": [1.25, 2.0, 3.0], "follower_0": [0.5, 1.0, 1.5]},
+}
+
+
+def test_page_shows_no_returns_by_default(judge):
+    """The person judges by eye: no evaluation return, no demonstrations' return, no learning curve."""
+    (ep0,) = offers_of(0)
+    judge.offer(ep0)
+    judge.report_progress(copy.deepcopy(REPORT))
+    client = judge.app.test_client()
+    s = state(client)
+    assert s["show_returns"] is False
+    assert sorted(s["head"]["agents"][0]) == [
+        "agent",
+        "group",
+        "min_wall_distance",
+        "offer_id",
+        "outcome",
+        "plot_id",
+        "steps",
+    ]
+    assert s["progress"] == {
+        "episodes": 3,
+        "budget": 10,
+        "pool_capacity": 2000,
+        "pool_fill": {"leader": 5.0, "follower": 0.0},
+        "swaps": 0.0,
+        "accepted": 1.0,
+        "has_curve": False,
+    }
+    assert "return" not in json.dumps({k: v for k, v in s.items() if k != "show_returns"})
+    response = client.get(f"/api/curve.png?token={TOKEN}")
+    assert response.status_code == 404 and response.get_json()["error"] == "no_curve"
+
+
+def test_page_shows_returns_with_the_option(tmp_path):
+    judge = make_judge("browser", token=TOKEN, show_returns=True)
+    try:
+        (ep0,) = offers_of(0)  # 5 steps of reward 1 against demonstrations of 4 steps of 0.5
+        judge.offer(ep0)
+        judge.report_progress(copy.deepcopy(REPORT))
+        s = state(judge.app.test_client())
+        assert s["show_returns"] is True
+        agent = s["head"]["agents"][0]
+        assert (agent["eval_return"], agent["demo_return"]) == (5.0, 2.0)
+        assert (
+            s["progress"]["demo_returns"] == {"leader": 2.5, "follower": 1.75} and s["progress"]["has_curve"]
+        )
+    finally:
+        judge.close()
+
+
+def test_learning_curve_is_drawn_from_the_last_report_and_cached(tmp_path):
+    judge = BrowserJudge(token=TOKEN, show_returns=True)
+    try:
+        _check_learning_curve(judge)
+    finally:
+        judge.close()
+
+
+def _check_learning_curve(judge):
     client = judge.app.test_client()
     assert client.get(f"/api/curve.png?token={TOKEN}").status_code == 404
     report = {
@@ -603,9 +687,221 @@ def test_busy_port_raises_naming_it():
 def test_make_judge_builds_the_browser_judge(tmp_path):
     judge = make_judge("browser", max_pending=4, decision_log=str(tmp_path / "d.jsonl"))
     try:
-        assert isinstance(judge, BrowserJudge) and judge.max_pending == 4
+        assert isinstance(judge, BrowserJudge) and judge.max_pending == 4 and judge.show_returns is False
         assert judge.offers_dir == (tmp_path / "offers").resolve()
-        assert isinstance(judge.poll(), list)
-        assert Decision  # re-exported for the loop
+        assert judge.url == f"http://127.0.0.1:{judge.port}/?token={judge.token}" and len(judge.token) >= 16
+        assert judge.poll() == [] and judge.pending() == 0
     finally:
         judge.close()
+
+
+# ------------------------------------------------------------------------------ through the training loop
+# A real ``train(cfg)`` with ``trainer=browser`` runs in a thread; this test is the person, reaching the page
+# over HTTP only. With ``on_full=wait`` and two waiting offers at most, training waits for the person, and
+# the person answers only while it waits: every answer is then given before the loop's next poll, so where
+# in the loop it is applied is fixed, and the run is as reproducible as one with a simulated trainer.
+
+LOOP = [
+    "algo=magaisil",
+    "trainer=browser",
+    f"trainer.token={TOKEN}",
+    "trainer.max_pending=2",
+    "trainer.on_full=wait",
+    "trainer.timeout_s=30",  # a test that stops answering fails instead of hanging the loop
+    "num_envs=4",
+    "rollout_steps=16",
+    "checkpoint_every=2",
+    "torch_threads=1",
+    "progress=false",
+    "task.goal=[40.0,0.0]",
+    "algo.pool_capacity=40",
+    "algo.discriminator.batch_size=64",
+    "algo.bc_batch_size=64",
+    "algo.bc_warmstart_steps=10",
+    "algo.bc_on_swap_steps=5",
+    "plot_every=0",
+    "episodes=16",
+]
+
+
+def choose(offer_id: int, agent: str) -> str:
+    """The person's rule: every leader accepted (the pool fills and swaps), followers mixed."""
+    if agent.startswith("leader"):
+        return "accept"
+    return ("accept", "reject", "skip")[offer_id % 3]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Person:
+    """Watches the page of a training run and answers the episode on screen while training waits."""
+
+    def __init__(self, port: int) -> None:
+        self.base = f"http://127.0.0.1:{port}"
+        self.shown: dict[int, dict] = {}  # offer id -> the agent's facts as the page showed them
+        self.heads: list[int] = []  # offer ids in the order they were on screen
+        self.progress: list[dict] = []  # every distinct progress report seen
+        self.plots: dict[int, bytes] = {}  # plot id -> the served image
+        self.states: list[dict] = []
+        self.errors: list[BaseException] = []
+        self.stop = threading.Event()
+
+    def run(self) -> None:
+        try:
+            self._run()
+        except BaseException as err:  # surfaced by the test
+            self.errors.append(err)
+
+    def _run(self) -> None:
+        while not self.stop.is_set():
+            try:
+                status, s = http(f"{self.base}/api/state", TOKEN)
+            except (urllib.error.URLError, ConnectionError):
+                time.sleep(0.02)  # the page is not up yet, or already down
+                continue
+            if status != 200:
+                time.sleep(0.02)
+                continue
+            self.states.append(s)
+            if s["progress"] is not None and (not self.progress or self.progress[-1] != s["progress"]):
+                self.progress.append(s["progress"])
+            head = s["head"]
+            if head is None or not s["queue"]["training_waits"]:
+                time.sleep(0.01)
+                continue
+            for agent in head["agents"]:
+                facts = {k: v for k, v in agent.items() if k != "outcome"}
+                self.shown.setdefault(agent["offer_id"], facts)
+                if agent["plot_id"] is not None and agent["plot_id"] not in self.plots:
+                    with urllib.request.urlopen(
+                        f"{self.base}/api/plot/{agent['plot_id']}?token={TOKEN}"
+                    ) as r:
+                        self.plots[agent["plot_id"]] = r.read()
+            for agent in head["agents"]:
+                if agent["outcome"] != "pending":
+                    continue
+                self.heads.append(agent["offer_id"])
+                body = json.dumps({"offer_id": agent["offer_id"], "decision": choose(**agent_args(agent))})
+                code, answer = http(f"{self.base}/api/decide", TOKEN, body.encode())
+                assert code == 200, answer
+
+
+def agent_args(agent: dict) -> dict:
+    return {"offer_id": agent["offer_id"], "agent": agent["agent"]}
+
+
+def train_with_person(root: Path, name: str, *overrides: str) -> tuple[dict, Person]:
+    from magaisil.train import train
+
+    port = free_port()
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        cfg = compose(
+            "train",
+            overrides=[
+                *LOOP,
+                f"trainer.port={port}",
+                f"run_dir={root / name}",
+                f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
+                *overrides,
+            ],
+        )
+    person = Person(port)
+    watcher = threading.Thread(target=person.run, daemon=True)
+    watcher.start()
+    old = Path.cwd()
+    os.chdir(root)  # MLflow's artifact root is relative to the working directory
+    try:
+        result = train(cfg)
+    finally:
+        os.chdir(old)
+        person.stop.set()
+        watcher.join(5)
+    assert not person.errors, person.errors
+    return result, person
+
+
+def metric(root: Path, run_id: str, key: str) -> dict[int, float]:
+    from mlflow.tracking import MlflowClient
+
+    return {
+        m.step: m.value for m in MlflowClient(f"sqlite:///{root}/mlflow.db").get_metric_history(run_id, key)
+    }
+
+
+LOOP_METRICS = (
+    "pool.fill_leader",
+    "pool.fill_follower",
+    "pool.swaps",
+    "judge.accepted",
+    "eval_return.leader_0",
+)
+
+
+@pytest.fixture(scope="module")
+def person_run(tmp_path_factory, empty_db):
+    root = tmp_path_factory.mktemp("person")
+    shutil.copy(empty_db, root / "mlflow.db")
+    result, person = train_with_person(root, "A")
+    return root, result, person
+
+
+def test_browser_judge_in_the_training_loop(person_run):
+    """Offers' plots are served, the page's pool equals the algorithm's after every batch, a swap happens."""
+    root, result, person = person_run
+    assert result["status"] == "FINISHED"
+    log = log_lines(root / "A" / "decisions.jsonl")
+    assert [d["offer_id"] for d in log] == person.heads  # one logged decision per answer, in order
+    assert all(d["source"] == "browser" for d in log)
+    assert [d["accepted"] for d in log] == [
+        {"accept": True, "reject": False, "skip": None}[choose(d["offer_id"], d["agent"])] for d in log
+    ]
+    assert person.plots and all(png.startswith(b"\x89PNG\r\n\x1a\n") for png in person.plots.values())
+    drawn = sorted(p.name for p in (root / "A" / "offers").glob("*.png"))
+    assert len(drawn) >= result["episodes"] - 1  # one per finished episode, drawn by the loop
+    run_id = result["mlflow_run_id"]
+    fills = {g: metric(root, run_id, f"pool.fill_{g}") for g in ("leader", "follower")}
+    swaps = metric(root, run_id, "pool.swaps")
+    checked = 0
+    for p in person.progress:  # the page's report after a batch vs what the algorithm logged for it
+        step = p["episodes"]
+        if step not in swaps:
+            continue
+        assert p["pool_fill"] == {g: fills[g][step] for g in fills}, step
+        assert p["swaps"] == swaps[step] and p["pool_capacity"] == 40
+        checked += 1
+    assert checked >= 2
+    assert max(p["swaps"] for p in person.progress) >= 1  # accepted leaders filled the pool and swapped
+    assert max(swaps.values()) >= 1
+    # shown by default: no evaluation return, no demonstrations' return, no learning curve
+    for s in person.states:
+        assert s["show_returns"] is False
+        assert "return" not in json.dumps({k: v for k, v in s.items() if k != "show_returns"})
+
+
+def test_person_judge_resumed_through_the_training_loop(person_run, tmp_path, empty_db):
+    """Crash after batch 3 (checkpoint at batch 2), resume: the decisions logged before the crash are
+    applied where the uninterrupted run applied them, to the same trajectories, and none is asked again."""
+    root_a, a, person_a = person_run
+    root = tmp_path
+    shutil.copy(empty_db, root / "mlflow.db")
+    crashed, before = train_with_person(root, "B", "stop_after_batches=3")
+    assert crashed["status"] == "KILLED"
+    logged = log_lines(root / "B" / "decisions.jsonl")
+    decided_before = {d["offer_id"] for d in logged}
+    at_checkpoint = load_checkpoint(root / "B")["counters"]["episodes"]
+    assert max(decided_before) >= 2 * at_checkpoint  # some answers were to offers made after it
+    b, after = train_with_person(root, "B", f"resume={root / 'B'}")
+    assert b["status"] == "FINISHED" and b["mlflow_run_id"] == crashed["mlflow_run_id"]
+
+    assert not decided_before & set(after.shown)  # no decided offer is shown again
+    assert log_lines(root / "B" / "decisions.jsonl") == log_lines(root_a / "A" / "decisions.jsonl")
+    for offer_id, facts in {**before.shown, **after.shown}.items():  # the same trajectories behind the ids
+        assert facts == person_a.shown[offer_id], offer_id
+    for key in LOOP_METRICS:  # applied at the same point of the loop: every logged value is the same
+        assert metric(root, b["mlflow_run_id"], key) == metric(root_a, a["mlflow_run_id"], key), key
+    for key in ("episodes", "batches", "last50", "demo_returns"):
+        assert b[key] == a[key], key
