@@ -741,6 +741,7 @@ class Person:
     """Watches the page of a training run and answers the episode on screen while training waits."""
 
     def __init__(self, port: int) -> None:
+        self.port = port
         self.base = f"http://127.0.0.1:{port}"
         self.shown: dict[int, dict] = {}  # offer id -> the agent's facts as the page showed them
         self.heads: list[int] = []  # offer ids in the order they were on screen
@@ -794,10 +795,11 @@ def agent_args(agent: dict) -> dict:
     return {"offer_id": agent["offer_id"], "agent": agent["agent"]}
 
 
-def train_with_person(root: Path, name: str, *overrides: str) -> tuple[dict, Person]:
+def train_with_person(root: Path, name: str, *overrides: str, port: int | None = None) -> tuple[dict, Person]:
+    """``port``: the crashed run's when resuming (a resumed run serves the page on its saved config's)."""
     from magaisil.train import train
 
-    port = free_port()
+    port = free_port() if port is None else port
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose(
             "train",
@@ -894,7 +896,7 @@ def test_person_judge_resumed_through_the_training_loop(person_run, tmp_path, em
     decided_before = {d["offer_id"] for d in logged}
     at_checkpoint = load_checkpoint(root / "B")["counters"]["episodes"]
     assert max(decided_before) >= 2 * at_checkpoint  # some answers were to offers made after it
-    b, after = train_with_person(root, "B", f"resume={root / 'B'}")
+    b, after = train_with_person(root, "B", f"resume={root / 'B'}", port=before.port)
     assert b["status"] == "FINISHED" and b["mlflow_run_id"] == crashed["mlflow_run_id"]
 
     assert not decided_before & set(after.shown)  # no decided offer is shown again
