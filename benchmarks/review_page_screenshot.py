@@ -38,14 +38,14 @@ def learning_curve(n: int, start: float, end: float, seed: int) -> list[float]:
     return list(mean + rng.normal(0.0, 12.0, n) * np.linspace(1.0, 0.5, n))
 
 
-def stage(run_dir: Path) -> BrowserJudge:
+def stage(run_dir: Path, show_returns: bool = False) -> BrowserJudge:
     """A judge with earlier decisions made, one candidate on screen, two waiting and a progress report."""
     task = load_task("task1")
     store = DemoStore.load(ROOT / "datasets" / "task1_suboptimal.pt")
     reference = load_episodes(ROOT / "datasets" / "task1_suboptimal_episodes.npz")[0]
     optimal = load_episodes(ROOT / "datasets" / "task1_optimal_episodes.npz")[0]
     suboptimal = load_episodes(ROOT / "datasets" / "task1_suboptimal_episodes.npz")
-    judge = BrowserJudge(decision_log=run_dir / "decisions.jsonl")
+    judge = BrowserJudge(decision_log=run_dir / "decisions.jsonl", show_returns=show_returns)
     candidates = [renumbered(suboptimal[1], 179), renumbered(suboptimal[2], 180), renumbered(optimal, 182)]
     candidates += [renumbered(suboptimal[0], 183), renumbered(suboptimal[1], 184)]
     offer_id = 358
@@ -77,7 +77,7 @@ def stage(run_dir: Path) -> BrowserJudge:
     return judge
 
 
-def screenshot(url: str, out: Path, width: int) -> None:
+def screenshot(url: str, out: Path, width: int, show_returns: bool) -> None:
     from selenium.webdriver.support.ui import WebDriverWait
 
     with headless_chromium(width, 1000, "--hide-scrollbars") as driver:
@@ -87,7 +87,8 @@ def screenshot(url: str, out: Path, width: int) -> None:
         )
         WebDriverWait(driver, 20).until(
             lambda d: (
-                d.execute_script("return !document.getElementById('curve').hidden")
+                d.execute_script("return !document.getElementById('plot-box').hidden")
+                and (not show_returns or d.execute_script("return !document.getElementById('curve').hidden"))
                 and d.execute_script(loaded)
             )
         )
@@ -102,11 +103,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "review_page.png")
     parser.add_argument("--width", type=int, default=1440)
+    parser.add_argument("--show-returns", action="store_true", help="the page with trainer.show_returns=true")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as run_dir:
-        judge = stage(Path(run_dir))
+        judge = stage(Path(run_dir), args.show_returns)
         try:
-            screenshot(judge.url, args.out, args.width)
+            screenshot(judge.url, args.out, args.width, args.show_returns)
         finally:
             judge.close()
     print(f"wrote {args.out}")

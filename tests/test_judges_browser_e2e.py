@@ -187,12 +187,19 @@ def test_review_page_in_chromium(driver, run):
     assert wired.pool.fill("leader") == STEPS and wired.pool.fill("follower") == 0
     wait(driver, lambda d: attr(d, '.pool[data-group="leader"]', "data-fill") == str(STEPS))
     assert attr(driver, '.pool[data-group="follower"]', "data-fill") == "0"
-    wait(
-        driver,
-        lambda d: d.execute_script(
-            "const i = document.getElementById('curve'); return !i.hidden && i.complete && i.naturalWidth > 0"
-        ),
-    )
+    # by default the person judges by eye: no returns, no learning curve (trainer.show_returns=false)
+    assert driver.execute_script("return document.getElementById('curve-panel').hidden")
+    page_text = driver.find_element(By.TAG_NAME, "body").text
+    assert "return" not in page_text.lower()
+    keys = driver.execute_script("return document.getElementById('keys-list').innerText")
+    assert [line for line in keys.split("\n") if line.strip()][:6] == [
+        "a",
+        "accept the selected agent",
+        "r",
+        "reject the selected agent",
+        "s",
+        "skip it (no answer)",
+    ]
 
     # reload, then press again for the decided leader as a stale page would: a clear answer, no change
     driver.refresh()
