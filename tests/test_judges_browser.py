@@ -180,7 +180,7 @@ EMPTY_JUDGE_ANSWERS = {  # path -> (status, what the body holds) with the token,
     "/": (200, 'content="test-token-0123456789abcdef"'),
     "/api/state": (200, '"head": null'),
     "/api/plot/0": (404, '"error": "no_plot"'),
-    "/api/curve.png": (404, '"error": "no_curve"'),
+    "/api/curve.png": (404, '"error": "hidden"'),  # trainer.show_returns=false
     "/static/app.js": (200, "window.magaisil = { decide, refresh }"),
 }
 
@@ -378,7 +378,7 @@ def test_page_shows_no_returns_by_default(judge):
     }
     assert "return" not in json.dumps({k: v for k, v in s.items() if k != "show_returns"})
     response = client.get(f"/api/curve.png?token={TOKEN}")
-    assert response.status_code == 404 and response.get_json()["error"] == "no_curve"
+    assert response.status_code == 404 and response.get_json()["error"] == "hidden"
 
 
 def test_page_shows_returns_with_the_option(tmp_path):

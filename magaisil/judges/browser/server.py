@@ -147,6 +147,8 @@ def create_app(judge: BrowserJudge) -> Flask:
 
     @app.get("/api/curve.png", provide_automatic_options=False)
     def curve() -> Any:
+        if not judge.show_returns:
+            return _error(404, "hidden", "The learning curve is shown only with trainer.show_returns=true.")
         png = judge.curve_png()
         if png is None:
             return _error(404, "no_curve", "No learning curve yet: training has not reported an episode.")
