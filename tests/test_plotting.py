@@ -185,6 +185,15 @@ def test_time_series_rejects_bad_quantity_and_agent() -> None:
 # ----------------------------------------------------------------------------------------------- panel
 
 
+def test_the_trainers_panel_leaves_the_returns_out_unless_asked(task2: Task) -> None:
+    ep = straight_episode(episode=12)
+    returns = ", ".join(f"{n} {r:.1f}" for n, r in ep.eval_returns().items())
+    hidden = plot_episode_panel(task2, ep, show_returns=False).get_suptitle()
+    shown = plot_episode_panel(task2, ep).get_suptitle()
+    assert "evaluation" not in hidden and "50.0" not in hidden and "after 50 steps" in hidden
+    assert shown == f"{hidden}\nevaluation return: {returns}"
+
+
 def test_episode_panel_has_trajectory_and_four_series(task2: Task) -> None:
     ep = straight_episode(episode=12, success=False)
     fig = plot_episode_panel(task2, ep, reference=straight_episode(y=3.0), agent="follower_0")

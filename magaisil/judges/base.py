@@ -178,6 +178,10 @@ class Judge:
     # After a resume, whether the logged answers are applied instead of asking again (a person must not be
     # asked twice), or cut from the log and re-decided (a judge whose answers follow from checkpointed state).
     replays_log_on_resume: ClassVar[bool] = True
+    # Whether the trainer is shown the evaluation returns (the paper's test metric). A person judges by eye
+    # (trajectories, time series) unless they ask for them (trainer.show_returns=true); the simulated trainer
+    # reads returns directly and sees no plot.
+    show_returns: bool = False
 
     def __init__(self, *, decision_log: str | Path | None = None) -> None:
         self.decision_log = DecisionLog(decision_log) if decision_log is not None else None

@@ -143,13 +143,19 @@ def plot_time_series(
 
 
 def plot_episode_panel(
-    task: Task, episode: Episode, *, reference: Episode | None = None, agent: str | None = None
+    task: Task,
+    episode: Episode,
+    *,
+    reference: Episode | None = None,
+    agent: str | None = None,
+    show_returns: bool = True,
 ) -> Figure:
     """The picture a human trainer judges: trajectory on top, the paper's four time series below.
 
     Panels: leader and follower wall distance, leader-follower distance, follower heading deviation, each
     against the demonstration in red when ``reference`` is given. ``agent`` (the one being judged) is
-    drawn thick everywhere and named in the title.
+    drawn thick everywhere and named in the title. ``show_returns=False`` leaves the evaluation returns
+    (the paper's test metric) out of the title: what the paper's trainer judges from is the picture.
     """
     items = items_of(episode)
     check_agent(items, agent, "agent")
@@ -183,5 +189,6 @@ def plot_episode_panel(
     returns = ", ".join(f"{n} {r:.1f}" for n, r in episode.eval_returns().items())
     head = f"{task.name}, {label}: {episode.end_reason} after {episode.length} steps"
     judged = f"   |   judging {agent}" if agent is not None else ""
-    fig.suptitle(f"{head}{judged}\nevaluation return: {returns}", fontsize="large")
+    title = f"{head}{judged}\nevaluation return: {returns}" if show_returns else f"{head}{judged}"
+    fig.suptitle(title, fontsize="large")
     return fig

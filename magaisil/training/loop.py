@@ -273,14 +273,17 @@ class TrainingLoop:
         return out
 
     # --- plots ---------------------------------------------------------------------------------------
-    def _plot_episode(self, ep: Episode, path: Path, agent: str | None = None) -> Path:
+    def _plot_episode(self, ep: Episode, path: Path, show_returns: bool = True) -> Path:
         from magaisil.plotting import plot_episode_panel, save_figure
 
         reference = self.algorithm.reference_episode(self.reference)  # the demonstrations as they are now
-        return save_figure(plot_episode_panel(self.task, ep, reference=reference, agent=agent), path)
+        panel = plot_episode_panel(self.task, ep, reference=reference, show_returns=show_returns)
+        return save_figure(panel, path)
 
     def _plot_offer(self, ep: Episode) -> Path:
-        return self._plot_episode(ep, self.run_dir / "offers" / f"episode_{ep.episode:06d}.png")
+        """What the trainer is shown: the evaluation returns only where the judge asks for them."""
+        path = self.run_dir / "offers" / f"episode_{ep.episode:06d}.png"
+        return self._plot_episode(ep, path, show_returns=self.judge.show_returns)
 
     def _finish(self) -> None:
         from magaisil.plotting import plot_learning_curves, save_figure
