@@ -258,7 +258,7 @@ class TrainingLoop:
     def _postfix(self, metrics: dict[str, float]) -> dict[str, str]:
         window = 20
         out = {
-            a.split("_")[0][0].upper(): f"{np.mean(self.history[f'eval_return/{a}'][-window:]):.0f}"
+            group_of(a)[0].upper(): f"{np.mean(self.history[f'eval_return/{a}'][-window:]):.0f}"
             for a in self.agents[:2]
             if self.history[f"eval_return/{a}"]
         }

@@ -39,6 +39,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from magaisil.envs.core import group_of
 from magaisil.judges.base import ON_FULL, Decision, Judge, Offer
 from magaisil.judges.browser.server import ReviewServer, create_app, is_loopback
 from magaisil.judges.keys import CHOICES
@@ -501,7 +502,7 @@ def _draw_curves(progress: dict[str, Any]) -> bytes | None:
     fig = Figure(figsize=(4.6, 3.0 * len(curves)), layout="constrained")
     FigureCanvasAgg(fig)
     for ax, (agent, curve) in zip(fig.subplots(len(curves), 1, squeeze=False)[:, 0], curves.items()):
-        group = agent.split("_")[0]
+        group = group_of(agent)
         levels = {"current demonstrations": float(demo[group])} if group in demo else None
         smooth = 10 if curve.size >= 30 else 1
         plot_learning_curves(
