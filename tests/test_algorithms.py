@@ -415,7 +415,7 @@ def test_registry_knows_every_algorithm_and_rejects_an_unknown_name() -> None:
     assert all(algorithm_class(name).name == name for name in ALGORITHMS)
     with pytest.raises(
         ValueError,
-        match=r"algo.name must be one of \['bc', 'gasil', 'ippo', 'magail', "
+        match=r"algo.name must be one of \['bc', 'filtered_bc', 'gasil', 'ippo', 'magail', "
         r"'magaisil'\], got 'sac'",
     ):
         algorithm_class("sac")

@@ -174,22 +174,24 @@ def test_training_logger_levels(tmp_path: Path, empty_db: Path, verbose: bool) -
         assert logging.getLogger(name).level == level, name
 
 
-def test_config_error_is_one_line_naming_the_field(tmp_path: Path) -> None:
-    args = (
-        "algo.ppo.gamma=2",
-        f"run_dir={tmp_path / 'run'}",
-        f"mlflow.tracking_uri=sqlite:///{tmp_path}/m.db",
-    )
+@pytest.mark.parametrize(
+    ("override", "line"),
+    [
+        ("algo.ppo.gamma=2", "algo.ppo.gamma must be in (0, 1], got 2.0"),
+        ("algo.ppo.clip_epsilon=-1", "algo.ppo.clip_epsilon must be in (0, 1), got -1.0"),
+    ],
+)
+def test_config_error_is_one_line_naming_the_field(tmp_path: Path, override: str, line: str) -> None:
+    args = (override, f"run_dir={tmp_path / 'run'}", f"mlflow.tracking_uri=sqlite:///{tmp_path}/m.db")
     proc = cli("train", *args, cwd=tmp_path)
     assert proc.returncode == 1
     assert proc.stderr.strip().splitlines() == [
-        "magaisil.train: error: algo.ppo.gamma must be in (0, 1] and algo.ppo.lmbda in [0, 1], got 2.0, 1.0"
-        "  (HYDRA_FULL_ERROR=1 for the full traceback)"
+        f"magaisil.train: error: {line}  (HYDRA_FULL_ERROR=1 for the full traceback)"
     ]
     assert not (tmp_path / "run" / "config.yaml").exists() and not (tmp_path / "m.db").exists()
     full = cli("train", *args, cwd=tmp_path, full_error=True)
     assert full.returncode == 1 and "Traceback (most recent call last)" in full.stderr
-    assert "ValueError: algo.ppo.gamma must be in (0, 1]" in full.stderr
+    assert f"ValueError: {line}" in full.stderr
 
 
 def test_hydra_errors_are_one_line_too(tmp_path: Path) -> None:
