@@ -22,9 +22,7 @@ the method exists to do without: they are shown only with ``show_returns=True``.
 
 from __future__ import annotations
 
-import io
 import logging
-import math
 import re
 import secrets
 import socket
@@ -35,13 +33,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
-
-from magaisil.envs.core import group_of
 from magaisil.judges.base import ON_FULL, Decision, Judge, Offer
 from magaisil.judges.browser.server import ReviewServer, create_app, is_loopback
+from magaisil.judges.browser.views import agent_facts, draw_curves, json_safe, outcome
 from magaisil.judges.keys import CHOICES
 
 log = logging.getLogger(__name__)
@@ -50,41 +44,6 @@ TOKEN_PATTERN = re.compile(r"[A-Za-z0-9_-]{16,}")
 HISTORY_SHOWN = 15  # recent decisions listed on the page
 CURVE_MIN_INTERVAL_S = 5.0  # the learning curve is redrawn at most this often
 RETURN_FIGURES = ("learning_curve", "demo_returns")  # progress items kept only with show_returns
-
-
-def outcome(decision: Decision) -> str:
-    """One word for the page and the counts: accepted, rejected, skipped, timeout, dropped or closed."""
-    if decision.accepted is True:
-        return "accepted"
-    if decision.accepted is False:
-        return "rejected"
-    return decision.source if decision.source in ("timeout", "dropped", "closed") else "skipped"
-
-
-def _num(value: Any) -> float | None:
-    """A JSON-safe float: JavaScript's JSON.parse rejects NaN and infinities."""
-    x = float(value)
-    return x if math.isfinite(x) else None
-
-
-def _agent_facts(offer: Offer, show_returns: bool) -> dict[str, Any]:
-    """What the page lists about one agent beside the plot; returns only when ``show_returns``."""
-    traj = offer.trajectory
-    facts: dict[str, Any] = {
-        "offer_id": offer.offer_id,
-        "agent": offer.agent,
-        "group": offer.group,
-        "steps": traj.length,
-        "min_wall_distance": _num(np.min(traj.wall_distance)) if traj.length else None,
-    }
-    if show_returns:
-        facts["eval_return"] = _num(traj.eval_return)
-        facts["demo_return"] = _num(offer.demo_return)
-    if traj.leader_distance is not None and traj.length:
-        facts["mean_leader_distance"] = _num(np.mean(traj.leader_distance))
-    if traj.heading_deviation is not None and traj.length:
-        facts["max_heading_deviation_deg"] = _num(np.degrees(np.max(np.abs(traj.heading_deviation))))
-    return facts
 
 
 class BrowserJudge(Judge):
@@ -212,7 +171,7 @@ class BrowserJudge(Judge):
                 for item in fresh:
                     self._pending[item.offer_id] = item
                     self._episodes.setdefault(item.episode, []).append(item)
-                    self._facts[item.offer_id] = _agent_facts(item, self.show_returns)
+                    self._facts[item.offer_id] = agent_facts(item, self.show_returns)
                     if item.plot_path:
                         self._plots[item.offer_id] = item.plot_path
                     if item.plot_path and self.offers_dir is None and not self._unserved_warned:
@@ -351,7 +310,7 @@ class BrowserJudge(Judge):
                     "counts": dict(self._counts),
                     "recent": [asdict(d) | {"outcome": outcome(d)} for d in reversed(self._history)],
                 },
-                "progress": _json_safe(progress),
+                "progress": json_safe(progress),
                 "curve_version": self._progress_version,
             }
 
@@ -369,7 +328,7 @@ class BrowserJudge(Judge):
                 return png
             if progress is None:
                 return None
-            png = _draw_curves(progress)
+            png = draw_curves(progress)
             self._curve = (version, time.monotonic(), png)
             return png
 
@@ -472,43 +431,3 @@ class BrowserJudge(Judge):
             self._head = episodes[0] if episodes else None
             self._head_since = time.monotonic()
         self._changed()
-
-
-def _json_safe(value: Any) -> Any:
-    """Numbers as finite floats or None, containers recursively; what JSON.parse accepts."""
-    if isinstance(value, dict):
-        return {str(k): _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    if isinstance(value, bool) or value is None or isinstance(value, str):
-        return value
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return _num(value)
-    return str(value)
-
-
-def _draw_curves(progress: dict[str, Any]) -> bytes | None:
-    """One panel per agent: its per-episode evaluation return against its group's current demonstrations."""
-    from magaisil.plotting import plot_learning_curves
-
-    curves = {
-        a: np.asarray(v, dtype=np.float64) for a, v in progress.get("learning_curve", {}).items() if len(v)
-    }
-    if not curves:
-        return None
-    demo = progress.get("demo_returns", {})
-    fig = Figure(figsize=(4.6, 3.0 * len(curves)), layout="constrained")
-    FigureCanvasAgg(fig)
-    for ax, (agent, curve) in zip(fig.subplots(len(curves), 1, squeeze=False)[:, 0], curves.items()):
-        group = group_of(agent)
-        levels = {"current demonstrations": float(demo[group])} if group in demo else None
-        smooth = 10 if curve.size >= 30 else 1
-        plot_learning_curves(
-            {"this run": curve[None]}, agent_label=agent, levels=levels, smooth=smooth, ax=ax
-        )
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    fig.clear()
-    return buf.getvalue()
