@@ -515,8 +515,8 @@ def test_desk_resume_replays_the_log_and_never_offers_a_decided_offer_twice(tmp_
     second = ScriptedJudge(decision_log=log)
     resumed, receive = OfferDesk(second, small_store()), Receiver()
     resumed.load_state_dict(checkpoint)
-    resumed.resume(receive)
-    assert receive.got == [(0, 0, "leader_0")]  # offer 0 from the log, once
+    resumed.resume()
+    assert receive.got == []  # settled where the uninterrupted run settled it: at the next poll
     assert [o.offer_id for o in second.shown] == [2, 3]  # shown again at once; 0 and 1 are decided
     resumed.exchange([two_agent_episode(2)], receive)  # the resumed run regenerates episode 2
     assert receive.got == [(0, 0, "leader_0"), (4, 0, "leader_0")]
@@ -537,7 +537,7 @@ def test_desk_resume_cuts_the_log_for_a_judge_that_re_decides(tmp_path):
 
     resumed = OfferDesk(SimulatedJudge(beta=2.0, seed=3, decision_log=log), small_store())
     resumed.load_state_dict(checkpoint)
-    resumed.resume(Receiver())
+    resumed.resume()
     assert [d.offer_id for d in DecisionLog(log).read()] == [0, 1]
     resumed.exchange(episodes[1:], Receiver())
     assert log.read_text() == uninterrupted  # re-decided from the checkpointed generator: the same answers

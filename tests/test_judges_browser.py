@@ -608,9 +608,9 @@ def test_resume_loses_no_label_and_replays_none(tmp_path):
         resumed.algo.store.load_state_dict(checkpoint["store"])
         resumed.algo.load_state_dict(checkpoint["algorithm"])
         resumed.desk.load_state_dict(checkpoint["desk"])
-        resumed.desk.resume(resumed.algo.accept)
-        assert resumed.algo.pool.fill("leader") == 5  # offer 0, once
-        resumed.on_episodes([episode(2)])  # the resumed run regenerates episode 2: offer 4 from the log
+        resumed.desk.resume()
+        assert resumed.algo.pool.fill("leader") == 0  # the log's decisions wait for the poll, as live ones
+        resumed.on_episodes([episode(2)])  # regenerates episode 2: offers 0 and 4 settled from the log
         assert resumed.algo.pool.fill("leader") == 10
         client = second.app.test_client()
         s = state(client)
@@ -741,13 +741,6 @@ LOOP = [
     "algo.bc_on_swap_steps=5",
     "plot_every=0",
     "episodes=16",
-    # The learning rates and entropy bonus of the bc_assist variant. With the faithful defaults (PPO lr 1e-3,
-    # entropy 0.01, D lr 1e-3) the resumed run below lands every decision at the same point (pool fills,
-    # swaps, judge.accepted per batch all equal) but its returns drift from episode 13 on: an exactness gap
-    # of the person-judge resume path not found yet (the simulated-judge resume is exact with them).
-    "algo.ppo.lr=0.0001",
-    "algo.ppo.entropy_coeff=0.0",
-    "algo.discriminator.lr=0.0003",
 ]
 
 

@@ -2,9 +2,9 @@
 
 It turns finished episodes into offers (one per agent, numbered in order), remembers which are pending,
 counts the decided and accepted ones, and hands each accepted trajectory to a receiver (the algorithm's
-:meth:`~magaisil.algorithms.base.Algorithm.accept`). After a resume it settles the checkpoint's pending
-offers from the judge's decision log, keeps the log's decisions on later offers to apply when the resumed
-run regenerates those offers (same episodes, same offer ids), and offers the rest anew; a judge that
+:meth:`~magaisil.algorithms.base.Algorithm.accept`). After a resume it keeps the judge's logged decisions on
+the checkpoint's pending offers and on the offers the resumed run regenerates (same episodes, same offer
+ids) and settles them at the polls, in the order they were made, and offers the rest anew; a judge that
 re-decides instead (:attr:`Judge.replays_log_on_resume` false) gets the log cut back to the checkpoint.
 No decided offer is offered twice.
 """
@@ -31,28 +31,32 @@ class OfferDesk:
         self.judge, self.store = judge, store
         self.plot = plot if judge.wants_plots else None
         self.pending: dict[int, tuple[Offer, int]] = {}  # offer id -> (offer, agent index)
-        self.logged: dict[int, Decision] = {}  # decisions from the log on offers not made yet (resume)
+        self.logged: dict[int, Decision] = {}  # from the log after a resume, not settled yet (log order)
         self.next_offer_id = 0
         self.accepted = self.decided = 0
 
     def exchange(self, episodes: list[Episode], receive: Receiver) -> dict[str, float]:
         """Offer ``episodes``, then take the judge's decisions so far; each accepted trajectory goes to
-        ``receive`` at once, so a swap it causes shows in the demonstration return of the next offers."""
+        ``receive`` at once, so a swap it causes shows in the demonstration return of the next offers.
+
+        After a resume, decisions from the log are settled here too, where the uninterrupted run settled
+        them (at this poll, not when the offer is made nor when the checkpoint is loaded), in the order
+        they were made, before the judge's new ones."""
         metrics: dict[str, float] = {}
         for ep in episodes:
             plot = self.plot(ep) if self.plot else None
             offers = make_offers(ep, self.store, self.next_offer_id, None if plot is None else str(plot))
             self.next_offer_id += len(offers)
             index = {name: i for i, name in enumerate(ep.agents)}
-            fresh = []
             for o in offers:
                 self.pending[o.offer_id] = (o, index[o.agent])
-                if o.offer_id in self.logged:  # answered before the crash: applied, not asked again
-                    metrics |= self._settle(self.logged.pop(o.offer_id), receive)
-                else:
-                    fresh.append(o)
+            fresh = [
+                o for o in offers if o.offer_id not in self.logged
+            ]  # answered before the crash: not asked
             if fresh:
                 self.judge.offer(fresh)
+        for offer_id in [i for i in self.logged if i in self.pending]:  # log order
+            metrics |= self._settle(self.logged.pop(offer_id), receive)
         for decision in self.judge.poll():
             if decision.offer_id in self.pending:
                 metrics |= self._settle(decision, receive)
@@ -75,21 +79,26 @@ class OfferDesk:
             "judge/pending": float(len(self.pending)),
         }
 
-    def resume(self, receive: Receiver) -> None:
-        """Right after :meth:`load_state_dict`: reconcile the checkpoint with the judge's decision log."""
+    def resume(self) -> None:
+        """Right after :meth:`load_state_dict`: reconcile the checkpoint with the judge's decision log.
+
+        Logged decisions on the checkpoint's pending offers and on offers the resumed run will make again
+        are kept to be settled at the next polls (:meth:`exchange`); pending offers the log has no decision
+        for are offered again at once."""
         log = self.judge.decision_log
         if log is None:
             return
         if not self.judge.replays_log_on_resume:
             log.truncate(keep_below_offer_id=self.next_offer_id)
             return
-        decisions = log.read()
-        self.logged = {d.offer_id: d for d in decisions if d.offer_id >= self.next_offer_id}
-        for d in decisions:
-            if d.offer_id in self.pending:
-                self._settle(d, receive)
-        if self.pending:  # show them again right away, not after a batch
-            self.judge.offer([offer for offer, _ in self.pending.values()])
+        self.logged = {
+            d.offer_id: d
+            for d in log.read()
+            if d.offer_id >= self.next_offer_id or d.offer_id in self.pending
+        }
+        waiting = [offer for offer_id, (offer, _) in self.pending.items() if offer_id not in self.logged]
+        if waiting:  # show them again right away, not after a batch
+            self.judge.offer(waiting)
 
     def state_dict(self) -> dict[str, Any]:
         return {

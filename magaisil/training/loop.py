@@ -355,7 +355,7 @@ class TrainingLoop:
         self.episode_tracker.finished = self.episodes
         if self.desk is not None:
             self.desk.load_state_dict(state["desk"])
-            self.desk.resume(self.algorithm.accept)
+            self.desk.resume()
         self.env.core.generator.set_state(state["env_generator"])
         set_rng_state(state["rng"])
         self.collector.reset()
