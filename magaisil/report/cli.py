@@ -19,6 +19,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from magaisil.cli import quiet_libraries
 from magaisil.report.figures import write_learning_curves, write_task_figures
 from magaisil.report.jobs import find_jobs
 from magaisil.report.labels import TASKS
@@ -72,7 +73,11 @@ def main(argv: Sequence[str] | None = None) -> Path:
     parser.add_argument("--tracking-uri", help="MLflow tracking URI (default: the jobs' mlflow.tracking_uri)")
     parser.add_argument("--eval-episodes", type=int, default=5, help="greedy episodes per policy and task")
     parser.add_argument("--out", type=Path, help="output folder (default: outputs/reports/<sweep name>)")
+    parser.add_argument(
+        "--verbose", action="store_true", help="let torchrl's and MLflow's INFO lines through"
+    )
     args = parser.parse_args(argv)
+    quiet_libraries(args.verbose, ("torchrl", "mlflow"))
     sweep_dir = args.sweep_dir.resolve()
     if not sweep_dir.is_dir():
         parser.error(f"{sweep_dir} is not a directory")
