@@ -27,10 +27,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
+from test_judges import collect
 from tqdm import tqdm
 
 from magaisil.data.episode import AgentTrajectory
-from magaisil.judges import ConsoleJudge, Decision, DecisionLog, Offer, make_judge
+from magaisil.judges import ConsoleJudge, DecisionLog, Offer, make_judge
 from magaisil.judges.keys import CHOICES, KEYS, key_list, parse_answer
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,16 +75,6 @@ class FeedStream:
 
     def readline(self) -> str:
         return self.lines.get()
-
-
-def collect(judge, n: int, timeout: float = 5.0) -> list[Decision]:
-    out: list[Decision] = []
-    deadline = time.monotonic() + timeout
-    while len(out) < n and time.monotonic() < deadline:
-        out += judge.poll()
-        time.sleep(0.005)
-    assert len(out) == n, out
-    return out
 
 
 def wait_for(predicate, timeout: float = 5.0) -> None:
