@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from hydra.core.config_store import ConfigStore
-from omegaconf import MISSING
+from omegaconf import MISSING, OmegaConf
 
 
 def check_choice(name: str, value: Any, allowed: list | tuple) -> None:
@@ -281,8 +281,6 @@ def validate_train(cfg: TrainConfig) -> None:
 def typed_train_config(saved: dict) -> Any:
     """A saved (plain) training config merged back into its schemas, the algorithm's included: a resumed
     job's config is then typed and validated exactly as a freshly composed one."""
-    from omegaconf import OmegaConf
-
     name = saved["algo"]["name"]
     check_choice("algo.name", name, list(ALGO_SCHEMAS))
     typed = OmegaConf.structured(TrainConfig)

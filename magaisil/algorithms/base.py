@@ -72,7 +72,6 @@ class Algorithm:
     def _make_ppo(self) -> None:
         """One ClipPPOLoss per group (GAE value estimator) and one optimiser for actors and critics."""
         ppo = self.algo.ppo
-        self.ppo_losses: dict[str, ClipPPOLoss] = {}
         for g in self.groups:
             loss = ClipPPOLoss(
                 self.actors[g],

@@ -9,18 +9,11 @@ from __future__ import annotations
 
 from typing import ClassVar
 
-from tensordict import TensorDictBase
-
-from magaisil.algorithms.gail import MAGAISIL
+from magaisil.algorithms.bc import BC
+from magaisil.algorithms.pool import JudgedPool
 from magaisil.config import FilteredBcConfig
 
 
-class FilteredBC(MAGAISIL):
+class FilteredBC(JudgedPool, BC):
     name: ClassVar[str] = "filtered_bc"
     config_class: ClassVar[type] = FilteredBcConfig
-    uses_ppo: ClassVar[bool] = False
-    uses_discriminator: ClassVar[bool] = False
-
-    def update_policy(self, batch: TensorDictBase, episodes_worth: float) -> dict[str, float]:
-        steps = max(1, round(self.algo.updates_per_episode * episodes_worth))
-        return self.behaviour_cloning(steps)

@@ -8,7 +8,6 @@ episodes by them, and the simulated trainer, who stands in for a person's eyes.
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Any, ClassVar
 
 import torch
@@ -16,29 +15,20 @@ from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
 from magaisil.algorithms.base import Algorithm, adam
+from magaisil.algorithms.pool import OWN_EPISODE_OFFSET, JudgedPool
 from magaisil.config import GasilConfig, MagailConfig, MagaisilConfig
 from magaisil.data.demos import agent_trajectory_td, trajectory_id
-from magaisil.data.episode import AgentTrajectory, Episode
-from magaisil.judges.base import Offer
+from magaisil.data.episode import Episode
 from magaisil.models import make_discriminator
 from magaisil.objectives import GAILDiscriminatorLoss
-from magaisil.selfimitation import SelfImitationPool
-
-# Trajectory ids of the learner's own episodes start here, so they never collide with demonstration ids.
-OWN_EPISODE_OFFSET = 1_000_000
 
 
 class MAGAIL(Algorithm):
     name: ClassVar[str] = "magail"
     config_class: ClassVar[type] = MagailConfig
-    uses_discriminator: ClassVar[bool] = (
-        True  # False: the pool-and-judge machinery without GAIL (filtered BC)
-    )
 
     def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
         super().__init__(cfg, env, store, device)
-        if not self.uses_discriminator:
-            return
         d = self.algo.discriminator
         self.discriminators = nn.ModuleDict(
             {
@@ -77,8 +67,6 @@ class MAGAIL(Algorithm):
 
         Metrics stay detached tensors until one reduction at the end (a single host sync per update).
         """
-        if not self.uses_discriminator:
-            return {}
         d = self.algo.discriminator
         steps = max(1, round(d.updates_per_episode * episodes_worth)) if d.updates_per_episode else 0
         if not steps:
@@ -121,14 +109,10 @@ class MAGAIL(Algorithm):
         return dict(zip(names, means))
 
     def relabel(self, batch: TensorDictBase) -> None:
-        if not self.uses_discriminator:
-            return
         for g in self.groups:
             self.gail_losses[g].reward(batch)
 
     def state_dict(self) -> dict[str, Any]:
-        if not self.uses_discriminator:
-            return super().state_dict()
         return super().state_dict() | {
             "discriminators": self.discriminators.state_dict(),
             "disc_optimizer": self.disc_optimizer.state_dict(),
@@ -136,92 +120,20 @@ class MAGAIL(Algorithm):
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
         super().load_state_dict(state)
-        if not self.uses_discriminator:
-            return
         self.discriminators.load_state_dict(state["discriminators"])
         self.disc_optimizer.load_state_dict(state["disc_optimizer"])
 
 
-class MAGAISIL(MAGAIL):
+class MAGAISIL(JudgedPool, MAGAIL):
     """MAGAIL whose demonstrations are gradually replaced by trajectories the trainer accepts (paper Fig. 1).
 
     The offers themselves (pending, decided, the decision log after a resume) are the offer desk's
-    (:mod:`magaisil.judges.desk`); this class receives the accepted trajectories (:meth:`accept`), fills
-    the pool with them and swaps it into the demonstration store.
+    (:mod:`magaisil.judges.desk`); the pool (:class:`~magaisil.algorithms.pool.JudgedPool`) receives the
+    accepted trajectories and swaps them into the demonstration store.
     """
 
     name: ClassVar[str] = "magaisil"
     config_class: ClassVar[type] = MagaisilConfig
-    uses_judge: ClassVar[bool] = True
-
-    def __init__(self, cfg: Any, env, store, device: torch.device) -> None:
-        super().__init__(cfg, env, store, device)
-        self.pool = SelfImitationPool(store, capacity=self.algo.pool_capacity, enabled=self.algo.pool)
-        self.swaps: list = []
-        self.swapped = False
-        # Per group, the best-return trajectory of the current demonstrations (once a swap made them ours)
-        # and of the pool being filled: what the trainer's plots are drawn against.
-        self.demo_reference: dict[str, AgentTrajectory] = {}
-        self._pool_best: dict[str, AgentTrajectory] = {}
-
-    def accept(self, offer: Offer, agent_index: int) -> dict[str, float]:
-        """Add one accepted trajectory to its group's pool; a full pool swaps into the store."""
-        metrics: dict[str, float] = {}
-        traj, g = offer.trajectory, offer.group
-        if g not in self._pool_best or traj.eval_return > self._pool_best[g].eval_return:
-            self._pool_best[g] = traj
-        td = agent_trajectory_td(traj, trajectory_id(OWN_EPISODE_OFFSET + offer.episode, agent_index))
-        for swap in self.pool.add(g, td, traj.eval_return, episode=offer.episode):
-            self.demo_reference[g] = self._pool_best.pop(g, traj)
-            self.swaps.append(swap)
-            self.swapped = True
-            metrics[f"pool/swap_new_return_{swap.group}"] = swap.new_mean_return
-            metrics[f"pool/swap_old_return_{swap.group}"] = swap.old_mean_return
-        if self.pool.fill(g) and g not in self._pool_best:  # the rest of it opened the next pool
-            self._pool_best[g] = traj
-        return metrics
-
-    def reference_episode(self, initial: Episode | None) -> Episode | None:
-        """The demonstration the trainer's plots compare against: per agent, the best-return trajectory of
-        its group's current demonstrations once a swap has replaced them, else ``initial``'s (the shipped
-        demonstration episode). Agents of one group share their group's trajectory."""
-        if initial is None or not self.demo_reference:
-            return initial
-        agents = {
-            name: dataclasses.replace(self.demo_reference[t.group], agent=name)
-            if t.group in self.demo_reference
-            else t
-            for name, t in initial.agents.items()
-        }
-        return Episode(initial.episode, initial.task, initial.end_reason, initial.success, agents)
-
-    def on_episodes(self, episodes: list[Episode]) -> dict[str, float]:
-        """After the batch's accepted trajectories arrived: behaviour cloning after a swap, pool metrics."""
-        metrics: dict[str, float] = {}
-        if self.swapped and self.algo.bc_on_swap_steps:
-            metrics |= self.behaviour_cloning(self.algo.bc_on_swap_steps, prefix="bc_on_swap")
-        self.swapped = False
-        metrics |= {f"pool/fill_{g}": float(self.pool.fill(g)) for g in self.groups}
-        metrics |= {f"demos/mean_return_{g}": self.store.mean_episode_return(g) for g in self.groups}
-        metrics["pool/swaps"] = float(len(self.swaps))
-        return metrics
-
-    def state_dict(self) -> dict[str, Any]:
-        return super().state_dict() | {
-            "pool": self.pool.state_dict(),
-            "swaps": [vars(s) for s in self.swaps],
-            "demo_reference": dict(self.demo_reference),
-            "pool_best": dict(self._pool_best),
-        }
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        from magaisil.selfimitation import SwapEvent
-
-        super().load_state_dict(state)
-        self.pool.load_state_dict(state["pool"])
-        self.swaps = [SwapEvent(**s) for s in state["swaps"]]
-        self.demo_reference = dict(state["demo_reference"])
-        self._pool_best = dict(state["pool_best"])
 
 
 class GASIL(MAGAIL):
