@@ -24,6 +24,9 @@ torch_threads: 1      # the networks are tiny: a second thread only adds content
 # 100 x 256 frames = 3,200 steps per environment, ~15 full Task I episodes.
 checkpoint_every: 100
 plot_every: 100       # finished episodes between trajectory plots saved as artifacts
+# Their resolution: 1200 px wide at 100 dpi. They are drawn for every seed of a batch (10 seeds x 10 plots a
+# 1000-episode run); at 150 dpi (the offers a person judges, and the reports) a panel takes ~15 % longer.
+plot_dpi: 100
 resume: null          # a run directory to continue (same MLflow run)
 overwrite: false      # true: replace the run already in run_dir (default: refuse, naming what is there)
 verbose: false        # true: torchrl's and MLflow's INFO lines on the console too

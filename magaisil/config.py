@@ -246,6 +246,7 @@ class TrainConfig:
     torch_threads: int = MISSING
     checkpoint_every: int = MISSING
     plot_every: int = MISSING
+    plot_dpi: int = 100  # the periodic trajectory plots' resolution (conf/train.yaml)
     resume: str | None = None
     run_dir: str = MISSING
     progress: bool = MISSING
@@ -275,6 +276,7 @@ def validate_train(cfg: TrainConfig) -> None:
     for name in ("episodes", "num_envs", "rollout_steps", "checkpoint_every", "torch_threads"):
         check_positive(name, getattr(cfg, name))
     check_positive("plot_every", cfg.plot_every, strict=False)
+    check_positive("plot_dpi", cfg.plot_dpi)
     if cfg.stop_after_batches is not None:
         check_positive("stop_after_batches", cfg.stop_after_batches)
     check_sizes("model.hidden", cfg.model.hidden)

@@ -60,6 +60,7 @@ def test_wrong_nested_type_is_rejected() -> None:
         (["episodes=-5"], "episodes", "must be > 0, got -5"),
         (["rollout_steps=0"], "rollout_steps", "must be > 0"),
         (["plot_every=-1"], "plot_every", "must be >= 0"),
+        (["plot_dpi=0"], "plot_dpi", "must be > 0, got 0"),
         (["stop_after_batches=0"], "stop_after_batches", "must be > 0"),
         (["model.hidden=[64,0]"], "model.hidden", "positive layer sizes"),
         (["device=tpu"], "device", "got 'tpu'"),

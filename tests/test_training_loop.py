@@ -156,6 +156,8 @@ def test_magaisil_run_writes_artifacts_and_one_complete_mlflow_run(tmp_path: Pat
         assert (run_dir / f).is_file(), f
     assert len(list((run_dir / "plots").glob("episode_*.png"))) == 2  # episodes 8 and 16 crossed
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in (run_dir / "plots").glob("*.png"))
+    width = int.from_bytes(next((run_dir / "plots").glob("episode_*.png")).read_bytes()[16:20], "big")
+    assert width == 12 * 100  # the 12-inch panel at plot_dpi
     saved = OmegaConf.load(run_dir / "config.yaml")
     assert saved.algo.name == "magaisil" and saved.algo.pool_capacity == 40 and saved.episodes == BUDGET
 

@@ -6,13 +6,14 @@ figures), :mod:`.curves` (learning curves), :mod:`.pipe` (the task drawing and g
 env frame renderer :mod:`magaisil.envs.render`), :mod:`.stats` and :mod:`.common` (conventions, saving).
 """
 
-from magaisil.plotting.common import save_figure
+from magaisil.plotting.common import DEFAULT_DPI, save_figure
 from magaisil.plotting.curves import plot_learning_curves
 from magaisil.plotting.series import QUANTITIES, plot_episode_panel, plot_time_series
 from magaisil.plotting.stats import mean_confidence_interval, moving_average
 from magaisil.plotting.trajectories import plot_trajectories
 
 __all__ = [
+    "DEFAULT_DPI",
     "QUANTITIES",
     "mean_confidence_interval",
     "moving_average",

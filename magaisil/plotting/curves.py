@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from magaisil.plotting.common import PALETTE, REFERENCE_COLOR, cycle, new_figure, root_figure
+from magaisil.plotting.common import PALETTE, REFERENCE_COLOR, TITLE_Y, cycle, new_figure, root_figure
 from magaisil.plotting.stats import mean_confidence_interval, moving_average
 
 
@@ -69,7 +69,7 @@ def plot_learning_curves(
         )
     ax.set_xlabel("training episode")
     ax.set_ylabel("cumulative evaluation reward")
-    ax.set_title(f"Learning curve: {agent_label}")
+    ax.set_title(f"Learning curve: {agent_label}", y=TITLE_Y)
     ax.grid(alpha=0.3)
     smoothing = f", {smooth}-episode moving average" if smooth > 1 else ""
     title = f"mean over seeds, {confidence:.0%} CI" if max(seeds) > 1 else "one run"

@@ -14,6 +14,7 @@ from magaisil.plotting.common import (
     PALETTE,
     REFERENCE_COLOR,
     REFERENCE_LABEL,
+    TITLE_Y,
     Episodes,
     agent_style,
     check_agent,
@@ -112,7 +113,7 @@ def _draw_series(
     ax.set_ylabel(_Y_LABELS[quantity])
     if title is None:
         title = _TITLES[quantity] + (f": {', '.join(agents)}" if agents else "")
-    ax.set_title(title)
+    ax.set_title(title, y=TITLE_Y)
     ax.grid(alpha=0.3)
     ax.legend(fontsize="small")
 
@@ -159,22 +160,18 @@ def plot_episode_panel(
     """
     items = items_of(episode)
     check_agent(items, agent, "agent")
-    _, traj_h = trajectory_figsize(task)
-    fig = new_figure((12.0, traj_h + 7.0))
-    grid = fig.add_gridspec(3, 2, height_ratios=[traj_h, 3.5, 3.5])
+    fig, (ax_t, ax_lw, ax_fw, ax_g, ax_a) = _panel_axes(task, two_line_title=show_returns)
     label = items[0][0]
     plot_trajectories(
         task,
         episode,
         reference=reference,
-        ax=fig.add_subplot(grid[0, :]),
+        ax=ax_t,
         highlight=agent,
         title=f"Trajectories in {task.name}",
     )
     leaders = [n for n, t in episode.agents.items() if t.group == "leader"]
     followers = [n for n, t in episode.agents.items() if t.group != "leader"]
-    ax_lw, ax_fw = fig.add_subplot(grid[1, 0]), fig.add_subplot(grid[1, 1])
-    ax_g, ax_a = fig.add_subplot(grid[2, 0]), fig.add_subplot(grid[2, 1])
     panels = [
         (ax_lw, "wall_distance", leaders, "Leader distance to the wall"),
         (ax_fw, "wall_distance", followers, "Follower distance to the wall"),
@@ -190,5 +187,43 @@ def plot_episode_panel(
     head = f"{task.name}, {label}: {episode.end_reason} after {episode.length} steps"
     judged = f"   |   judging {agent}" if agent is not None else ""
     title = f"{head}{judged}\nevaluation return: {returns}" if show_returns else f"{head}{judged}"
-    fig.suptitle(title, fontsize="large")
+    fig.suptitle(title, fontsize="large", y=1.0 - 0.1 / fig.get_figheight(), va="top")
     return fig
+
+
+# The panel's fixed layout, in inches: margins for the title lines, tick labels and axis labels, and a gap
+# under the trajectories for their legend. The training loop draws a panel every ``plot_every`` episodes for
+# each seed of a batch. A constrained layout finds the same boxes again for every picture: measured in
+# alternation, it took 1.35x this layout's time at 150 dpi, and 1.8x the training plots' (100 dpi, fixed
+# layout). benchmarks/panel_speed.py times a panel.
+_LEFT, _RIGHT, _MIDDLE = 0.85, 0.2, 0.95  # left margin, right margin, gap between the two columns
+_TITLE_LINE, _AXES_TITLE, _BELOW = 0.25, 0.35, 0.55  # a suptitle line, an axes title, x ticks + label
+_LEGEND = 0.4  # the trajectories' legend, 30 pt under their axes (over their x label)
+_ROW = 3.5  # each row of time series, its title and x label included
+
+
+def _panel_axes(task: Task, two_line_title: bool) -> tuple[Figure, list[Axes]]:
+    """The figure and its five axes: the trajectories on top, the four time series in a 2 x 2 grid."""
+    _, traj_h = trajectory_figsize(task)
+    box_h = traj_h - 1.6  # the trajectories' axes box (trajectory_figsize adds 1.6 in around it)
+    top = 0.05 + _TITLE_LINE * (2 if two_line_title else 1)
+    height = top + _AXES_TITLE + box_h + _BELOW + _LEGEND + 2 * _ROW
+    width = 12.0
+    fig = new_figure((width, height), layout=None)
+
+    def rect(left: float, y_top: float, w: float, h: float) -> list[float]:  # inches from the top left
+        return [left / width, 1.0 - (y_top + h) / height, w / width, h / height]
+
+    y = top + _AXES_TITLE
+    axes = [fig.add_axes(rect(_LEFT, y, width - _LEFT - _RIGHT, box_h))]
+    y += box_h + _BELOW + _LEGEND
+    col_w = (width - _LEFT - _RIGHT - _MIDDLE) / 2
+    for _ in range(2):
+        y += _AXES_TITLE
+        h = _ROW - _AXES_TITLE - _BELOW
+        axes += [
+            fig.add_axes(rect(_LEFT, y, col_w, h)),
+            fig.add_axes(rect(_LEFT + col_w + _MIDDLE, y, col_w, h)),
+        ]
+        y += h + _BELOW
+    return fig, axes

@@ -16,6 +16,7 @@ from magaisil.plotting.common import (
     PALETTE,
     REFERENCE_COLOR,
     REFERENCE_LABEL,
+    TITLE_Y,
     Episodes,
     agent_style,
     check_agent,
@@ -183,5 +184,5 @@ def plot_trajectories(
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.set_title(title if title is not None else f"Trajectories in {task.name}")
+    ax.set_title(title if title is not None else f"Trajectories in {task.name}", y=TITLE_Y)
     return fig

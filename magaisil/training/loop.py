@@ -287,7 +287,8 @@ class TrainingLoop:
         for k, run in enumerate(self.runs):
             eps = finished[k]
             if eps and every and (run.episodes - len(eps)) // every != run.episodes // every:
-                self._plot_episode(run, eps[-1], run.run_dir / "plots" / f"episode_{eps[-1].episode:06d}.png")
+                path = run.run_dir / "plots" / f"episode_{eps[-1].episode:06d}.png"
+                self._plot_episode(run, eps[-1], path, dpi=self.cfg.plot_dpi)
         laps.append(time.perf_counter())
         phases = ("discriminator", "relabel", "ppo", "episodes", "judge_pool", "plots")
         times = {f"time/{p}_s": t1 - t0 for p, t0, t1 in zip(phases, laps[:-1], laps[1:])}
@@ -339,12 +340,14 @@ class TrainingLoop:
         return out
 
     # --- plots ---------------------------------------------------------------------------------------
-    def _plot_episode(self, run: SeedRun, ep: Episode, path: Path, show_returns: bool = True) -> Path:
-        from magaisil.plotting import plot_episode_panel, save_figure
+    def _plot_episode(
+        self, run: SeedRun, ep: Episode, path: Path, show_returns: bool = True, dpi: int | None = None
+    ) -> Path:
+        from magaisil.plotting import DEFAULT_DPI, plot_episode_panel, save_figure
 
         reference = self.algorithm.reference_episode(run.reference, run.index)  # the demonstrations now
         panel = plot_episode_panel(self.task, ep, reference=reference, show_returns=show_returns)
-        return save_figure(panel, path)
+        return save_figure(panel, path, dpi=dpi or DEFAULT_DPI)
 
     def _plot_offer(self, run: SeedRun, ep: Episode) -> Path:
         """What the trainer is shown: the evaluation returns only where the judge asks for them."""
