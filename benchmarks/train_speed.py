@@ -79,6 +79,7 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
             for p in LOOP_PHASES:
                 phase_sums[p] += m.get(f"time/{p}_s", 0.0)
             counts["ppo_minibatches"] += int(m.get("ppo/updates", 0))
+            counts["mlflow_metrics"] += len(m)
         t = time.perf_counter()
         log_metrics(self, rows)
         totals["mlflow_metrics"] += time.perf_counter() - t
@@ -182,6 +183,11 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
     )
     n_ckpt = batches // cfg.checkpoint_every + (batches % cfg.checkpoint_every > 0)
     print(f"  checkpoints: {n_ckpt} x {1000 * checkpoint_only / max(n_ckpt, 1):.0f} ms")
+    written = counts["mlflow_metrics"]
+    print(
+        f"  MLflow: {written} metric values written ({written / n_seeds:.0f} a seed), "
+        f"{1000 * totals['mlflow_metrics'] / max(written, 1):.3f} ms each"
+    )
     print(f"  peak RSS: {peak_mb:.0f} MB")
     if profiler:
         out = io.StringIO()

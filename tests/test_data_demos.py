@@ -155,6 +155,22 @@ def test_sample_shapes_dtypes_and_reproducibility(store):
     assert counts[4].item() == pytest.approx(1200, abs=100) and counts[2].item() == pytest.approx(400, abs=70)
 
 
+def test_sample_pairs_draws_the_rows_sample_draws_and_follows_a_replace(store):
+    index = torch.randint(store.size("leader"), (9,), generator=torch.Generator().manual_seed(5))
+    obs, act = store.sample_pairs("leader", 9, generator=torch.Generator().manual_seed(5))
+    data = store.data("leader")
+    assert torch.equal(obs, data["observation"][index]) and torch.equal(act, data["action"][index])
+    td = store.sample("leader", 9, generator=torch.Generator().manual_seed(5))
+    assert torch.equal(td["observation"], obs) and torch.equal(td["action"], act)
+    new = data[:2].clone()
+    new["observation"] = torch.full_like(new["observation"], 7.0)
+    store.replace("leader", new, store.episode_returns("leader"))
+    obs, _ = store.sample_pairs("leader", 5, generator=torch.Generator().manual_seed(0))
+    assert torch.equal(obs, torch.full((5, 6), 7.0))
+    with pytest.raises(KeyError, match="unknown group 'diver'"):
+        store.sample_pairs("diver", 1)
+
+
 def test_replace_and_mean_return(store):
     new = TensorDict(
         {

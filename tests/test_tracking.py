@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import os
 import shutil
 from pathlib import Path
 
 from mlflow.tracking import MlflowClient
 
-from magaisil.training.tracking import Tracker, artifact_root_of, flatten
+from magaisil.training.tracking import StateSeries, Tracker, artifact_root_of, flatten
 
 
 def test_artifact_root_is_derived_from_the_store() -> None:
@@ -44,3 +45,52 @@ def test_a_run_started_elsewhere_writes_its_artifacts_next_to_the_store(
 def test_flatten_nests_keys_with_dots_and_truncates_long_values() -> None:
     flat = flatten({"algo": {"ppo": {"gamma": 0.99}}, "seed": 3, "long": "x" * 7000})
     assert flat == {"algo.ppo.gamma": "0.99", "seed": "3", "long": "x" * 6000}
+
+
+def step_function(points: list[tuple[int, float]], step: int) -> float:
+    """The value a step-function series holds at ``step``: its last point at or before it."""
+    return [v for s, v in points if s <= step][-1]
+
+
+def test_state_series_writes_changes_only_and_keeps_every_value_as_a_step_function() -> None:
+    batches = [  # (episode count, judge.asked, ppo loss): several batches share a step; asked often holds
+        (0, 0.0, 0.5),
+        (0, 0.0, 0.4),
+        (2, 2.0, 0.3),
+        (3, 2.0, 0.2),
+        (5, 2.0, 0.1),
+        (8, 6.0, 0.0),
+        (9, 6.0, -0.1),
+        (12, 6.0, -0.2),
+    ]
+    series = StateSeries()
+    rows = [
+        r
+        for step, asked, loss in batches
+        for r in series.thin(step, {"judge/asked": asked, "ppo/loss": loss})
+    ]
+    rows += series.close()
+    asked = [(s, m["judge/asked"]) for s, m in rows if "judge/asked" in m]
+    # changes at 0, 2 and 8, each preceded by the replaced value's last step (5), and the end (12)
+    assert asked == [(0, 0.0), (2, 2.0), (5, 2.0), (8, 6.0), (12, 6.0)]
+    assert all(step_function(asked, step) == value for step, value, _ in batches)
+    losses = [(s, m["ppo/loss"]) for s, m in rows if "ppo/loss" in m]
+    assert losses == [(step, loss) for step, _, loss in batches]  # an update's metric: every batch
+    assert series.close() == []  # closed once: nothing left to write
+
+
+def test_state_series_resumes_from_its_held_values_and_treats_nan_as_a_value() -> None:
+    nan = float("nan")
+    a = StateSeries()
+    [(step, first)] = a.thin(0, {"end/success": 0.0, "pool/fill_leader": nan})
+    assert step == 0 and first["end/success"] == 0.0 and math.isnan(first["pool/fill_leader"])
+    b = StateSeries()
+    b.held = {k: list(v) for k, v in a.held.items()}  # what a checkpoint carries
+    for s in (a, b):
+        assert s.thin(4, {"end/success": 0.0, "pool/fill_leader": nan}) == [(4, {})]  # NaN holds as NaN
+        assert s.thin(7, {"end/success": 1.0, "pool/fill_leader": nan}) == [
+            (4, {"end/success": 0.0}),
+            (7, {"end/success": 1.0}),
+        ]
+        [(end, last)] = s.close()
+        assert end == 7 and list(last) == ["pool/fill_leader"] and math.isnan(last["pool/fill_leader"])

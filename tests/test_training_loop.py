@@ -248,7 +248,8 @@ def test_resumed_run_equals_the_uninterrupted_one(
         assert [s for s, _ in points] == list(range(b["episodes"])), metric  # none lost, none duplicated
         assert points == history(ca, a["mlflow_run_id"], metric), metric
     assert len(history(c, run_id, "time.wall_s")) == b["batches"]  # one point per batch, none twice
-    for metric in ("ppo.updates", "pool.swaps", "judge.accepted", "disc.loss_discriminator_leader"):
+    state = ("pool.swaps", "pool.fill_leader", "judge.accepted", "end.success", "end.leader_wall")
+    for metric in ("ppo.updates", *state, "disc.loss_discriminator_leader"):
         assert history(c, run_id, metric) == history(ca, a["mlflow_run_id"], metric), metric
 
 

@@ -209,8 +209,8 @@ class Algorithm:
         act = torch.zeros(self.n_seeds, n, dtype=torch.int64)
         for k, t in enumerate(take):
             if t:
-                demo = self.stores[k].sample(group, n, self.sample_generators[k])
-                obs[k], act[k] = demo.get("observation"), demo.get("action").reshape(n)
+                demo_obs, demo_act = self.stores[k].sample_pairs(group, n, self.sample_generators[k])
+                obs[k], act[k] = demo_obs, demo_act.reshape(n)
         return obs.to(self.device), act.to(self.device)
 
     def behaviour_cloning(

@@ -130,6 +130,7 @@ class DemoStore:
         if missing:
             raise DemoStoreError(f"DemoStore metadata lacks {missing}; required keys: {list(METADATA_KEYS)}")
         self._buffers: dict[str, ReplayBuffer] = {}
+        self._pairs: dict[str, tuple[torch.Tensor, torch.Tensor]] = {}
         self._returns: dict[str, dict[int, float]] = {}
         self._cache: dict[str, tuple[float, list[np.ndarray]]] = {}
         obs_dims = self.metadata["obs_dims"]
@@ -221,6 +222,8 @@ class DemoStore:
         td = self.validate(group, td, returns).to(self.device)
         present = set(td.get("episode").unique().tolist())
         self._buffers[group] = _new_buffer(td, self.device)
+        view = self.data(group)  # views of the buffer's storage: what sample_pairs indexes
+        self._pairs[group] = (view.get("observation"), view.get("action"))
         self._returns[group] = {int(k): float(v) for k, v in returns.items() if int(k) in present}
         self._cache.pop(group, None)
 
@@ -248,11 +251,22 @@ class DemoStore:
         Indices are drawn on the CPU from ``generator`` so that a seeded generator gives the same batch on
         any device.
         """
+        obs, act = self.sample_pairs(group, n, generator)
+        return TensorDict({"observation": obs, "action": act}, batch_size=[n])
+
+    def sample_pairs(
+        self, group: str, n: int, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """:meth:`sample` as plain tensors (observations, actions): the same draws, without the
+        replay buffer's indexing of every field (~100 us against ~20 us; the discriminator and behaviour
+        cloning sample each seed's store at every step)."""
         if n < 1:
             raise ValueError(f"DemoStore.sample: n must be >= 1, got {n}")
-        buffer = self._buffer(group)
-        index = torch.randint(len(buffer), (n,), generator=generator)
-        return buffer[index].select("observation", "action")
+        if group not in self._pairs:
+            self._buffer(group)  # the KeyError that names the groups
+        obs, act = self._pairs[group]
+        index = torch.randint(obs.shape[0], (n,), generator=generator)
+        return obs[index], act[index]
 
     def episode_returns(self, group: str) -> dict[int, float]:
         """Evaluation return of each stored agent-trajectory, by trajectory id."""
@@ -318,6 +332,7 @@ class DemoStore:
         restored = DemoStore(_contents(groups), returns, metadata, device=self.device)
         self.metadata = restored.metadata
         self._buffers, self._returns, self._cache = restored._buffers, restored._returns, {}
+        self._pairs = restored._pairs
 
     # ----------------------------------------------------------------------------------------- files
     def save(self, path: str | Path) -> Path:

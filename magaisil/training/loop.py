@@ -208,7 +208,7 @@ class TrainingLoop:
                     run.frames += frames
                     run.wall_time += elapsed
                     metrics[BATCH_MARKER] = run.wall_time
-                    run.pending_rows.append((run.episodes, metrics, run.batches))
+                    run.add_batch_row(metrics)
                     if run.judge is not None:
                         run.judge.report_progress(self._progress_status(run, metrics))
                 bar.update(sum(min(r.episodes, r.budget) for r in self.runs) - bar.n)
@@ -383,6 +383,8 @@ class TrainingLoop:
         """A finished run's closing steps: final plots and artifacts, the MLflow run's end, and a checkpoint
         that records them (a resume of it changes nothing)."""
         self._finish(run)
+        run.close_series()
+        run.flush_metrics()
         run.tracker.end("FINISHED")
         run.status = "FINISHED"
         self.checkpoint(run, closed=True)

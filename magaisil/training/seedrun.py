@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from magaisil.data.episode import Episode
 from magaisil.envs.core import END_REASONS
-from magaisil.training.tracking import Tracker
+from magaisil.training.tracking import StateSeries, Tracker
 
 
 class SeedRun:
@@ -36,6 +36,7 @@ class SeedRun:
         self.recent_lengths: list[int] = []
         # Metric rows not yet in MLflow: (step, metrics, batch number or None for an episode's row).
         self.pending_rows: list[tuple[int, dict[str, float], int | None]] = []
+        self.state_series = StateSeries()  # the rows' run-state metrics, written where they change
         self.training = True  # false once the seed reached its budget (its final checkpoint is written)
         self.status: str | None = None  # FINISHED once closed; else the job's status when it ends
         self.env_generator = None  # the seed's env stream when it last stopped drawing from the live one
@@ -70,6 +71,18 @@ class SeedRun:
         self.pending_rows.append((ep.episode, row, None))
         self.episodes += 1
 
+    def add_batch_row(self, metrics: dict[str, float]) -> None:
+        """Queue this batch's metrics (at the episode count), its unchanged run-state metrics left out."""
+        for step, row in self.state_series.thin(self.episodes, metrics):
+            self.pending_rows.append((step, row, self.batches))
+
+    def close_series(self) -> None:
+        """Queue the last held value of each run-state metric: the run has ended. The rows count as one
+        batch past the last (every batch's rows are logged by then); a crash between their write and the
+        closing checkpoint writes them twice, the same values at the same steps."""
+        for step, row in self.state_series.close():
+            self.pending_rows.append((step, row, self.batches + 1))
+
     def flush_metrics(self) -> None:
         """Write the pending rows to MLflow, skipping those a crash left logged already."""
         rows = [
@@ -100,6 +113,7 @@ class SeedRun:
             "end_reasons": self.end_reasons,
             "recent_lengths": self.recent_lengths[-100:],
             "mlflow_run_id": self.tracker.run_id,
+            "state_series": self.state_series.held,
         }
 
     def load_bookkeeping(self, state: dict[str, Any]) -> None:
@@ -114,6 +128,8 @@ class SeedRun:
         self.history, self.end_reasons = state["history"], state["end_reasons"]
         self.initial_demo_returns = state["initial_demo_returns"]
         self.recent_lengths = list(state["recent_lengths"])
+        # A checkpoint from before the state series starts it empty: its first batch writes every value.
+        self.state_series.held = {k: list(v) for k, v in state.get("state_series", {}).items()}
         if self.desk is not None:
             self.desk.load_state_dict(state["desk"])
             self.desk.resume()

@@ -41,6 +41,61 @@ def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
     return out
 
 
+# Metrics that describe the run's state (counts and levels, not one batch's update): end reasons, the offer
+# desk's counts, the pool's fill and swaps, the demonstrations' mean return. Most of them do not change from
+# one batch to the next, so :class:`StateSeries` writes each as a step function.
+STATE_PREFIXES = ("end/", "judge/", "pool/fill_", "pool/swaps", "demos/")
+
+
+def _same(a: float, b: float) -> bool:
+    return a == b or (a != a and b != b)  # NaN holds as NaN
+
+
+class StateSeries:
+    """The run-state metrics of a batch's row, written only where they change.
+
+    A value goes to MLflow at the step where it changes, preceded by the value it replaces at the last step
+    that held it (so a chart draws a step, not a ramp), and each held value once more when the run closes
+    (:meth:`close`). The series keeps every value the per-batch rows had, read as a step function, with ~20
+    of a row's ~48 metrics left out of most batches: MLflow's sqlite store costs ~0.1 ms a metric, and a
+    seed batch writes every seed's rows. ``held`` goes into the checkpoint, so a resumed run writes the
+    same points as the uninterrupted one.
+    """
+
+    def __init__(self) -> None:
+        self.held: dict[
+            str, list[float]
+        ] = {}  # name -> [value, last step that held it, its last logged step]
+
+    def thin(self, step: int, metrics: dict[str, float]) -> list[tuple[int, dict[str, float]]]:
+        """(step, metrics) rows to write for ``metrics`` at ``step``: its other metrics and its changed
+        state metrics at ``step``, earlier rows for the values they replace."""
+        now: dict[str, float] = {}
+        earlier: dict[int, dict[str, float]] = {}
+        for name, value in metrics.items():
+            if not name.startswith(STATE_PREFIXES):
+                now[name] = value
+                continue
+            held = self.held.get(name)
+            if held is not None and _same(held[0], value):
+                held[1] = step
+                continue
+            if held is not None and held[1] != held[2]:
+                earlier.setdefault(int(held[1]), {})[name] = held[0]
+            now[name] = value
+            self.held[name] = [value, step, step]
+        return [*sorted(earlier.items()), (step, now)]
+
+    def close(self) -> list[tuple[int, dict[str, float]]]:
+        """The rows that end each series at the last step its value held (the run's end)."""
+        rows: dict[int, dict[str, float]] = {}
+        for name, held in self.held.items():
+            if held[1] != held[2]:
+                rows.setdefault(int(held[1]), {})[name] = held[0]
+                held[2] = held[1]
+        return sorted(rows.items())
+
+
 class Tracker:
     """One MLflow run: created fresh, or reopened by id when a job resumes."""
 
