@@ -30,7 +30,13 @@ RUN = [
     "plot_every=0",
     "episodes=16",
 ]
-PPO = ["algo.ppo.lr=0.0001", "algo.ppo.entropy_coeff=0.0"]
+PPO = [
+    "algo.ppo.lr=0.0001",
+    "algo.ppo.entropy_coeff=0.0",
+    "algo.ppo.clip_epsilon=0.09",  # the paper's; IPPO's own default is 0.2 (conf/algo/ippo.yaml)
+    "algo.ppo.lmbda=1.0",
+    "algo.ppo.gamma=0.99",
+]
 BC = ["algo.bc_lr=0.001", "algo.bc_batch_size=64"]
 GAIL = [
     *PPO,
