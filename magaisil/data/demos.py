@@ -258,8 +258,8 @@ class DemoStore:
         self, group: str, n: int, generator: torch.Generator | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """:meth:`sample` as plain tensors (observations, actions): the same draws, without the
-        replay buffer's indexing of every field (~100 us against ~20 us; the discriminator and behaviour
-        cloning sample each seed's store at every step)."""
+        replay buffer's indexing of every field (~20 us against its ~100 us; the discriminator and
+        behaviour cloning sample each seed's store at every step)."""
         if n < 1:
             raise ValueError(f"DemoStore.sample: n must be >= 1, got {n}")
         if group not in self._pairs:

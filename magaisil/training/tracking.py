@@ -63,9 +63,8 @@ class StateSeries:
     """
 
     def __init__(self) -> None:
-        self.held: dict[
-            str, list[float]
-        ] = {}  # name -> [value, last step that held it, its last logged step]
+        # name -> [value, the last step that held it, the last step it was written at]
+        self.held: dict[str, list[float]] = {}
 
     def thin(self, step: int, metrics: dict[str, float]) -> list[tuple[int, dict[str, float]]]:
         """(step, metrics) rows to write for ``metrics`` at ``step``: its other metrics and its changed
