@@ -25,7 +25,8 @@ torch_threads: 1      # the networks are tiny: a second thread only adds content
 checkpoint_every: 100
 plot_every: 100       # finished episodes between trajectory plots saved as artifacts
 # Their resolution: 1200 px wide at 100 dpi. They are drawn for every seed of a batch (10 seeds x 10 plots a
-# 1000-episode run); at 150 dpi (the offers a person judges, and the reports) a panel takes ~15 % longer.
+# 1000-episode run); at 150 dpi (the offers a person judges, and the reports) a panel took 10-45 % longer in
+# repeated runs of benchmarks/panel_speed.py (this machine's timings are noisy).
 plot_dpi: 100
 resume: null          # a run directory to continue (same MLflow run)
 overwrite: false      # true: replace the run already in run_dir (default: refuse, naming what is there)

@@ -246,7 +246,7 @@ class TrainConfig:
     torch_threads: int = MISSING
     checkpoint_every: int = MISSING
     plot_every: int = MISSING
-    plot_dpi: int = 100  # the periodic trajectory plots' resolution (conf/train.yaml)
+    plot_dpi: int = 100  # conf/train.yaml sets it; the default reads configs saved before the field
     resume: str | None = None
     run_dir: str = MISSING
     progress: bool = MISSING

@@ -155,7 +155,7 @@ def _claims_1_to_3(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str)
     ]
 
 
-def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str = "suboptimal") -> Verdict:
+def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str) -> Verdict:
     sil = row_label("magaisil", demos)
     name = f"Claim 1: MAGAISIL from {demos_title(demos)} demos surpasses them (Task I)."
     if (sil, "task1") not in t:
@@ -177,7 +177,7 @@ def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels, demos: st
     return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (sil, "task1")))
 
 
-def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str = "suboptimal") -> Verdict:
+def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str) -> Verdict:
     sil = row_label("magaisil", demos)
     name = (
         f"Claim 2: MAGAISIL from {demos_title(demos)} demos reaches >= {SHARE:.0%} of MAGAIL-optimal's "
@@ -204,7 +204,7 @@ def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str = "suboptimal"
     )
 
 
-def _stays_suboptimal(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str = "suboptimal") -> Verdict:
+def _stays_suboptimal(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str) -> Verdict:
     sub = row_label("magail", demos)
     name = f"Claim 3: MAGAIL from {demos_title(demos)} demos stays at their level, not above it (Task I)."
     if (sub, "task1") not in t:
