@@ -1,20 +1,30 @@
 # The two set-up commands of the README: `make train` (the main job) and `make test` (the whole suite).
-# Both create the virtual environment when it is missing. torch is pinned here and only here: the CPU
-# wheel is installed before the package, so that pip never resolves a multi-GB CUDA build.
-TORCH_PIN := torch==2.13.0
+# Both create the virtual environment when it is missing. Every version, torch's included, is pinned in one
+# place, requirements.lock: the torch line is installed first (the local CPU wheel), so that pip never
+# resolves a multi-GB CUDA build, then the package with the whole lock as constraints.
+LOCK := requirements.lock
+TORCH_PIN := $(shell grep '^torch==' $(LOCK))
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: venv browser-deps train test demos benchmark experiment report
+.PHONY: venv lock browser-deps train test demos benchmark experiment report
 
-$(VENV)/.installed: pyproject.toml Makefile
+$(VENV)/.installed: pyproject.toml Makefile $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet $(TORCH_PIN)
-	$(PY) -m pip install --quiet -e '.[dev]'
+	$(PY) -m pip install --quiet '$(TORCH_PIN)'
+	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev]'
 	touch $@
 
 venv: $(VENV)/.installed
+
+# Re-make requirements.lock from a fresh venv (after a change of pyproject.toml's dependencies).
+lock:
+	rm -rf $(VENV).lock && $(PYTHON) -m venv $(VENV).lock
+	$(VENV).lock/bin/python -m pip install --quiet '$(TORCH_PIN)'
+	$(VENV).lock/bin/python -m pip install --quiet -e '.[dev]'
+	{ sed -n '/^#/p' $(LOCK); $(VENV).lock/bin/python -m pip freeze --exclude-editable \
+		| sed 's/^\(torch==[^+]*\)+.*/\1/'; } > $(LOCK).new && mv $(LOCK).new $(LOCK) && rm -rf $(VENV).lock
 
 # Main job: MAGAISIL from sub-optimal demonstrations on Task I with the simulated trainer, then a greedy
 # evaluation on Tasks I-III. MLflow store: outputs/mlflow.db (open with the `mlflow ui` line printed).
