@@ -20,7 +20,7 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from magaisil.config import typed_train_config
-from magaisil.rundir import CHECKPOINT_NAME, CLAIM
+from magaisil.rundir import CHECKPOINT_NAME, CLAIM, raw_overrides
 
 # Keys a resume may change: the budget (extends the run), where it runs and what the console shows;
 # ``stop_after_batches`` is the tests' simulated crash. ``resume`` and ``run_dir`` name the run itself.
@@ -130,7 +130,7 @@ def hydra_overrides() -> list[str]:
     """The command line's overrides of the running Hydra job ([] from the Python API)."""
     from hydra.core.hydra_config import HydraConfig
 
-    return list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+    return raw_overrides(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
 
 
 def resume_dirs(path: Path) -> list[Path]:

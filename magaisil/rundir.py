@@ -108,6 +108,23 @@ def refuse_existing_output(path: str | Path, field: str, overwrite: bool) -> Non
         )
 
 
+def raw_overrides(overrides: Any) -> list[str]:
+    """Command-line overrides as typed: an override's value may itself be an interpolation
+    (``run_dir='${hydra:runtime.output_dir}'``), which iterating the ListConfig would try to resolve,
+    outside a running job (a callback, a report) where Hydra's resolver is not set."""
+    if OmegaConf.is_config(overrides):
+        overrides = OmegaConf.to_container(overrides, resolve=False)
+    return [str(o) for o in overrides or ()]
+
+
+def sweeper_arguments(sweeper: Any) -> list[str]:
+    """The basic sweeper's ``params`` (``hydra.sweeper.params``, e.g. a preset's) as overrides, unresolved."""
+    params = sweeper.get("params") if sweeper is not None else None
+    if OmegaConf.is_config(params):
+        params = OmegaConf.to_container(params, resolve=False)
+    return [f"{k}={v}" for k, v in (params or {}).items()]
+
+
 def job_config(config: DictConfig) -> DictConfig | None:
     """The job's own config (Hydra's node left out), resolved; None where it cannot be resolved before
     the job runs (a ``${hydra:...}`` run dir): the job itself then checks."""
@@ -130,8 +147,7 @@ def occupied_sweep_run_dirs(config: DictConfig, config_name: str | None) -> tupl
 
     if not str(config.hydra.sweeper.get("_target_", "")).endswith("BasicSweeper"):
         return [], 0
-    params = [f"{k}={v}" for k, v in (config.hydra.sweeper.get("params") or {}).items()]
-    args = [*params, *config.hydra.overrides.task]
+    args = [*sweeper_arguments(config.hydra.sweeper), *raw_overrides(config.hydra.overrides.task)]
     raw = OmegaConf.to_container(config, resolve=False)["run_dir"]
     if "hydra:" in str(raw) and not any(a.lstrip("+").startswith("run_dir=") for a in args):
         return [], 0
@@ -196,7 +212,7 @@ class RefuseExistingRuns(Callback):
         try:
             validate_job(cfg)
             if cfg.get("resume"):
-                preflight_resume(cfg, list(config.hydra.overrides.task))
+                preflight_resume(cfg, raw_overrides(config.hydra.overrides.task))
             else:
                 for one in seed_configs(cfg):  # every run dir of a seed batch
                     refuse_existing_run(str(one.run_dir), bool(cfg.get("overwrite", False)))

@@ -115,6 +115,45 @@ def test_submitit_local_sweep(tmp_path: Path, empty_db: Path) -> None:
     assert len(list((tmp_path / "sweep" / ".submitit").glob("*/*_result.pkl"))) == 2
 
 
+def test_a_sweep_with_the_recommended_run_dir_runs_and_reports(tmp_path: Path, empty_db: Path) -> None:
+    """The override a refused sweep recommends, ``run_dir='${hydra:runtime.output_dir}'``: the callback
+    checks it without a warning, each job runs in its job dir, and the report the sweep names reads the jobs
+    back (their saved overrides and config hold the ``${hydra:...}`` interpolation) with no run missing."""
+    from magaisil.report.cli import report
+
+    shutil.copy(empty_db, tmp_path / "mlflow.db")
+    cmd = [
+        sys.executable,
+        "-m",
+        "magaisil.train",
+        "--multirun",
+        "algo=magaisil,magail",
+        "seed=0",
+        *[a for a in TINY if not a.startswith(("algo.pool", "algo.bc"))],  # MAGAIL has no pool, no BC
+        "run_dir='${hydra:runtime.output_dir}'",
+        f"mlflow.tracking_uri=sqlite:///{tmp_path}/mlflow.db",
+        f"hydra.sweep.dir={tmp_path}/sweep",
+    ]
+    proc = subprocess.run(cmd, cwd=tmp_path, env=env(), capture_output=True, text=True, timeout=400)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "Warning" not in proc.stderr, proc.stderr[-4000:]
+    last = proc.stderr.strip().splitlines()[-1]
+    assert last == f"report: python -m magaisil.report {tmp_path}/sweep"
+    jobs = {
+        label: tmp_path / "sweep" / "task1" / label / "seed0"
+        for label in ("magaisil-suboptimal", "magail-suboptimal")
+    }
+    for job in jobs.values():  # the job dir is the run dir: nothing under outputs/runs
+        assert (job / "checkpoint.pt").is_file() and (job / ".hydra" / "config.yaml").is_file()
+    assert not (tmp_path / "outputs" / "runs").exists()
+
+    path = report(Path(last.split()[-1]), tmp_path / "report", eval_episodes=1, tasks=("task1",))
+    text = path.read_text()
+    assert f"Sweep `{tmp_path}/sweep`, 2 finished runs, 0 missing" in text
+    for label in jobs:
+        assert f"| `{label}` | Task I | 1 |" in text
+
+
 def test_two_jobs_create_a_fresh_store_safely(tmp_path: Path) -> None:
     """Two processes open a Tracker on a store that does not exist yet, at the same moment: the schema is
     created under the store's file lock (MlflowClient's constructor creates it), so neither sees a

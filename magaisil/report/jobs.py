@@ -8,6 +8,8 @@ from pathlib import Path
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from magaisil.rundir import raw_overrides, sweeper_arguments
+
 
 @dataclass
 class Job:
@@ -50,8 +52,7 @@ def planned_overrides(sweep_dir: Path) -> list[tuple[str, ...]] | None:
     hydra = OmegaConf.load(path).hydra
     if not str(OmegaConf.select(hydra, "sweeper._target_", default="")).endswith("BasicSweeper"):
         return None
-    params = OmegaConf.to_container(hydra.sweeper.params, resolve=True) if hydra.sweeper.params else {}
-    arguments = [f"{k}={v}" for k, v in params.items()] + list(hydra.overrides.task)
+    arguments = sweeper_arguments(hydra.sweeper) + raw_overrides(hydra.overrides.task)
     parsed = OverridesParser.create().parse_overrides(arguments)
     return [tuple(job) for job in BasicSweeper.split_arguments(parsed, None)[0]]
 
@@ -96,7 +97,7 @@ def jobs_from_dir(job_dir: Path) -> list[Job]:
     if len(set(run_dirs)) < len(run_dirs):
         run_dirs = [d / f"seed{seed}" for d, seed in zip(run_dirs, seeds)]
     common = dict(
-        overrides=tuple(overrides),
+        overrides=tuple(raw_overrides(overrides)),
         job_dir=job_dir,
         algo=str(cfg.algo.name),
         demos=str(cfg.demos.name),
