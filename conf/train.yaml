@@ -32,8 +32,12 @@ resume: null          # a run directory to continue (same MLflow run)
 overwrite: false      # true: replace the run already in run_dir (default: refuse, naming what is there)
 verbose: false        # true: torchrl's and MLflow's INFO lines on the console too
 # A row of a comparison (the report groups runs by it); experiment rows (conf/combo/) set their own.
-label: ${algo.name}-${demos.name}
-run_dir: outputs/runs/${task.name}/${label}/seed${seed}
+# <algo>-<demos>, plus a part for each non-default vehicle model, demonstrations' model and follower count
+# (magaisil.rundir.run_label): magaisil-suboptimal, magaisil-suboptimal-manoeuvring, ...-2followers.
+label: ${magaisil.run_label:${algo.name}-${demos.name},${env.dynamics.model},${env.num_followers},${demos.dynamics}}
+# The run dir adds those parts to a label that lacks them (a variant's, a combo's or label=...), so that
+# runs that differ in them never share a directory.
+run_dir: outputs/runs/${task.name}/${magaisil.run_label:${label},${env.dynamics.model},${env.num_followers},${demos.dynamics}}/seed${seed}
 progress: true
 stop_after_batches: null  # stop early after N batches (tests simulate a crash with it)
 model:
@@ -53,6 +57,6 @@ hydra:
   output_subdir: ${magaisil.hydra_subdir:${resume}}  # .hydra; a resume's beside it, .hydra/resume-<time>
   sweep:
     dir: outputs/sweeps/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${task.name}/${label}/seed${seed}
+    subdir: ${task.name}/${magaisil.run_label:${label},${env.dynamics.model},${env.num_followers},${demos.dynamics}}/seed${seed}
   job:
     chdir: false

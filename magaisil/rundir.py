@@ -40,7 +40,34 @@ def _hydra_subdir(resume: Any) -> str:
     return ".hydra" if resume in (None, "") else f".hydra/resume-{time.strftime('%Y-%m-%d_%H-%M-%S')}"
 
 
-for _name, _fn in (("magaisil.first_set", _first_set), ("magaisil.hydra_subdir", _hydra_subdir)):
+# What a run is when the label does not say otherwise: conf/env/default.yaml's vehicle model and formation
+# (tests/test_train_app.py checks these against the file).
+DEFAULT_DYNAMICS, DEFAULT_FOLLOWERS = "nomoto", 1
+
+
+def run_label(
+    base: Any, dynamics: Any = DEFAULT_DYNAMICS, followers: Any = 1, demos_dynamics: Any = None
+) -> str:
+    """``${magaisil.run_label:${label},${env.dynamics.model},${env.num_followers},${demos.dynamics}}``:
+    ``base`` with a part for each setting that is not the default and that ``base`` does not name yet
+    (``-manoeuvring``, ``-nomoto_demos`` for another model's demonstrations, ``-2followers``), so runs that
+    differ in them never share a label or a run dir, and a default run keeps ``<algo>-<demos>``."""
+    parts = []
+    if dynamics not in (None, "", DEFAULT_DYNAMICS):
+        parts.append(str(dynamics))
+    if demos_dynamics not in (None, "", dynamics):
+        parts.append(f"{demos_dynamics}_demos")
+    if followers not in (None, "") and int(followers) != DEFAULT_FOLLOWERS:
+        parts.append(f"{int(followers)}followers")
+    tokens = str(base).split("-")
+    return "-".join([str(base), *(p for p in parts if p not in tokens)])
+
+
+for _name, _fn in (
+    ("magaisil.first_set", _first_set),
+    ("magaisil.hydra_subdir", _hydra_subdir),
+    ("magaisil.run_label", run_label),
+):
     if not OmegaConf.has_resolver(_name):
         OmegaConf.register_new_resolver(_name, _fn)
 
@@ -54,7 +81,37 @@ def existing_run(run_dir: Path) -> list[str]:
     return [name for name in (CHECKPOINT_NAME, CLAIM) if (run_dir / name).is_file()]
 
 
-def refuse_existing_run(run_dir: str | Path, overwrite: bool) -> None:
+# Keys two configs of one run may differ in (what ``resume=`` takes, where the run is, and the located
+# demonstrations file, which a job fills in after this check): any other difference is another run.
+NOT_THE_RUN = ("episodes", "device", "progress", "verbose", "stop_after_batches", "resume", "run_dir")
+NOT_THE_RUN += ("overwrite", "demos.path")
+
+
+def _flat(node: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(node, dict):
+        return {prefix: node}
+    out: dict[str, Any] = {}
+    for key, value in node.items():
+        out |= _flat(value, f"{prefix}{key}.") if isinstance(value, dict) else {f"{prefix}{key}": value}
+    return out
+
+
+def differences(here: Any, run_dir: Path) -> list[str]:
+    """The settings (``key: there -> here``) in which the config ``here`` is another run than the one in
+    ``run_dir`` (its ``config.yaml``); keys only one of them has are left out (a field added since)."""
+    try:
+        there = OmegaConf.to_container(OmegaConf.load(run_dir / CLAIM), resolve=False)
+        here = OmegaConf.to_container(here, resolve=True) if OmegaConf.is_config(here) else dict(here)
+    except (OSError, OmegaConfBaseException, TypeError, ValueError):
+        return []
+    a, b = _flat(there), _flat(here)
+    keep = [k for k in b if k in a and not k.startswith(tuple(f"{n}." for n in NOT_THE_RUN))]
+    return [f"{k}: {a[k]} -> {b[k]}" for k in keep if k not in NOT_THE_RUN and a[k] != b[k]]
+
+
+def refuse_existing_run(run_dir: str | Path, overwrite: bool, config: Any = None) -> None:
+    """Refuse a new run into a directory that holds one. With the new run's ``config``, a run there that
+    is another configuration is named as such (``resume=`` would refuse it), not offered for resuming."""
     run_dir = Path(run_dir)
     found = existing_run(run_dir)
     if found == [CLAIM] and not overwrite:
@@ -62,11 +119,29 @@ def refuse_existing_run(run_dir: str | Path, overwrite: bool) -> None:
             f"run_dir={run_dir} holds a run that stopped before its first checkpoint ({CLAIM} only, nothing "
             f"to resume): overwrite=true starts it again; another run_dir=... keeps it"
         )
-    if found and not overwrite:
+    if not found or overwrite:
+        return
+    changed = differences(config, run_dir) if config is not None else []
+    budget = _budget(config, run_dir)
+    if changed:
+        shown = "; ".join(changed[:3]) + (f"; and {len(changed) - 3} more" if len(changed) > 3 else "")
         raise OutputExistsError(
-            f"run_dir={run_dir} already holds a run ({', '.join(found)}): resume={run_dir} continues it; "
-            f"another run_dir=... or overwrite=true replaces it"
+            f"run_dir={run_dir} already holds another run ({shown}): another run_dir=... (or label=..., "
+            f"for the default run dir) keeps both; overwrite=true replaces it"
         )
+    raise OutputExistsError(
+        f"run_dir={run_dir} already holds a run ({', '.join(found)}): resume={run_dir}{budget} continues it; "
+        f"another run_dir=... or overwrite=true replaces it"
+    )
+
+
+def _budget(config: Any, run_dir: Path) -> str:
+    """`` episodes=N`` when the new run asks a larger budget than the one there (the resume that extends)."""
+    try:
+        here, there = int(config.episodes), int(OmegaConf.load(run_dir / CLAIM).episodes)
+    except Exception:  # no config, or a config.yaml this cannot read: the plain advice
+        return ""
+    return f" episodes={here}" if here > there else ""
 
 
 def clear_run(run_dir: Path) -> None:
@@ -80,7 +155,7 @@ def clear_run(run_dir: Path) -> None:
 def claim_run_dir(run_dir: str | Path, config_yaml: str, overwrite: bool) -> Path:
     """Refuse, or clear (overwrite) and claim ``run_dir`` by writing its ``config.yaml`` exclusively."""
     run_dir = Path(run_dir)
-    refuse_existing_run(run_dir, overwrite)
+    refuse_existing_run(run_dir, overwrite, OmegaConf.create(config_yaml))
     if overwrite:
         clear_run(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -123,6 +198,21 @@ def sweeper_arguments(sweeper: Any) -> list[str]:
     if OmegaConf.is_config(params):
         params = OmegaConf.to_container(params, resolve=False)
     return [f"{k}={v}" for k, v in (params or {}).items()]
+
+
+def check_task_name(config: DictConfig) -> None:
+    """A task file must not carry the name of a shipped task it is not (``name: task1`` kept in a copy of
+    conf/task/task1.yaml): its runs, demonstrations and MLflow experiment are named by it, so they would
+    be mixed up with that task's."""
+    choice = OmegaConf.select(config, "hydra.runtime.choices.task", default=None)
+    name = OmegaConf.select(config, "task.name", default=None, throw_on_resolution_failure=False)
+    shipped = Path(__file__).resolve().parents[1] / "conf" / "task"
+    if choice is None or name is None or str(name) == str(choice) or not (shipped / f"{name}.yaml").is_file():
+        return
+    raise ValueError(
+        f"task={choice}: its file says name: {name}, the name of conf/task/{name}.yaml, whose runs, "
+        f"demonstrations and MLflow experiment would then be mixed with its own: set name: {choice} in it"
+    )
 
 
 def job_config(config: DictConfig) -> DictConfig | None:
@@ -172,6 +262,11 @@ class RefuseExistingRuns(Callback):
     raised through :func:`~magaisil.cli.refuse` (a SystemExit)."""
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        if "run_dir" in config:
+            try:
+                check_task_name(config)
+            except ValueError as err:
+                refuse(err)
         sweep_dir = Path(str(config.hydra.sweep.dir))
         overwrite = bool(config.get("overwrite", False))
         if (sweep_dir / "multirun.yaml").exists() and not overwrite:
@@ -210,12 +305,13 @@ class RefuseExistingRuns(Callback):
         if cfg is None:
             return
         try:
+            check_task_name(config)
             validate_job(cfg)
             if cfg.get("resume"):
                 preflight_resume(cfg, raw_overrides(config.hydra.overrides.task))
             else:
                 for one in seed_configs(cfg):  # every run dir of a seed batch
-                    refuse_existing_run(str(one.run_dir), bool(cfg.get("overwrite", False)))
+                    refuse_existing_run(str(one.run_dir), bool(cfg.get("overwrite", False)), one)
         except (ValueError, OutputExistsError, ResumeError) as err:
             refuse(err)
 

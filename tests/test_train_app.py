@@ -101,25 +101,94 @@ def test_console_holds_no_third_party_info_lines(first) -> None:
 
 
 def test_second_run_into_the_same_run_dir_refuses_and_keeps_the_first(first) -> None:
+    """The same run again: resume= is the way on (with the larger budget asked for); another configuration
+    into that directory is named as another run, with no resume= advice (a resume would refuse it)."""
     root, _ = first
     run = root / "run"
     before = {p: digest(p) for p in run.rglob("*") if p.is_file()}
-    proc = cli(
-        "train",
+    common = (
         *TINY,
         "task.goal=[40.0,0.0]",
-        "algo.ppo.lr=0.0003",  # one override changed: the same default run dir
         f"run_dir={run}",
         f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
-        cwd=root,
     )
-    assert proc.returncode == 1
-    lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1, proc.stderr
-    assert f"run_dir={run} already holds a run (checkpoint.pt, config.yaml)" in lines[0]
-    assert f"resume={run}" in lines[0] and "overwrite=true" in lines[0]
+    lines = {}
+    for name, extra in (("same", ()), ("longer", ("episodes=12",)), ("other", ("algo.ppo.lr=0.0003",))):
+        proc = cli("train", *common, *extra, cwd=root)
+        assert proc.returncode == 1
+        (lines[name],) = proc.stderr.strip().splitlines()
+    assert lines["same"].startswith(
+        f"magaisil.train: error: run_dir={run} already holds a run (checkpoint.pt, config.yaml): "
+        f"resume={run} continues it; another run_dir=... or overwrite=true replaces it"
+    )
+    assert f"resume={run} episodes=12 continues it" in lines["longer"]
+    assert lines["other"].startswith(
+        f"magaisil.train: error: run_dir={run} already holds another run (algo.ppo.lr: 0.001 -> 0.0003): "
+        "another run_dir=... (or label=..., for the default run dir) keeps both; overwrite=true replaces it"
+    )
+    assert "resume=" not in lines["other"]
     assert {p: digest(p) for p in run.rglob("*") if p.is_file()} == before  # .hydra/ and the log too
     assert n_runs(root / "mlflow.db") == 1  # refused before any MLflow run was created
+
+
+def test_default_labels_and_run_dirs_name_what_makes_runs_differ() -> None:
+    """The vehicle model, the demonstrations' model and the formation are in the default label and run dir
+    (not a part for a default setting, so the paper's labels stay); a variant's own label gets them in
+    its run dir; the presets' labels are as the committed reports name their rows."""
+    from magaisil.rundir import DEFAULT_DYNAMICS, DEFAULT_FOLLOWERS
+
+    env = OmegaConf.load(REPO / "conf" / "env" / "default.yaml")
+    assert (env.dynamics.model, env.num_followers) == (DEFAULT_DYNAMICS, DEFAULT_FOLLOWERS)
+    cases = {
+        (): ("magaisil-suboptimal", "magaisil-suboptimal"),
+        ("algo=magail", "demos=optimal"): ("magail-optimal", "magail-optimal"),
+        ("env=manoeuvring",): ("magaisil-suboptimal-manoeuvring",) * 2,
+        ("env=manoeuvring", "demos.dynamics=nomoto"): ("magaisil-suboptimal-manoeuvring-nomoto_demos",) * 2,
+        ("env.num_followers=2",): ("magaisil-suboptimal-2followers",) * 2,
+        ("+variant=bc_assist",): ("magaisil_bc_assist-suboptimal",) * 2,
+        ("+variant=bc_assist", "env=manoeuvring"): (
+            "magaisil_bc_assist-suboptimal",
+            "magaisil_bc_assist-suboptimal-manoeuvring",
+        ),
+    }
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        for overrides, (label, name) in cases.items():
+            cfg = compose("train", overrides=list(overrides), return_hydra_config=True)
+            assert (cfg.label, cfg.run_dir) == (label, f"outputs/runs/task1/{name}/seed0"), overrides
+            assert cfg.hydra.sweep.subdir == f"task1/{name}/seed0", overrides
+        for preset, combo, overrides, label in (
+            ("paper", "magaisil_suboptimal", (), "magaisil-suboptimal"),
+            ("paper", "magaisil_suboptimal_eps01", (), "magaisil-suboptimal-eps0.1"),
+            ("paper", "magaisil_bc_assist_suboptimal", (), "magaisil_bc_assist-suboptimal"),
+            ("transfer", "magail_optimal", ("env=manoeuvring",), "magail-optimal-manoeuvring"),
+            ("transfer", "magaisil_suboptimal", (), "magaisil-suboptimal-nomoto"),
+            ("experts", "magaisil_suboptimal_safe", (), "magaisil-suboptimal_safe"),
+        ):
+            args = [f"+experiment={preset}", f"+combo={combo}", *overrides]
+            assert compose("train", overrides=args).label == label, args
+
+
+def test_a_task_file_named_as_a_shipped_task_refuses(tmp_path: Path) -> None:
+    """A copy of conf/task/task1.yaml that keeps ``name: task1`` would share Task I's run dirs, demos and
+    MLflow experiment: one line, before anything is made, saying which name to give it."""
+    (tmp_path / "mine" / "task").mkdir(parents=True)
+    text = (REPO / "conf" / "task" / "task1.yaml").read_text()
+    (tmp_path / "mine" / "task" / "my_task.yaml").write_text(text.replace("goal: [240.0", "goal: [200.0"))
+    for flags, sweep in (((), ()), (("--multirun",), ("seed=0,1",))):
+        proc = cli(
+            "train", *flags, "--config-dir", str(tmp_path / "mine"), "task=my_task", *sweep, cwd=tmp_path
+        )
+        assert proc.returncode == 1
+        assert (
+            proc.stderr.strip()
+            .splitlines()[-1]
+            .startswith(
+                "magaisil.train: error: task=my_task: its file says name: task1, the name of "
+                "conf/task/task1.yaml"
+            )
+        )
+        assert "set name: my_task in it" in proc.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mine"]
 
 
 def compose_train(root: Path, *overrides: str):
@@ -144,7 +213,9 @@ def test_api_refuses_overwrite_replaces_resume_continues(first, tmp_path: Path) 
     shutil.copy(src / "mlflow.db", tmp_path / "mlflow.db")
     ckpt = tmp_path / "run" / "checkpoint.pt"
     old = digest(ckpt)
-    with pytest.raises(OutputExistsError, match=r"already holds a run .*overwrite=true"):
+    with pytest.raises(
+        OutputExistsError, match=r"already holds another run \(seed: 0 -> 1\).*overwrite=true"
+    ):
         train(compose_train(tmp_path, "seed=1"))
     assert digest(ckpt) == old and n_runs(tmp_path / "mlflow.db") == 1
 

@@ -85,7 +85,8 @@ def demos_title(demos: str) -> str:
 
 
 def row_label(algo: str, demos: str) -> str:
-    """The default ``label`` of a run (conf/train.yaml: ``${algo.name}-${demos.name}``)."""
+    """The default ``label`` of a run with the default vehicle model and formation (conf/train.yaml:
+    ``${algo.name}-${demos.name}``; other settings add parts, magaisil.rundir.run_label)."""
     return f"{algo}-{demos}"
 
 
