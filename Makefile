@@ -21,13 +21,16 @@ venv: $(VENV)/.installed
 # A second `make train` refuses, in one line, to reuse outputs/runs/main, which holds the first run:
 #   make train TRAIN_ARGS=resume=outputs/runs/main    continues it (after a crash)
 #   make train TRAIN_ARGS=overwrite=true              replaces it
-# The evaluations belong to the run just trained (or resumed), so they replace their own earlier ones.
+# The evaluations belong to the run just trained (or resumed): one older than the checkpoint is replaced;
+# one newer (a finished run resumed: nothing changed) is current, and evaluate prints it without a rerun.
 TRAIN_ARGS ?=
+MAIN := outputs/runs/main
 train: venv
 	$(PY) -m magaisil.train task=task1 algo=magaisil demos=suboptimal trainer=simulated seed=0 \
-		run_dir=outputs/runs/main $(TRAIN_ARGS)
+		run_dir=$(MAIN) $(TRAIN_ARGS)
 	for t in task1 task2 task3; do \
-		$(PY) -m magaisil.evaluate checkpoint=outputs/runs/main task=$$t overwrite=true || exit 1; done
+		stale=true; [ $(MAIN)/eval/$$t/metrics.json -nt $(MAIN)/checkpoint.pt ] && stale=false; \
+		$(PY) -m magaisil.evaluate checkpoint=$(MAIN) task=$$t overwrite=$$stale || exit 1; done
 	@echo "MLflow: $(VENV)/bin/mlflow ui --backend-store-uri sqlite:///outputs/mlflow.db  (then http://127.0.0.1:5000)"
 
 # The review page's end-to-end tests drive Debian's chromium through chromium-driver. Best effort: when

@@ -3,12 +3,14 @@
 Runs the policy (greedy by default) on any task, and writes the paper's plots (trajectories, distance
 to the wall per AUV, leader-follower distance, follower heading deviation), against a demonstration
 when one is given, plus ``metrics.json``. :func:`evaluate_checkpoint` is what reports reuse. An existing
-evaluation in ``out_dir`` is only replaced with ``overwrite=true``; a task file of your own:
-``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml``.
+evaluation in ``out_dir`` is only replaced with ``overwrite=true``; one that is current (``metrics.json``
+records the checkpoint's digest and the settings, :func:`evaluation_key`; ``make train`` writes them) is
+printed, not run again. A task file of your own: ``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml``.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -19,7 +21,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs
-from magaisil.rundir import CHECKPOINT_NAME, refuse_existing_output
+from magaisil.rundir import CHECKPOINT_NAME, OutputExistsError
 
 if TYPE_CHECKING:  # torch, torchrl and the world load when a job runs: a config error prints at once
     import torch
@@ -190,19 +192,96 @@ def log_to_run(state: dict[str, Any], task_name: str, metrics: dict[str, Any], o
     return None
 
 
+def checkpoint_file(checkpoint: str | Path) -> Path:
+    """The checkpoint ``checkpoint=`` names (a run dir or the file), or why there is none: a seed batch's
+    directory names the runs inside it."""
+    given = Path(checkpoint)
+    path = given / CHECKPOINT_NAME if given.is_dir() else given
+    if path.is_file():
+        return path
+    runs = sorted(
+        (p.parent for p in given.glob(f"seed*/{CHECKPOINT_NAME}")), key=lambda d: (len(d.name), d.name)
+    )
+    if runs:
+        names = ", ".join(d.name for d in runs)
+        raise FileNotFoundError(
+            f"checkpoint={given} is a seed batch, with no checkpoint of its own: evaluate each of its runs "
+            f"({names}), e.g. checkpoint={runs[0]}"
+        )
+    raise FileNotFoundError(
+        f"checkpoint={given}: no {CHECKPOINT_NAME} there (a run dir or a checkpoint file)"
+    )
+
+
+def evaluation_key(ckpt: Path, cfg: DictConfig, task: dict) -> dict[str, Any]:
+    """What an evaluation is of: the checkpoint file (its digest) and every setting that changes the result.
+    Recorded in ``metrics.json``; an evaluation with the same key is current (greedy runs are repeatable)."""
+    return {
+        "checkpoint_sha256": hashlib.sha256(ckpt.read_bytes()).hexdigest(),
+        "task": task,
+        "env": OmegaConf.to_container(cfg.env, resolve=True) if cfg.env is not None else None,
+        "episodes": int(cfg.episodes),
+        "greedy": bool(cfg.greedy),
+        "seed": int(cfg.seed),
+        "reference": cfg.reference,
+    }
+
+
+def stale_reason(saved: dict[str, Any], key: dict[str, Any]) -> str | None:
+    """None when ``saved`` (a metrics.json) is current for ``key``, else what makes it another evaluation."""
+    old = saved.get("evaluated")
+    if old is None:
+        return "an evaluation that does not record what it was of (written before evaluations did)"
+    if old.get("checkpoint_sha256") != key["checkpoint_sha256"]:
+        return f"an evaluation of another checkpoint (after {saved.get('trained_episodes', '?')} episodes)"
+    changed = [f"{k}: {old.get(k)} -> {v}" for k, v in key.items() if old.get(k) != v]
+    return f"an evaluation with other settings ({'; '.join(changed)})" if changed else None
+
+
+def summary(task_name: str, metrics: dict[str, Any]) -> str:
+    """The first line an evaluation prints: its numbers."""
+    returns = ", ".join(f"{a} {r:.1f}" for a, r in metrics["mean_eval_return"].items())
+    return (
+        f"{task_name}: success {metrics['success_rate']:.0%}, mean eval return {returns}, "
+        f"mean length {metrics['mean_length']:.0f}; ends: {[e['end_reason'] for e in metrics['episodes']]}"
+    )
+
+
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
-    from magaisil.envs.config import env_config
     from magaisil.envs.geometry import task_from_dict
+
+    task_dict = OmegaConf.to_container(cfg.task, resolve=True)
+    task = task_from_dict(task_dict, f"task {cfg.task.name}")
+    ckpt = checkpoint_file(cfg.checkpoint)
+    out_dir = Path(cfg.out_dir) if cfg.out_dir else ckpt.parent / "eval" / task.name
+    key = evaluation_key(ckpt, cfg, task_dict)
+    existing = out_dir / "metrics.json"
+    if existing.exists() and not cfg.overwrite:
+        saved = json.loads(existing.read_text())
+        reason = stale_reason(saved, key)
+        if reason is not None:
+            raise OutputExistsError(
+                f"{existing} already exists, {reason}: overwrite=true replaces it, or another out_dir=... "
+                f"keeps it"
+            )
+        print(
+            f"{summary(task.name, saved)}\n  current: the evaluation in {out_dir} is of this checkpoint "
+            f"({saved['trained_episodes']} episodes trained) with these settings, so it is not run again "
+            f"(overwrite=true runs it again)"
+        )
+        return saved
+    return run_evaluation(cfg, task, ckpt, out_dir, key)
+
+
+def run_evaluation(
+    cfg: DictConfig, task: Task, ckpt: Path, out_dir: Path, key: dict[str, Any]
+) -> dict[str, Any]:
+    from magaisil.envs.config import env_config
     from magaisil.training.checkpoint import load_checkpoint
 
-    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), f"task {cfg.task.name}")
-    ckpt = Path(cfg.checkpoint)
-    run_dir = ckpt if ckpt.is_dir() else ckpt.parent
-    out_dir = Path(cfg.out_dir) if cfg.out_dir else run_dir / "eval" / task.name
-    refuse_existing_output(out_dir / "metrics.json", "out_dir", cfg.overwrite)
-    overrides = OmegaConf.to_container(cfg.env, resolve=True) if cfg.env is not None else None
+    overrides = key["env"]
     episodes = evaluate_checkpoint(
-        ckpt if ckpt.suffix else ckpt / CHECKPOINT_NAME,
+        ckpt,
         task,
         episodes=cfg.episodes,
         greedy=cfg.greedy,
@@ -210,19 +289,17 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         device=cfg.device,
         seed=cfg.seed,
     )
-    state = load_checkpoint(ckpt if ckpt.suffix else ckpt / CHECKPOINT_NAME)
+    state = load_checkpoint(ckpt)
     dynamics = env_config(overrides if overrides is not None else state["config"]["env"]).dynamics.model
     reference = reference_episode(task.name, cfg.reference, dynamics)
     metrics = episode_metrics(episodes)
+    metrics |= {"trained_episodes": int(state["counters"]["episodes"]), "evaluated": key}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))
     plots = write_plots(task, {f"episode {i}": ep for i, ep in enumerate(episodes)}, out_dir, reference)
     not_logged = log_to_run(state, task.name, metrics, out_dir)
-    returns = ", ".join(f"{a} {r:.1f}" for a, r in metrics["mean_eval_return"].items())
     print(
-        f"{task.name}: success {metrics['success_rate']:.0%}, mean eval return {returns}, "
-        f"mean length {metrics['mean_length']:.0f}; ends: {[e['end_reason'] for e in metrics['episodes']]}\n"
-        f"  metrics and {len(plots)} plots in {out_dir}"
+        f"{summary(task.name, metrics)}\n  metrics and {len(plots)} plots in {out_dir}"
         + (f"; MLflow run {state['mlflow_run_id']} (eval/{task.name})" if not_logged is None else "")
         + (f"\n  {not_logged}" if not_logged else "")
     )

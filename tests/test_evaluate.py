@@ -157,18 +157,59 @@ def test_a_goal_two_steps_ahead_is_reached_by_any_policy(run_dir: Path, tmp_path
     check_outputs(out, 3)
 
 
-def test_an_existing_evaluation_is_only_replaced_with_overwrite(run_dir: Path, tmp_path: Path) -> None:
+def test_an_existing_evaluation_is_only_replaced_with_overwrite(
+    run_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """The same evaluation again (what ``make train`` ran, then the README's transfer line) is current: its
+    numbers are printed and nothing is run or written; other settings or another checkpoint refuse, naming
+    what differs; ``overwrite=true`` replaces it."""
     out = tmp_path / "again"
-    first = evaluate(evaluate_cfg(run_dir, "task1", out, "task.goal=[20.5,0.0]", "episodes=1"))
-    before = (out / "metrics.json").read_bytes()
-    with pytest.raises(FileExistsError, match=r"metrics.json already exists: overwrite=true replaces it"):
-        evaluate(evaluate_cfg(run_dir, "task1", out, "episodes=2"))
-    assert (out / "metrics.json").read_bytes() == before
+    near = ("task.goal=[20.5,0.0]", "episodes=1")
+    first = evaluate(evaluate_cfg(run_dir, "task1", out, *near))
+    assert first["trained_episodes"] == load_checkpoint(run_dir)["counters"]["episodes"]
+    capsys.readouterr()
+    files = {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()}
+    assert evaluate(evaluate_cfg(run_dir, "task1", out, *near)) == json.loads(json.dumps(first))
+    head, current = capsys.readouterr().out.splitlines()
+    assert head == summary_lines("task1", first, out, "")[0]
+    assert current == (
+        f"  current: the evaluation in {out} is of this checkpoint ({first['trained_episodes']} episodes "
+        "trained) with these settings, so it is not run again (overwrite=true runs it again)"
+    )
+    assert {p: (p.read_bytes(), p.stat().st_mtime_ns) for p in out.iterdir()} == files
+    with pytest.raises(
+        FileExistsError,
+        match=r"metrics.json already exists, an evaluation with other settings \(episodes: 1 -> 2\): "
+        r"overwrite=true replaces it",
+    ):
+        evaluate(evaluate_cfg(run_dir, "task1", out, "task.goal=[20.5,0.0]", "episodes=2"))
+    other = tmp_path / "other"
+    shutil.copytree(run_dir, other, ignore=shutil.ignore_patterns("eval"))
+    (other / "checkpoint.pt").write_bytes((other / "checkpoint.pt").read_bytes() + b"\0")  # another file
+    with pytest.raises(FileExistsError, match=r"an evaluation of another checkpoint \(after \d+ episodes\)"):
+        evaluate(evaluate_cfg(other, "task1", out, *near))
+    assert {p: p.read_bytes() for p in out.iterdir()} == {p: b for p, (b, _) in files.items()}
     second = evaluate(
         evaluate_cfg(run_dir, "task1", out, "task.goal=[20.5,0.0]", "episodes=2", "overwrite=true")
     )
     assert len(first["episodes"]) == 1 and len(second["episodes"]) == 2
     assert json.loads((out / "metrics.json").read_text()) == json.loads(json.dumps(second))
+
+
+def test_a_seed_batch_directory_names_its_runs(run_dir: Path, tmp_path: Path) -> None:
+    batch = tmp_path / "batch"
+    for seed in (0, 1, 10):
+        (batch / f"seed{seed}").mkdir(parents=True)
+        shutil.copy(run_dir / "checkpoint.pt", batch / f"seed{seed}" / "checkpoint.pt")
+    with pytest.raises(FileNotFoundError) as err:
+        evaluate(evaluate_cfg(batch, "task1", tmp_path / "out"))
+    assert str(err.value) == (
+        f"checkpoint={batch} is a seed batch, with no checkpoint of its own: evaluate each of its runs "
+        f"(seed0, seed1, seed10), e.g. checkpoint={batch / 'seed0'}"
+    )
+    with pytest.raises(FileNotFoundError, match=r"checkpoint=.*nowhere: no checkpoint.pt there"):
+        evaluate(evaluate_cfg(tmp_path / "nowhere", "task1", tmp_path / "out"))
+    assert not (tmp_path / "out").exists()
 
 
 def test_greedy_evaluation_is_deterministic(run_dir: Path) -> None:
