@@ -214,7 +214,7 @@ def test_api_refuses_overwrite_replaces_resume_continues(first, tmp_path: Path) 
     ckpt = tmp_path / "run" / "checkpoint.pt"
     old = digest(ckpt)
     with pytest.raises(
-        OutputExistsError, match=r"already holds another run \(seed: 0 -> 1\).*overwrite=true"
+        OutputExistsError, match=r"already holds another run \(.*seed: 0 -> 1.*\): .*overwrite=true"
     ):
         train(compose_train(tmp_path, "seed=1"))
     assert digest(ckpt) == old and n_runs(tmp_path / "mlflow.db") == 1

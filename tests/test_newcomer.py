@@ -1,0 +1,42 @@
+"""The README's first commands as a newcomer runs them, in a temporary copy of the repository, in order:
+``make train`` (tiny), resuming the finished run, then the transfer test. The whole pass, every everyday
+command, is ``python benchmarks/newcomer.py`` (minutes); this runs its steps marked ``suite``."""
+
+from __future__ import annotations
+
+import importlib.util
+import shutil
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def newcomer():
+    spec = importlib.util.spec_from_file_location("newcomer", REPO / "benchmarks" / "newcomer.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_the_readmes_first_commands_work_in_order(tmp_path: Path, empty_db: Path) -> None:
+    nc = newcomer()
+    root = nc.copy_repo(tmp_path)
+    assert (root / "Makefile").is_file() and (root / "datasets" / "task1_suboptimal.pt").is_file()
+    assert not (root / "outputs" / "runs").exists()  # nothing of this checkout's runs came along
+    shutil.copy(empty_db, root / "outputs" / "mlflow.db")  # the schema (~10 s to create) is all it holds
+    steps = [s for s in nc.STEPS if s.suite]
+    assert [s.cmd.split()[:3] for s in steps] == [
+        ["make", "-s", "train"],
+        ["$PY", "-m", "magaisil.train"],
+        ["$PY", "-m", "magaisil.evaluate"],
+    ]
+    for step in steps:
+        result = nc.run_step(step, root)
+        assert result.ok, f"{step.cmd}: rc {result.rc}, first line {result.first!r}\n{result.output[-3000:]}"
+    # make train evaluated Tasks I-III; the transfer test then printed Task II's, current, without a rerun
+    assert sorted(p.name for p in (root / "outputs" / "runs" / "main" / "eval").iterdir()) == [
+        "task1",
+        "task2",
+        "task3",
+    ]
+    assert "current: the evaluation in outputs/runs/main/eval/task2 is of this checkpoint" in result.output
