@@ -94,6 +94,13 @@ STEPS = (
         0,
         r"run outputs/runs/main is finished \(\d+ episodes, budget 4\): nothing changed; "
         r"resume=outputs/runs/main episodes=N",
+    ),
+    # The set-up section's way to continue: on a finished run, nothing trains and the three evaluations
+    # are current (printed, not run again).
+    Step(
+        "make -s train TRAIN_ARGS=resume=outputs/runs/main",
+        0,
+        r"run outputs/runs/main is finished \(\d+ episodes, budget 4\): nothing changed",
         suite=True,
     ),
     # The transfer test right after make train: make train evaluated Task II already, so it is current.

@@ -1,6 +1,7 @@
 """The README's first commands as a newcomer runs them, in a temporary copy of the repository, in order:
-``make train`` (tiny), resuming the finished run, then the transfer test. The whole pass, every everyday
-command, is ``python benchmarks/newcomer.py`` (minutes); this runs its steps marked ``suite``."""
+``make train`` (tiny), ``make train TRAIN_ARGS=resume=...`` on the finished run, then the transfer test.
+The whole pass, every everyday command, is ``python benchmarks/newcomer.py`` (minutes); this runs its
+steps marked ``suite``."""
 
 from __future__ import annotations
 
@@ -27,16 +28,21 @@ def test_the_readmes_first_commands_work_in_order(tmp_path: Path, empty_db: Path
     steps = [s for s in nc.STEPS if s.suite]
     assert [s.cmd.split()[:3] for s in steps] == [
         ["make", "-s", "train"],
-        ["$PY", "-m", "magaisil.train"],
+        ["make", "-s", "train"],
         ["$PY", "-m", "magaisil.evaluate"],
     ]
+    evals = root / "outputs" / "runs" / "main" / "eval"
+    outputs, files = [], {}
     for step in steps:
         result = nc.run_step(step, root)
         assert result.ok, f"{step.cmd}: rc {result.rc}, first line {result.first!r}\n{result.output[-3000:]}"
-    # make train evaluated Tasks I-III; the transfer test then printed Task II's, current, without a rerun
-    assert sorted(p.name for p in (root / "outputs" / "runs" / "main" / "eval").iterdir()) == [
-        "task1",
-        "task2",
-        "task3",
-    ]
-    assert "current: the evaluation in outputs/runs/main/eval/task2 is of this checkpoint" in result.output
+        outputs.append(result.output)
+        if not files:  # after make train: its evaluations of Tasks I-III
+            files = {p: p.stat().st_mtime_ns for p in evals.rglob("*")}
+            assert sorted(p.name for p in evals.iterdir()) == ["task1", "task2", "task3"]
+    # the resume of the finished run and the transfer test printed the evaluations as current, rerunning none
+    current = "current: the evaluation in outputs/runs/main/eval/{} is of this checkpoint"
+    for task in ("task1", "task2", "task3"):
+        assert outputs[1].count(current.format(task)) == 1, outputs[1]
+    assert current.format("task2") in outputs[2]
+    assert {p: p.stat().st_mtime_ns for p in evals.rglob("*")} == files
