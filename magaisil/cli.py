@@ -9,10 +9,12 @@ traceback with ``HYDRA_FULL_ERROR=1``, Hydra's own switch).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import importlib
 import logging
 import os
+import re
 import sys
 import traceback
 from collections.abc import Callable, Iterable
@@ -24,6 +26,9 @@ LIBRARY_LOGGERS = {"torchrl": ("torchrl",), "mlflow": ("mlflow", "alembic")}
 FULL_ERROR = "HYDRA_FULL_ERROR"
 # Lines of Hydra's and OmegaConf's messages that add nothing for a person (search path, object types).
 _NOISE = ("full_key:", "object_type=", "reference_type=", "Config search path", "provider=")
+# The schemas registered in a config group (``algo/<name>_schema``) are what conf/algo/*.yaml start from,
+# not choices: Hydra's list of a group's options leaves them out here.
+_SCHEMA_OPTION = re.compile(r"\w+_schema")
 
 
 def quiet_libraries(verbose: bool = False, libraries: Iterable[str] = ("torchrl",)) -> None:
@@ -43,7 +48,7 @@ def one_line(err: BaseException) -> str:
         line = line.strip()
         if line.startswith("Config search path"):
             break
-        if line and not line.startswith(_NOISE):
+        if line and not line.startswith(_NOISE) and not _SCHEMA_OPTION.fullmatch(line):
             lines.append(line)
     text = " ".join(lines) or type(err).__name__
     cause = err.__cause__
@@ -52,18 +57,61 @@ def one_line(err: BaseException) -> str:
     return text
 
 
+def closed_schema_error(err: BaseException) -> BaseException:
+    """Hydra's answer to an override of a key a typed schema lacks ("Could not override 'algo.ppo.lrr'. To
+    append to your config use +algo.ppo.lrr=1") as the schema's own error: the schemas are closed, so
+    appending would only let the typo in (:func:`magaisil.config.check_closed` refuses it too)."""
+    from magaisil.config import unknown_key
+
+    cause = err.__cause__
+    schema = getattr(cause, "object_type", None)
+    full_key, key = getattr(cause, "full_key", None), getattr(cause, "key", None)
+    if not (str(err).startswith("Could not override") and dataclasses.is_dataclass(schema) and full_key):
+        return err
+    names = [f.name for f in dataclasses.fields(schema)]
+    return err if key in names else unknown_key(str(full_key), names)
+
+
+def task_file_advice(path: Path) -> str:
+    """How Hydra finds the task file at ``path``: as ``DIR/task/NAME.yaml`` (only ``.yaml`` files)."""
+    rename = "" if path.suffix == ".yaml" else f" as {path.stem}.yaml"
+    if not path.is_file():
+        return f"there is no file {path}"
+    if path.parent.name == "task":
+        return f"here: --config-dir {path.parent.parent} task={path.stem}" + (
+            rename and f", once renamed{rename[3:]}"
+        )
+    move = f"put it in {path.parent / 'task'}/{rename}"
+    return f"here: {move} and pass --config-dir {path.parent} task={path.stem}"
+
+
 def task_path_hint(argv: list[str]) -> str | None:
     """``task=/path/my_task.yaml`` names a file, which Hydra looks up as a config name: say what works."""
     for arg in argv:
         if arg.startswith(("task=", "+task=")):
             value = arg.split("=", 1)[1]
             if "/" in value or value.endswith((".yaml", ".yml")):
-                path = Path(value)
-                return (
-                    f"{arg}: a task file is given as --config-dir DIR task=NAME, for DIR/task/NAME.yaml "
-                    f"(here: put it in {path.parent}/task/ and pass --config-dir {path.parent} "
-                    f"task={path.stem})"
-                )
+                advice = task_file_advice(Path(value).expanduser().absolute())
+                how = "a task file is given as --config-dir DIR task=NAME, for DIR/task/NAME.yaml"
+                return f"{arg}: {how} ({advice})"
+    return None
+
+
+def device_hint(argv: list[str]) -> str | None:
+    """``device=cuda`` (or ``cuda:N``) that this torch or this machine cannot give: one line before Hydra
+    creates anything (the apps' own check, in :func:`job`, covers a device set in a config file)."""
+    from magaisil.config import DEVICE_PATTERN, check_device
+
+    for arg in argv:
+        key, sep, value = arg.lstrip("+").partition("=")
+        if key != "device" or not sep:
+            continue
+        for one in value.split(","):  # a sweep's values
+            if one.strip().startswith("cuda") and DEVICE_PATTERN.fullmatch(one.strip()):
+                try:
+                    check_device(one.strip())
+                except ValueError as err:
+                    return str(err)
     return None
 
 
@@ -72,7 +120,8 @@ class AppError(SystemExit):
     ("Error executing job ...") nor, raised from a callback, turns it into a warning."""
 
     def __init__(self, err: BaseException) -> None:
-        super().__init__(f"{_APP}: error: {one_line(err)}  ({FULL_ERROR}=1 for the full traceback)")
+        text = one_line(closed_schema_error(err))
+        super().__init__(f"{_APP}: error: {text}  ({FULL_ERROR}=1 for the full traceback)")
         self.error = err
 
 
@@ -102,11 +151,15 @@ def refuse(err: Exception) -> NoReturn:
 
 
 def job(fn: Callable[[Any], Any]) -> Callable[[Any], Any]:
-    """Decorator of an app's task function (under ``@hydra.main``): its errors go through :func:`fail`."""
+    """Decorator of an app's task function (under ``@hydra.main``): the config is checked against its
+    schema first (:func:`magaisil.config.validate_app`: a ``+key`` the schema lacks, values, the device),
+    and errors go through :func:`fail`."""
+    from magaisil.config import validate_app
 
     @functools.wraps(fn)
     def wrapper(cfg: Any) -> Any:
         try:
+            validate_app(cfg)
             return fn(cfg)
         except Exception as err:
             fail(err)
@@ -121,7 +174,7 @@ def run_app(main: Callable[[], object], app: str) -> None:
     if os.environ.get(FULL_ERROR) == "1":
         main()
         return
-    hint = task_path_hint(sys.argv[1:])
+    hint = task_path_hint(sys.argv[1:]) or device_hint(sys.argv[1:])
     if hint:
         sys.exit(f"{app}: error: {hint}")
     _ONE_LINE = True

@@ -7,6 +7,11 @@ field. ``task``, ``env`` and ``expert`` stay plain mappings here: their own load
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
+import os
+import re
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -37,6 +42,63 @@ def check_range(
 def check_sizes(name: str, sizes: list[int]) -> None:
     if not sizes or any(h < 1 for h in sizes):
         raise ValueError(f"{name} must be a non-empty list of positive layer sizes, got {list(sizes)!r}")
+
+
+def unknown_key(full_key: str, allowed: Iterable[str]) -> ValueError:
+    """The one error of a key a closed schema lacks, with the close matches (or the keys it has)."""
+    at, _, key = full_key.rpartition(".")
+    allowed = sorted(k for k in allowed if k != "hydra")
+    near = difflib.get_close_matches(key, allowed, n=3)
+    where = f"{at} has" if at else "the config has"
+    hint = f"close matches: {', '.join(near)}" if near else f"{where} {', '.join(allowed)}"
+    return ValueError(f"unknown key {full_key} ({hint})")
+
+
+def check_closed(obj: Any, at: str = "") -> None:
+    """The typed schemas are closed: a key added with Hydra's ``+key=value`` (which composition lets into
+    a structured config) fails here, as the same key without ``+`` fails in Hydra. ``obj`` is what
+    ``OmegaConf.to_object`` made of a config: such keys are attributes beside the dataclass's fields."""
+    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
+        return
+    names = [f.name for f in dataclasses.fields(obj)]
+    for key in vars(obj):
+        if key not in names:
+            raise unknown_key(f"{at}.{key}" if at else key, names)
+    for name in names:
+        check_closed(getattr(obj, name), f"{at}.{name}" if at else name)
+
+
+DEVICE_PATTERN = re.compile(r"cpu|cuda(:(\d+))?")
+# What a CUDA machine installs instead of the CPU wheel (the Makefile's one place for it).
+CUDA_INSTALL = "rm -rf .venv && make venv TORCH_INDEX=https://download.pytorch.org/whl/cu130"
+
+
+def check_device(device: str, field_name: str = "device") -> None:
+    """``cpu``, ``cuda`` or ``cuda:N``; a CUDA device must exist in this torch, on this machine. Checked
+    before anything is created (torch is imported for it only when CUDA is asked for)."""
+    match = DEVICE_PATTERN.fullmatch(str(device))
+    if match is None:
+        raise ValueError(f"{field_name} must be 'cpu', 'cuda' or 'cuda:N', got {device!r}")
+    if device == "cpu":
+        return
+    import torch
+
+    if not torch.backends.cuda.is_built():
+        raise ValueError(
+            f"{field_name}={device}: this torch ({torch.__version__}) is built without CUDA; on a CUDA "
+            f"machine install a CUDA build ({CUDA_INSTALL}), or use {field_name}=cpu"
+        )
+    count = torch.cuda.device_count()
+    index = int(match.group(2) or 0)
+    if count == 0:
+        visible = os.environ.get("CUDA_VISIBLE_DEVICES")
+        seen = f" (CUDA_VISIBLE_DEVICES={visible!r})" if visible is not None else ""
+        raise ValueError(
+            f"{field_name}={device}: torch {torch.__version__} (CUDA {torch.version.cuda}) sees no GPU "
+            f"here{seen}; use {field_name}=cpu"
+        )
+    if index >= count:
+        raise ValueError(f"{field_name}={device}: {count} GPU(s) visible here, so cuda:0 to cuda:{count - 1}")
 
 
 @dataclass
@@ -272,6 +334,7 @@ class EvaluateConfig:
 
 def validate_train(cfg: TrainConfig) -> None:
     """Value checks Hydra's types cannot express; each error names the field and the allowed values."""
+    check_closed(cfg)
     cfg.algo.validate("algo")
     for name in ("episodes", "num_envs", "rollout_steps", "checkpoint_every", "torch_threads"):
         check_positive(name, getattr(cfg, name))
@@ -280,12 +343,9 @@ def validate_train(cfg: TrainConfig) -> None:
     if cfg.stop_after_batches is not None:
         check_positive("stop_after_batches", cfg.stop_after_batches)
     check_sizes("model.hidden", cfg.model.hidden)
-    if not cfg.device.startswith(("cpu", "cuda")):
-        raise ValueError(f"device must be 'cpu', 'cuda' or 'cuda:N', got {cfg.device!r}")
+    check_seeds(cfg.seeds)
     if cfg.seeds is not None:
         seeds = list(cfg.seeds)
-        if not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0:
-            raise ValueError(f"seeds must be a non-empty list of distinct ints >= 0, got {seeds}")
         judge = (
             cfg.trainer.get("name") if isinstance(cfg.trainer, dict) else getattr(cfg.trainer, "name", None)
         )
@@ -294,6 +354,40 @@ def validate_train(cfg: TrainConfig) -> None:
                 f"seeds: a batch of {len(seeds)} seeds needs trainer=simulated (a person judges one run at a "
                 f"time), got trainer={judge}"
             )
+    check_device(cfg.device)  # last: the only check that may import torch
+
+
+def check_seeds(seeds: list[int] | None) -> None:
+    if seeds is not None and (not seeds or len(set(seeds)) != len(seeds) or min(seeds) < 0):
+        raise ValueError(f"seeds must be a non-empty list of distinct ints >= 0, got {list(seeds)}")
+
+
+def validate_demos(cfg: DemosAppConfig) -> None:
+    """The recorder's value checks, before torch and the world load (a recording takes minutes)."""
+    check_closed(cfg)
+    check_positive("episodes", cfg.episodes)
+    check_positive("num_envs", cfg.num_envs)
+    check_positive("plots", cfg.plots, strict=False)
+    check_seeds(cfg.seeds)
+    check_device(cfg.device)  # last: the only check that may import torch
+
+
+def validate_evaluate(cfg: EvaluateConfig) -> None:
+    """The evaluator's value checks; the checkpoint and the task are checked by their loaders."""
+    check_closed(cfg)
+    check_positive("episodes", cfg.episodes)
+    check_seeds(cfg.seeds)
+    check_device(cfg.device)
+
+
+def validate_app(cfg: Any) -> None:
+    """An app's composed config checked against its schema (closed) and its values, each error naming the
+    field: what every app's job runs first (:func:`magaisil.cli.job`)."""
+    from omegaconf import DictConfig
+
+    obj = OmegaConf.to_object(cfg) if isinstance(cfg, DictConfig) else cfg
+    check = {TrainConfig: validate_train, DemosAppConfig: validate_demos, EvaluateConfig: validate_evaluate}
+    check.get(type(obj), check_closed)(obj)
 
 
 def typed_train_config(saved: dict) -> Any:

@@ -2,7 +2,8 @@
 
 Writes the demonstration store (``outputs/datasets/<task>_<expert>.pt``; the six shipped ones in
 ``datasets/`` are re-recorded by ``make demos``), a few reference episodes with
-positions for plots (``..._episodes.npz``) and PNG plots under ``outputs/demos/``. All six shipped
+positions for plots (``..._episodes.npz``) and PNG plots beside them (``..._plots/``): each recording's
+files live together, and none of them is replaced without ``overwrite=true``. All six shipped
 datasets: ``make demos`` (``out=datasets/...``; an existing store is only replaced with
 ``overwrite=true``). A task file of your own:
 ``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml``. The manoeuvring vehicle's, with its retuned
@@ -12,6 +13,7 @@ experts: ``python -m magaisil.demos env=manoeuvring expert=optimal_manoeuvring``
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 import hydra
@@ -19,7 +21,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from magaisil.cli import job, quiet_libraries, run_app
-from magaisil.config import register_configs
+from magaisil.config import register_configs, validate_app
 from magaisil.rundir import refuse_existing_output
 
 register_configs()
@@ -45,7 +47,14 @@ def locate_store(task_name: str, demos_name: str, path: str | None) -> Path | No
     )
 
 
+def plots_dir(store_path: Path) -> Path:
+    """Where a recording's plots go: beside its store (``<store name>_plots/``), so that a second recording
+    never writes into the first one's plots, and the store's ``overwrite`` covers them too."""
+    return store_path.with_name(f"{store_path.stem}_plots")
+
+
 def record(cfg: DictConfig) -> dict[str, float]:
+    validate_app(cfg)  # values (episodes >= 1, ...) in a second, not after torch and the world have loaded
     # torch, the world and matplotlib load when a job runs, so that a config error prints at once
     from magaisil.data.demos import DemoStore, demo_paths
     from magaisil.data.episode import save_episodes
@@ -63,7 +72,9 @@ def record(cfg: DictConfig) -> dict[str, float]:
     env_overrides = OmegaConf.to_container(cfg.env, resolve=True)
     dynamics = env_config(env_overrides).dynamics.model
     store_path, episodes_path = demo_paths(task.name, expert.name, cfg.out, dynamics)
-    refuse_existing_output(store_path, "out", cfg.overwrite)  # before minutes of recording
+    out_dir = plots_dir(store_path)
+    for path in (store_path, episodes_path, out_dir):  # before minutes of recording
+        refuse_existing_output(path, "out", cfg.overwrite)
     episodes, success_rate = record_episodes(
         task,
         expert,
@@ -84,7 +95,7 @@ def record(cfg: DictConfig) -> dict[str, float]:
     store.metadata["dynamics"] = dynamics  # training refuses demonstrations of another model unless asked
     store.save(store_path)
     save_episodes(episodes_path, episodes[: max(1, cfg.plots)])
-    out_dir = Path(hydra.core.hydra_config.HydraConfig.get().runtime.output_dir)
+    shutil.rmtree(out_dir, ignore_errors=True)  # overwrite=true: an earlier recording's plots go with it
     if cfg.plots:
         save_figure(
             plot_trajectories(task, episodes[: cfg.plots], title=f"{task.name}: {expert.name} expert"),
@@ -98,7 +109,7 @@ def record(cfg: DictConfig) -> dict[str, float]:
         f"{task.name} {expert.name}: {len(episodes)} completed episodes (expert success rate "
         f"{success_rate:.0%}), mean length {np.mean(lengths):.0f} steps, "
         f"mean eval return leader {returns['leader']:.1f} follower {returns['follower']:.1f}\n"
-        f"  store: {store_path}\n  plots: {out_dir}"
+        f"  store: {store_path}\n" + (f"  plots: {out_dir}" if cfg.plots else "  plots: none (plots=0)")
     )
     return returns
 

@@ -184,3 +184,96 @@ def test_schema_types_are_enforced_on_values() -> None:
     assert cfg.episodes == 12 and isinstance(cfg.episodes, int)
     assert cfg.algo.ppo.gamma == pytest.approx(0.9)
     assert cfg.progress is False
+
+
+# ----------------------------------------------------------------------- closed schemas, devices (issue 23)
+
+
+@pytest.mark.parametrize(
+    ("override", "line"),
+    [
+        ("+algo.ppo.lrr=1", "unknown key algo.ppo.lrr (close matches: lr)"),
+        ("+algo.discriminator.hiden=[8]", "unknown key algo.discriminator.hiden (close matches: hidden)"),
+        ("+model.share_follower=false", "unknown key model.share_follower (close matches: share_followers)"),
+        ("+episode=10", "unknown key episode (close matches: episodes)"),
+    ],
+)
+def test_a_key_given_with_plus_fails_as_without_it(override: str, line: str) -> None:
+    """Hydra lets ``+key=value`` into a structured config; the schema is closed, so it fails in the check,
+    naming the key and its close matches (difflib), as the same key without ``+`` fails in composition."""
+    with pytest.raises(ValueError) as info:
+        validated(override)
+    assert str(info.value) == line
+    from magaisil.cli import closed_schema_error
+
+    with pytest.raises(ConfigCompositionException) as composed:
+        compose_train(override.lstrip("+"))
+    assert str(closed_schema_error(composed.value)) == line
+
+
+def test_an_unknown_key_without_close_matches_lists_the_keys() -> None:
+    with pytest.raises(ValueError) as info:
+        validated("+algo.ppo.zzz=1")
+    assert str(info.value) == (
+        "unknown key algo.ppo.zzz (algo.ppo has clip_epsilon, critic_coeff, entropy_coeff, gamma, lmbda, lr, "
+        "max_grad_norm, normalize_advantage, reward_scale, updates_per_episode)"
+    )
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        ["+variant=bc_assist"],
+        ["+variant=bc_warmstart"],
+        ["+combo=magaisil_suboptimal_eps025"],
+        ["+experiment=paper", "run_dir=outputs/x"],
+        ["+experiment=workload", "run_dir=outputs/x"],
+    ],
+)
+def test_group_appends_pass_the_closed_schema(overrides: list[str]) -> None:
+    from magaisil.config import validate_app
+
+    validate_app(compose_train(*overrides))
+
+
+def test_the_demos_and_evaluate_schemas_are_closed_and_checked() -> None:
+    from magaisil.config import validate_app
+
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        demos = compose("demos_app", overrides=["+episodes_=3"])
+        evaluate = compose("evaluate", overrides=["checkpoint=x", "+greedyy=false"])
+        no_episodes = compose("demos_app", overrides=["episodes=0"])
+    with pytest.raises(ValueError, match=r"^unknown key episodes_ \(close matches: episodes\)$"):
+        validate_app(demos)
+    with pytest.raises(ValueError, match=r"^unknown key greedyy \(close matches: greedy\)$"):
+        validate_app(evaluate)
+    with pytest.raises(ValueError, match=r"^episodes must be > 0, got 0$"):
+        validate_app(no_episodes)
+
+
+def test_a_cuda_device_is_checked_against_this_torch_and_this_machine(monkeypatch) -> None:
+    import torch
+
+    from magaisil.config import check_device
+
+    check_device("cpu")
+    with pytest.raises(ValueError, match=r"^device must be 'cpu', 'cuda' or 'cuda:N', got 'cuda:x'$"):
+        check_device("cuda:x")
+    monkeypatch.setattr(torch.backends.cuda, "is_built", lambda: False)
+    with pytest.raises(ValueError, match=r"^device=cuda: this torch \(.+\) is built without CUDA; on a CUDA"):
+        check_device("cuda")
+    monkeypatch.setattr(torch.backends.cuda, "is_built", lambda: True)
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 0)
+    with pytest.raises(ValueError, match=r"^device=cuda:0: torch .+ sees no GPU here"):
+        check_device("cuda:0")
+    monkeypatch.setattr(torch.cuda, "device_count", lambda: 2)
+    check_device("cuda")
+    check_device("cuda:1")
+    with pytest.raises(ValueError, match=r"^device=cuda:2: 2 GPU\(s\) visible here, so cuda:0 to cuda:1$"):
+        check_device("cuda:2")
+
+
+@pytest.mark.skipif(not __import__("torch").cuda.is_available(), reason="needs a CUDA device")
+def test_cuda_passes_the_check_where_a_gpu_is() -> None:
+    validated("device=cuda")
+    validated("device=cuda:0")

@@ -2,7 +2,9 @@ import copy
 import inspect
 import io
 import math
+import os
 import queue
+import signal
 import threading
 import time
 from pathlib import Path
@@ -29,6 +31,8 @@ from magaisil.judges.asking import AskPolicy, split_trainer_config
 from magaisil.judges.base import Judge
 from magaisil.judges.desk import OfferDesk
 from magaisil.judges.simulated import bradley_terry, myopic_return
+from magaisil.training import interrupt
+from magaisil.training.interrupt import StopOnSignals
 
 CONF = Path(__file__).resolve().parents[1] / "conf" / "trainer"
 
@@ -221,6 +225,28 @@ def test_wait_blocks_offer_until_there_is_room():
     judge.permits.release()
     assert [d.offer_id for d in collect(judge, 3)] == [0, 1, 2]
     judge.close()
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_a_stop_request_ends_the_wait_for_room(sig: str):
+    """on_full=wait blocks offer() in the main thread; Ctrl-C or SIGTERM there must end the wait (the offer
+    goes in over the limit) so that the training loop can checkpoint and exit as it does otherwise."""
+    judge = GatedJudge(max_pending=1, on_full="wait")
+    judge.offer([offer([1.0], 0.0, offer_id=0)])
+    assert judge.started.get(timeout=2) == 0
+    judge.offer([offer([1.0], 0.0, offer_id=1)])  # fills the queue
+    signum = getattr(signal, sig)
+    timer = threading.Timer(0.3, os.kill, (os.getpid(), signum))
+    with StopOnSignals() as stop:
+        timer.start()
+        t0 = time.monotonic()
+        judge.offer([offer([1.0], 0.0, offer_id=2)])  # no room, and nobody answers: only the signal ends it
+        waited = time.monotonic() - t0
+        assert interrupt.requested() == sig and stop.exit_code == 128 + signum
+    timer.join()
+    assert 0.25 < waited < 3.0 and judge.pending() == 3  # 0 on screen, 1 and 2 waiting
+    judge.close()
+    assert [(d.offer_id, d.source) for d in judge.poll()] == [(0, "gated"), (1, "closed"), (2, "closed")]
 
 
 def test_close_reports_waiting_offers():

@@ -2,15 +2,17 @@
 times of the decision log (magaisil/judges/asking.py, desk.py, base.py)."""
 
 import copy
+import io
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 from test_judges import Receiver, ScriptedJudge, small_store, trajectory
+from test_judges_console import FeedStream, wait_for
 
 from magaisil.data.episode import AgentTrajectory, Episode
-from magaisil.judges import DecisionLog, SimulatedJudge
+from magaisil.judges import ConsoleJudge, DecisionLog, SimulatedJudge
 from magaisil.judges.asking import AskPolicy, allowance, choose, score_for, split_trainer_config
 from magaisil.judges.base import Decision
 from magaisil.judges.desk import OfferDesk
@@ -53,6 +55,45 @@ def test_failed_episodes_are_rejected_unseen_by_default(tmp_path):
         (0, False, "unseen"),
         (1, False, "unseen"),
     ]
+
+
+def test_a_person_is_told_once_when_the_first_episodes_all_fail():
+    """A short run whose every episode fails asks nothing: the console says so in one line, with the count
+    so far, once; the first question ends that silence and nothing more is said about it."""
+    out = io.StringIO()
+    judge = ConsoleJudge(timeout_s=60.0, input_stream=FeedStream(), output_stream=out)
+    desk = OfferDesk(judge, small_store())
+    desk.exchange([], Receiver())  # a batch that finished no episode says nothing
+    assert out.getvalue() == ""
+    desk.exchange(
+        [episode(0, success=False), episode(1, success=False), episode(2, success=False)], Receiver()
+    )
+    line = (
+        "[trainer] the first 3 episode(s) all failed; a failed episode is rejected without being shown, so "
+        "nothing has been asked yet (trainer.offer_failed=true shows them too)\n"
+    )
+    assert out.getvalue() == line
+    desk.exchange([episode(3, success=False), episode(4, success=False)], Receiver())
+    assert out.getvalue() == line  # not again while nothing changes
+    desk.exchange([episode(5)], Receiver())  # a question: the silence is over
+    wait_for(lambda: "accept leader_0 of episode 5?" in out.getvalue())
+    desk.exchange([episode(6, success=False)], Receiver())
+    judge.close()
+    assert out.getvalue().count("all failed") == 1 and desk.counts()["rejected_unseen"] == 12
+
+
+@pytest.mark.parametrize("first_succeeds", [True, False])
+def test_nothing_is_said_when_something_is_asked_or_nobody_reads(first_succeeds: bool, capsys):
+    said: list[str] = []
+    judge = ScriptedJudge()
+    judge.notice = said.append
+    desk = OfferDesk(judge, small_store())
+    desk.exchange([episode(0, success=first_succeeds), episode(1, success=True)], Receiver())
+    assert said == []  # something was asked in the first batch
+    simulated = OfferDesk(SimulatedJudge(), small_store())
+    simulated.exchange([episode(0, success=False)], Receiver())
+    assert simulated.counts()["rejected_unseen"] == 2
+    assert capsys.readouterr() == ("", "")  # the simulated trainer prints nothing
 
 
 def test_failed_episodes_are_offered_with_the_option():

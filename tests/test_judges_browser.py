@@ -7,7 +7,10 @@ import json
 import logging
 import os
 import shutil
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 import urllib.error
@@ -31,6 +34,7 @@ from magaisil.judges import DecisionLog, OfferDesk, make_judge, make_offers
 from magaisil.judges.browser import TOKEN_HEADER, BrowserJudge
 from magaisil.train import CONF_DIR
 from magaisil.training.checkpoint import load_checkpoint
+from magaisil.training.interrupt import StopOnSignals
 
 DEMOS = Path(CONF_DIR).parent / "datasets" / "task1_suboptimal.pt"
 TOKEN = "test-token-0123456789abcdef"
@@ -512,6 +516,67 @@ def test_wait_blocks_offer_until_the_person_decides(tmp_path, caplog):
         ]
     finally:
         judge.close()
+
+
+def test_a_stop_request_ends_the_wait_for_the_page():
+    """Training blocked in offer() (on_full=wait) by a page nobody answers: SIGTERM ends the wait (the
+    episode goes in over the limit), so the loop can checkpoint and exit 143."""
+    judge = BrowserJudge(token=TOKEN, max_pending=2, on_full="wait", show_at_once=1)
+    try:
+        ep0, ep1, ep2 = offers_of(0, 1, 2)
+        judge.offer(ep0)
+        judge.offer(ep1)
+        timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGTERM))
+        with StopOnSignals() as stop:
+            timer.start()
+            t0 = time.monotonic()
+            judge.offer(ep2)
+            waited = time.monotonic() - t0
+            assert stop.received == "SIGTERM" and stop.exit_code == 143
+        timer.join()
+        assert 0.25 < waited < 3.0
+        s = state(judge.app.test_client())
+        assert s["queue"]["waiting_episodes"] == [1, 2] and not s["queue"]["training_waits"]
+    finally:
+        judge.close()
+
+
+def test_sigterm_while_training_waits_for_the_page_checkpoints_and_exits_143(tmp_path, empty_db):
+    """The command line: training waits for a page nobody answers (on_full=wait, no timeout); SIGTERM then
+    stops it with a checkpoint, one line and exit code 143, as it does while training runs."""
+    shutil.copy(empty_db, tmp_path / "mlflow.db")
+    run_dir = tmp_path / "run"
+    args = [o for o in LOOP if not o.startswith(("trainer.timeout_s", "episodes", "progress"))]
+    args += ["trainer.timeout_s=null", "trainer.offer_failed=true", "episodes=100000", "progress=false"]
+    args += [f"run_dir={run_dir}", f"mlflow.tracking_uri=sqlite:///{tmp_path}/mlflow.db"]
+    env = {**os.environ, "PYTHONPATH": str(Path(CONF_DIR).parent)}
+    env.pop("HYDRA_FULL_ERROR", None)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "magaisil.train", *args],
+        cwd=tmp_path,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    lines: list[str] = []
+    try:
+        for line in proc.stdout:  # until training waits for the page
+            lines.append(line)
+            if "training waits for the trainer (on_full=wait)" in line:
+                break
+        assert proc.poll() is None, "".join(lines)
+        time.sleep(1.0)  # blocked in offer(): before the fix, SIGTERM changed nothing here
+        proc.send_signal(signal.SIGTERM)
+        rest, _ = proc.communicate(timeout=120)
+    finally:
+        proc.kill()
+    out = "".join(lines) + rest
+    assert proc.returncode == 143, out[-3000:]
+    state_ = load_checkpoint(run_dir)
+    n = state_["counters"]["episodes"]
+    assert out.strip().splitlines()[-1] == f"interrupted after {n} episodes; resume={run_dir}"
+    assert "Traceback" not in out and state_["closed"] is False
 
 
 def test_wait_gives_up_when_the_judge_closes(tmp_path):

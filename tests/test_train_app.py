@@ -13,6 +13,7 @@ import sys
 from pathlib import Path
 
 import pytest
+import torch
 from hydra import compose, initialize_config_dir
 from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
@@ -197,19 +198,75 @@ def test_config_error_is_one_line_naming_the_field(tmp_path: Path, override: str
 
 
 def test_hydra_errors_are_one_line_too(tmp_path: Path) -> None:
-    proc = cli("train", "algo.ppo.nosuch=1", cwd=tmp_path)
+    proc = cli("train", "algo=magail2", cwd=tmp_path)
     assert proc.returncode == 1
-    assert proc.stderr.strip().splitlines() == [
-        "magaisil.train: error: Could not override 'algo.ppo.nosuch'. To append to your config use "
-        "+algo.ppo.nosuch=1: Key 'nosuch' not in 'PPOConfig'  (HYDRA_FULL_ERROR=1 for the full traceback)"
+    assert proc.stderr.strip().splitlines() == [  # the schemas registered in the group are no choices
+        "magaisil.train: error: In 'train': Could not find 'algo/magail2' Available options in 'algo': bc "
+        "filtered_bc gasil ippo magail magaisil  (HYDRA_FULL_ERROR=1 for the full traceback)"
     ]
-    path = cli("evaluate", "checkpoint=x", f"task={tmp_path}/my_task.yaml", cwd=tmp_path)
-    assert path.returncode == 1
-    assert path.stderr.strip().splitlines() == [
-        f"magaisil.evaluate: error: task={tmp_path}/my_task.yaml: a task file is given as --config-dir DIR "
-        f"task=NAME, for DIR/task/NAME.yaml (here: put it in {tmp_path}/task/ and pass --config-dir "
-        f"{tmp_path} task=my_task)"
-    ]
+    (tmp_path / "task").mkdir()
+    for path in (tmp_path / "my_task.yaml", tmp_path / "task" / "my_task.yaml"):
+        path.write_text(STRAIGHT)
+    lines = {}
+    for value in (tmp_path / "my_task.yaml", tmp_path / "task" / "my_task.yaml", tmp_path / "nosuch.yaml"):
+        path = cli("evaluate", "checkpoint=x", f"task={value}", cwd=tmp_path)
+        assert path.returncode == 1
+        (lines[value.name if value.parent == tmp_path else "task/"],) = path.stderr.strip().splitlines()
+    start = "magaisil.evaluate: error: task={}: a task file is given as --config-dir DIR task=NAME, for "
+    start += "DIR/task/NAME.yaml ({})"
+    assert lines == {
+        "my_task.yaml": start.format(
+            tmp_path / "my_task.yaml",
+            f"here: put it in {tmp_path}/task/ and pass --config-dir {tmp_path} task=my_task",
+        ),
+        "task/": start.format(
+            tmp_path / "task" / "my_task.yaml", f"here: --config-dir {tmp_path} task=my_task"
+        ),  # already in a task/ folder: nothing to move
+        "nosuch.yaml": start.format(tmp_path / "nosuch.yaml", f"there is no file {tmp_path / 'nosuch.yaml'}"),
+    }
+
+
+@pytest.mark.parametrize(
+    ("app", "args", "line"),
+    [
+        ("train", ("algo.ppo.lrr=1",), "unknown key algo.ppo.lrr (close matches: lr)"),
+        ("train", ("+algo.ppo.lrr=1",), "unknown key algo.ppo.lrr (close matches: lr)"),
+        ("train", ("+episode=10",), "unknown key episode (close matches: episodes)"),
+        ("evaluate", ("checkpoint=x", "+greedyy=false"), "unknown key greedyy (close matches: greedy)"),
+        ("evaluate", ("checkpoint=x", "greedyy=false"), "unknown key greedyy (close matches: greedy)"),
+        ("demos", ("+episode=3",), "unknown key episode (close matches: episodes)"),
+        ("demos", ("episodes=0",), "episodes must be > 0, got 0"),
+    ],
+)
+def test_an_unknown_key_fails_in_one_line_with_or_without_plus(
+    tmp_path: Path, app: str, args: tuple[str, ...], line: str
+) -> None:
+    """Hydra's hint "To append to your config use +key=..." would let a typo in: the schemas are closed,
+    so both forms fail naming the key and its close matches, before the heavy imports and with no run dir."""
+    run = ("run_dir=run", "mlflow.tracking_uri=sqlite:///m.db") if app == "train" else ()
+    imported, last = imports_and_error(app, *args, *run, cwd=tmp_path)
+    assert last == f"magaisil.{app}: error: {line}  (HYDRA_FULL_ERROR=1 for the full traceback)"
+    assert not imported & HEAVY
+    assert not (tmp_path / "run").exists() and not (tmp_path / "m.db").exists()
+
+
+@pytest.mark.skipif(torch.cuda.is_available(), reason="the CUDA device exists here")
+@pytest.mark.parametrize("app", ["train", "evaluate", "demos"])
+@pytest.mark.parametrize("device", ["cuda", "cuda:1"])
+def test_cuda_that_is_not_there_fails_in_one_line_before_anything_is_created(
+    tmp_path: Path, app: str, device: str
+) -> None:
+    args = ("checkpoint=x",) if app == "evaluate" else ()
+    proc = cli(app, *args, f"device={device}", cwd=tmp_path)
+    assert proc.returncode == 1
+    (line,) = proc.stderr.strip().splitlines()
+    assert line.startswith(f"magaisil.{app}: error: device={device}: ")
+    if not torch.backends.cuda.is_built():
+        assert f"this torch ({torch.__version__}) is built without CUDA" in line
+        assert "make venv TORCH_INDEX=" in line
+    else:
+        assert "sees no GPU" in line
+    assert list(tmp_path.iterdir()) == []  # no run dir, no Hydra output dir, no MLflow store
 
 
 def test_a_repeated_sweep_refuses_before_it_creates_anything(tmp_path: Path) -> None:
@@ -284,7 +341,7 @@ def test_a_value_error_comes_first_and_before_the_heavy_imports(tmp_path: Path, 
 @pytest.mark.parametrize(
     ("app", "args", "start"),
     [
-        ("evaluate", ("checkpoint=x", "nosuch=1"), "magaisil.evaluate: error: Could not override 'nosuch'."),
+        ("evaluate", ("checkpoint=x", "nosuch=1"), "magaisil.evaluate: error: unknown key nosuch ("),
         ("demos", ("episodes=x",), "magaisil.demos: error: Error merging override episodes=x"),
     ],
 )

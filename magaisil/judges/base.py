@@ -23,8 +23,17 @@ import numpy as np
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.pace import Pace
+from magaisil.training import interrupt
 
 ON_FULL = ("drop_oldest", "wait")
+WAIT_POLL_S = 0.2  # how often a judge waiting for room (on_full="wait") looks for a stop request
+
+
+def stop_requested() -> bool:
+    """Whether the job was asked to stop (Ctrl-C, SIGTERM: :mod:`magaisil.training.interrupt`). A judge
+    waiting for room (``on_full="wait"``) then stops waiting and takes the offer over its limit, so that the
+    training loop reaches the batch's end, checkpoints and exits as it does otherwise."""
+    return interrupt.requested() is not None
 
 
 @dataclass
@@ -231,6 +240,10 @@ class Judge:
     def close(self) -> None:
         """Stop taking offers; decisions still owed become available to a last :meth:`poll`."""
 
+    def notice(self, text: str) -> None:
+        """One line for the person judging (above the progress bar); nobody reads it by default (the
+        simulated trainer)."""
+
     def report_progress(self, status: dict[str, Any]) -> None:
         """Training's progress after each batch (episodes, pool fill, swaps, learning curve) for judges
         that show it to the person; ignored by default."""
@@ -254,10 +267,11 @@ class QueuedJudge(Judge):
     ``max_pending`` bounds the offers waiting to be shown (the one being judged is not counted). When the
     queue is full, ``on_full="drop_oldest"`` drops the oldest waiting offer, reported as
     ``Decision(accepted=None, source="dropped")``; ``on_full="wait"`` makes :meth:`offer` block until the
-    worker takes the next offer. Offers still waiting at :meth:`close` are reported with source "closed".
-    The queue itself is not checkpointed: after a resume the offer desk (:mod:`magaisil.judges.desk`) offers
-    the checkpoint's pending offers again. Each decision is written to the decision log the moment it is
-    made, so an answer given just before a crash is applied on resume instead of being asked for again.
+    worker takes the next offer, or until a stop is requested (:func:`stop_requested`). Offers still
+    waiting at :meth:`close` are reported with source "closed". The queue itself is not checkpointed:
+    after a resume the offer desk (:mod:`magaisil.judges.desk`) offers the checkpoint's pending offers
+    again. Each decision is written to the decision log the moment it is made, so an answer given just
+    before a crash is applied on resume instead of being asked for again.
     """
 
     log_on_poll: ClassVar[bool] = False
@@ -299,8 +313,10 @@ class QueuedJudge(Judge):
                         raise RuntimeError(f"{type(self).__name__} is closed")
                     if self.on_full == "drop_oldest":
                         self._emit(Decision.for_offer(self._queue.popleft(), None, "dropped"))
+                    elif stop_requested():
+                        break
                     else:
-                        self._lock.wait()
+                        self._lock.wait(timeout=WAIT_POLL_S)
                         self._raise_worker_error()
                 if self._closed:
                     raise RuntimeError(f"{type(self).__name__} is closed")

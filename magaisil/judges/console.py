@@ -101,6 +101,9 @@ class ConsoleJudge(QueuedJudge):
         tqdm.write(text, file=self._out)
         self._out.flush()
 
+    def notice(self, text: str) -> None:
+        self._say(text)
+
     def summary(self, offer: Offer) -> str:
         """What the person sees about one offer."""
         return describe(offer, self.show_returns)

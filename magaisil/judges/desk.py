@@ -63,6 +63,7 @@ class OfferDesk:
         self.next_offer_id = 0
         self.accepted = self.decided = self.asked = self.episodes_seen = 0
         self.pace = Pace()
+        self.told_all_failing = False  # the one line saying why a person has been asked nothing yet
 
     def exchange(self, episodes: list[Episode], receive: Receiver) -> dict[str, float]:
         """Offer ``episodes`` (as the policy allows), then take the judge's decisions so far; each
@@ -90,12 +91,26 @@ class OfferDesk:
             ask += self._select(own)
         self._ask(ask)
         self._record_own(own)
+        self._tell_if_all_failing()
         for offer_id in [i for i in self.logged if i in self.pending]:  # log order
             metrics |= self._settle(self.logged.pop(offer_id), receive)
         for decision in self.judge.poll():
             if decision.offer_id in self.pending:
                 metrics |= self._settle(decision, receive)
         return metrics
+
+    def _tell_if_all_failing(self) -> None:
+        """A person waiting for questions is told once, in one line, when every episode so far failed and
+        was therefore rejected unseen: a short run can end without a single question. Said once per
+        process: the first offer asked ends that silence, and the bar and the page count the rest."""
+        unseen = self.pace.by_source["unseen"]
+        if self.told_all_failing or self.asked or not unseen or unseen < self.next_offer_id:
+            return
+        self.told_all_failing = True
+        self.judge.notice(
+            f"[trainer] the first {self.episodes_seen} episode(s) all failed; a failed episode is rejected "
+            f"without being shown, so nothing has been asked yet (trainer.offer_failed=true shows them too)"
+        )
 
     def _select(self, own: list[Decision]) -> list[tuple[Offer, int, Episode]]:
         """The shortlist's chosen offers once the budget allows one; the rest go to ``own`` as not asked."""

@@ -35,7 +35,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from magaisil.judges.base import ON_FULL, Decision, Judge, Offer
+from tqdm import tqdm
+
+from magaisil.judges.base import ON_FULL, WAIT_POLL_S, Decision, Judge, Offer, stop_requested
 from magaisil.judges.browser.server import ReviewServer, create_app, is_loopback
 from magaisil.judges.browser.views import agent_facts, draw_curves, episode_view, json_safe, outcome
 from magaisil.judges.keys import CHOICES
@@ -205,6 +207,10 @@ class BrowserJudge(Judge):
             self._settle(closing, write=False)
             self._lock.notify_all()
         self._server.stop()
+
+    def notice(self, text: str) -> None:
+        """A line on the console training runs in (above its progress bar)."""
+        tqdm.write(text)
 
     def report_progress(self, status: dict[str, Any]) -> None:
         """Keep a copy of training's progress for the status panel (and, with ``show_returns``, the
@@ -377,6 +383,9 @@ class BrowserJudge(Judge):
                     oldest,
                 )
                 continue
+            if stop_requested():  # Ctrl-C / SIGTERM: stop waiting, so that training checkpoints and exits
+                log.info("a stop was requested: training stops waiting for the trainer")
+                break
             if paused_at is None:
                 paused_at = time.monotonic()
                 self._offer_waiting = True
@@ -385,7 +394,7 @@ class BrowserJudge(Judge):
                     "review queue full (%d offers waiting): training waits for the trainer (on_full=wait)",
                     self.max_pending,
                 )
-            self._lock.wait(timeout=0.5)
+            self._lock.wait(timeout=WAIT_POLL_S)
             if self._closed:
                 self._offer_waiting = False
                 raise RuntimeError("BrowserJudge was closed while training waited for the trainer")
@@ -393,9 +402,7 @@ class BrowserJudge(Judge):
         if paused_at is not None:
             self._offer_waiting = False
             self._changed()
-            log.info(
-                "review queue has room again: training resumes after %.1f s", time.monotonic() - paused_at
-            )
+            log.info("training waited %.1f s for the trainer", time.monotonic() - paused_at)
 
     def _expire(self) -> None:
         """Turn an episode on screen into no-answer decisions once its ``timeout_s`` has passed."""
