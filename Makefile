@@ -1,7 +1,12 @@
 # The two set-up commands of the README: `make train` (the main job) and `make test` (the whole suite).
 # Both create the virtual environment when it is missing. torch is pinned here and only here: the CPU
 # wheel is installed before the package, so that pip never resolves a multi-GB CUDA build.
+# TORCH_INDEX: the one place to ask for another build of that torch, from a wheel index. On a CUDA machine,
+# from a fresh venv (an installed CPU torch already satisfies the pin):
+#   rm -rf .venv && make venv TORCH_INDEX=https://download.pytorch.org/whl/cu130
+# then device=cuda (or cuda:N) in any app; without a CUDA build or a GPU it fails in one line, at once.
 TORCH_PIN := torch==2.13.0
+TORCH_INDEX ?=
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -10,7 +15,7 @@ PY := $(VENV)/bin/python
 
 $(VENV)/.installed: pyproject.toml Makefile
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet $(TORCH_PIN)
+	$(PY) -m pip install --quiet $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX)) $(TORCH_PIN)
 	$(PY) -m pip install --quiet -e '.[dev]'
 	touch $@
 

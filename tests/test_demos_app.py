@@ -99,3 +99,28 @@ def test_a_bad_task_file_fails_in_one_line_naming_the_field(tmp_path: Path) -> N
         "  (HYDRA_FULL_ERROR=1 for the full traceback)"
     ]
     assert not (tmp_path / "x.pt").exists()
+
+
+def test_each_recording_keeps_its_plots_beside_its_store(tmp_path: Path) -> None:
+    """Plots go beside the store (``<store>_plots/``), not into a folder the next recording of the same
+    task and expert reuses; like the store, they are replaced only with overwrite=true."""
+    args = ("task=task1", "expert=suboptimal", "episodes=2", "num_envs=2", "plots=1")
+    first = demos(*args, f"out={tmp_path / 'a.pt'}", cwd=tmp_path)
+    assert first.returncode == 0, first.stderr[-2000:]
+    plots = tmp_path / "a_plots"
+    assert sorted(p.name for p in plots.iterdir()) == ["episode_000.png", "trajectories.png"]
+    assert first.stdout.strip().splitlines()[-1] == f"  plots: {plots}"
+    before = {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in plots.iterdir()}
+    second = demos(*args, "seed=1", f"out={tmp_path / 'b.pt'}", cwd=tmp_path)
+    assert second.returncode == 0, second.stderr[-2000:]
+    assert sorted(p.name for p in (tmp_path / "b_plots").iterdir()) == ["episode_000.png", "trajectories.png"]
+    assert {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in plots.iterdir()} == before
+    (tmp_path / "a.pt").unlink()  # plots left without their store are not replaced silently either
+    (tmp_path / "a_episodes.npz").unlink()
+    refused = demos(*args, f"out={tmp_path / 'a.pt'}", cwd=tmp_path)
+    assert refused.returncode == 1
+    assert refused.stderr.strip().splitlines() == [
+        f"magaisil.demos: error: {plots} already exists: overwrite=true replaces it, or another out=... "
+        "keeps it  (HYDRA_FULL_ERROR=1 for the full traceback)"
+    ]
+    assert {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in plots.iterdir()} == before
