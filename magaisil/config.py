@@ -385,6 +385,10 @@ def validate_app(cfg: Any) -> None:
     field: what every app's job runs first (:func:`magaisil.cli.job`)."""
     from omegaconf import DictConfig
 
+    if isinstance(cfg, DictConfig):
+        missing = sorted(OmegaConf.missing_keys(cfg))
+        if missing:
+            raise ValueError(f"{missing[0]} is required: give {missing[0]}=...")
     obj = OmegaConf.to_object(cfg) if isinstance(cfg, DictConfig) else cfg
     check = {TrainConfig: validate_train, DemosAppConfig: validate_demos, EvaluateConfig: validate_evaluate}
     check.get(type(obj), check_closed)(obj)

@@ -69,7 +69,7 @@ def test_a_person_is_told_once_when_the_first_episodes_all_fail():
         [episode(0, success=False), episode(1, success=False), episode(2, success=False)], Receiver()
     )
     line = (
-        "[trainer] the first 3 episode(s) all failed; a failed episode is rejected without being shown, so "
+        "[trainer] the first 3 episodes all failed; a failed episode is rejected without being shown, so "
         "nothing has been asked yet (trainer.offer_failed=true shows them too)\n"
     )
     assert out.getvalue() == line

@@ -107,9 +107,11 @@ class OfferDesk:
         if self.told_all_failing or self.asked or not unseen or unseen < self.next_offer_id:
             return
         self.told_all_failing = True
+        n = self.episodes_seen
+        failed = "the first episode failed" if n == 1 else f"the first {n} episodes all failed"
         self.judge.notice(
-            f"[trainer] the first {self.episodes_seen} episode(s) all failed; a failed episode is rejected "
-            f"without being shown, so nothing has been asked yet (trainer.offer_failed=true shows them too)"
+            f"[trainer] {failed}; a failed episode is rejected without being shown, so nothing has been "
+            f"asked yet (trainer.offer_failed=true shows them too)"
         )
 
     def _select(self, own: list[Decision]) -> list[tuple[Offer, int, Episode]]:
