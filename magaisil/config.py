@@ -73,29 +73,54 @@ DEVICE_PATTERN = re.compile(r"cpu|cuda(:(\d+))?")
 CUDA_INSTALL = "rm -rf .venv && make venv TORCH_INDEX=https://download.pytorch.org/whl/cu130"
 
 
+def torch_build() -> tuple[str, str | None]:
+    """This torch's version and the CUDA version it was built with (None: a CPU build), read from
+    ``torch/version.py`` without importing torch, which takes seconds."""
+    import ast
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.find_spec("torch")
+    try:
+        tree = ast.parse(Path(str(spec.origin)).with_name("version.py").read_text())  # type: ignore[union-attr]
+        found = {
+            t.id: ast.literal_eval(node.value)
+            for node in tree.body
+            if isinstance(node, (ast.Assign, ast.AnnAssign)) and node.value is not None
+            for t in (node.targets if isinstance(node, ast.Assign) else [node.target])
+            if isinstance(t, ast.Name) and t.id in ("__version__", "cuda")
+        }
+        return str(found["__version__"]), found.get("cuda")
+    except (AttributeError, KeyError, OSError, SyntaxError, ValueError):  # not the usual layout: ask torch
+        import torch
+
+        return torch.__version__, torch.version.cuda
+
+
 def check_device(device: str, field_name: str = "device") -> None:
     """``cpu``, ``cuda`` or ``cuda:N``; a CUDA device must exist in this torch, on this machine. Checked
-    before anything is created (torch is imported for it only when CUDA is asked for)."""
+    before anything is created; torch is imported only to count the GPUs of a CUDA build."""
     match = DEVICE_PATTERN.fullmatch(str(device))
     if match is None:
         raise ValueError(f"{field_name} must be 'cpu', 'cuda' or 'cuda:N', got {device!r}")
     if device == "cpu":
         return
+    version, cuda = torch_build()
+    if cuda is None:
+        raise ValueError(
+            f"{field_name}={device}: this torch ({version}) is built without CUDA; on a CUDA machine "
+            f"install a CUDA build ({CUDA_INSTALL}), or use {field_name}=cpu"
+        )
     import torch
 
-    if not torch.backends.cuda.is_built():
-        raise ValueError(
-            f"{field_name}={device}: this torch ({torch.__version__}) is built without CUDA; on a CUDA "
-            f"machine install a CUDA build ({CUDA_INSTALL}), or use {field_name}=cpu"
-        )
     count = torch.cuda.device_count()
     index = int(match.group(2) or 0)
     if count == 0:
         visible = os.environ.get("CUDA_VISIBLE_DEVICES")
         seen = f" (CUDA_VISIBLE_DEVICES={visible!r})" if visible is not None else ""
         raise ValueError(
-            f"{field_name}={device}: torch {torch.__version__} (CUDA {torch.version.cuda}) sees no GPU "
-            f"here{seen}; use {field_name}=cpu"
+            f"{field_name}={device}: torch {version} (CUDA {cuda}) sees no GPU here{seen}; use "
+            f"{field_name}=cpu"
         )
     if index >= count:
         raise ValueError(f"{field_name}={device}: {count} GPU(s) visible here, so cuda:0 to cuda:{count - 1}")

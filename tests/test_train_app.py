@@ -264,9 +264,27 @@ def test_cuda_that_is_not_there_fails_in_one_line_before_anything_is_created(
     if not torch.backends.cuda.is_built():
         assert f"this torch ({torch.__version__}) is built without CUDA" in line
         assert "make venv TORCH_INDEX=" in line
+        imported, last = imports_and_error(app, *args, f"device={device}", cwd=tmp_path)
+        assert last == line and not imported & HEAVY  # torch's build is read, torch is not imported
     else:
         assert "sees no GPU" in line
     assert list(tmp_path.iterdir()) == []  # no run dir, no Hydra output dir, no MLflow store
+
+
+@pytest.mark.parametrize(
+    ("app", "args"), [("demos", ("episodes=0",)), ("evaluate", ("checkpoint=x", "episodes=0"))]
+)
+def test_the_check_before_run_callback_fails_before_hydra_creates_anything(
+    tmp_path: Path, app: str, args: tuple[str, ...]
+) -> None:
+    """magaisil.cli.CheckBeforeRun, in an app's hydra.callbacks: its config errors come before Hydra
+    creates the run dir (.hydra/, the job's log), as the training app's do."""
+    proc = cli(app, *args, "+hydra.callbacks.check._target_=magaisil.cli.CheckBeforeRun", cwd=tmp_path)
+    assert proc.returncode == 1
+    assert proc.stderr.strip().splitlines() == [
+        f"magaisil.{app}: error: episodes must be > 0, got 0  (HYDRA_FULL_ERROR=1 for the full traceback)"
+    ]
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_a_repeated_sweep_refuses_before_it_creates_anything(tmp_path: Path) -> None:
