@@ -2,8 +2,13 @@
 # Both create the virtual environment when it is missing. Every version, torch's included, is pinned in one
 # place, requirements.lock: the torch line is installed first (the local CPU wheel), so that pip never
 # resolves a multi-GB CUDA build, then the package with the whole lock as constraints.
+# TORCH_INDEX: the one place to ask for another build of that torch, from a wheel index. On a CUDA machine,
+# from a fresh venv (an installed CPU torch already satisfies the pin):
+#   rm -rf .venv && make venv TORCH_INDEX=https://download.pytorch.org/whl/cu130
+# then device=cuda (or cuda:N) in any app; without a CUDA build or a GPU it fails in one line, at once.
 LOCK := requirements.lock
 TORCH_PIN := $(shell grep '^torch==' $(LOCK))
+TORCH_INDEX ?=
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -12,7 +17,7 @@ PY := $(VENV)/bin/python
 
 $(VENV)/.installed: pyproject.toml Makefile $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet '$(TORCH_PIN)'
+	$(PY) -m pip install --quiet $(if $(TORCH_INDEX),--index-url $(TORCH_INDEX)) '$(TORCH_PIN)'
 	$(PY) -m pip install --quiet -c $(LOCK) -e '.[dev]'
 	touch $@
 
