@@ -31,6 +31,7 @@ from magaisil.training.checkpoint import (
     load_checkpoint,
     save_checkpoint,
 )
+from magaisil.training.tracking import default_run_name
 
 TINY = [
     "num_envs=4",
@@ -66,7 +67,6 @@ EPISODE_METRICS = (
     "eval_return.follower_0",
     "episode.length",
     "episode.success",
-    "episode.end_reason",
 )
 BUDGET = 16  # episodes: 4 batches of 4 envs x 16 steps with the short goal
 
@@ -185,6 +185,23 @@ def test_magaisil_run_writes_artifacts_and_one_complete_mlflow_run(tmp_path: Pat
         values = [v for _, v in history(c, r.info.run_id, f"eval_return.{agent}")]
         assert values == pytest.approx(state["history"][f"eval_return/{agent}"])
     assert len(history(c, r.info.run_id, "time.wall_s")) == result["batches"]
+    # a batch's metrics at the frames so far (4 envs x 16 steps a batch), one value a step, the episodes
+    # finished by then beside them
+    frames = [64 * (i + 1) for i in range(result["batches"])]
+    for metric in ("time.wall_s", "ppo.updates", "ppo.loss_objective_leader", "disc.d_expert_leader"):
+        assert [s for s, _ in history(c, r.info.run_id, metric)] == frames, metric
+    episodes_at = history(c, r.info.run_id, "progress.episodes")
+    assert [s for s, _ in episodes_at] == frames and episodes_at[-1][1] == n
+    assert all(a[1] <= b[1] for a, b in zip(episodes_at, episodes_at[1:]))
+    assert history(c, r.info.run_id, "budget.episodes") == [(0, BUDGET)]
+    for group in ("leader", "follower"):  # the BC warm start's last losses, before any frame
+        [(step, loss)] = history(c, r.info.run_id, f"warmstart.loss_{group}")
+        assert step == 0 and 0.0 < loss < 10.0
+    # how episodes end, by name: counts per episode, the last ones the checkpoint's
+    assert "episode.end_reason" not in r.data.metrics
+    ends = {k.removeprefix("end."): v for k, v in r.data.metrics.items() if k.startswith("end.")}
+    assert ends == {k: float(v) for k, v in state["end_reasons"].items()} and sum(ends.values()) == n
+    assert r.info.run_name == default_run_name(run_dir) and r.info.run_name.endswith("/run")
     assert history(c, r.info.run_id, "judge.accepted")[-1][1] == accepted
     assert history(c, r.info.run_id, "pool.swaps")[-1][1] == len(state["algorithm"]["swaps"]) > 0
     ppo = history(c, r.info.run_id, "ppo.updates")

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -12,10 +12,11 @@ from mlflow.tracking import MlflowClient
 
 from magaisil.data.demos import DemoStore, demo_paths
 from magaisil.data.episode import Episode
-from magaisil.envs.core import group_of
+from magaisil.envs.core import END_REASONS, group_of
 from magaisil.report.jobs import Job
 from magaisil.report.labels import DEMOS, GROUPS, SUBOPTIMAL_EXPERTS, TASKS
 from magaisil.training.checkpoint import CHECKPOINT_NAME
+from magaisil.training.tracking import EPISODES_AT
 
 
 @dataclass
@@ -34,8 +35,9 @@ class Run:
     checkpoint_source: str = "none"  # artifact | run_dir | none
     evals: dict[str, list[Episode]] = field(default_factory=dict)
     asked: float = math.nan  # offers the trainer was asked (judge/asked, last value); NaN: none logged
-    # The discriminator's diagnostics over training (``disc/<name>_<group>``, by episode; see
-    # magaisil.objectives.gail): the expert study reads D on demonstration pairs and on the agent's own.
+    # The discriminator's diagnostics over training (``disc/<name>_<group>``, indexed by the episodes
+    # finished at each batch, the last batch's value winning; see magaisil.objectives.gail): the expert
+    # study reads D on demonstration pairs and on the agent's own.
     disc: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
@@ -52,15 +54,49 @@ class Missing:
     reason: str
 
 
-def metric_series(client: MlflowClient, run_id: str, key: str) -> np.ndarray:
-    """A metric's history as an array indexed by step; the last value logged wins, NaN where none was."""
+def metric_series(
+    client: MlflowClient, run_id: str, key: str, index: Mapping[int, int] | None = None
+) -> np.ndarray:
+    """A metric's history as an array indexed by step (or by ``index[step]``); the last value logged wins,
+    NaN where none was."""
     values: dict[int, float] = {}
     for m in sorted(client.get_metric_history(run_id, key), key=lambda m: (m.step, m.timestamp)):
-        values[m.step] = m.value
+        at = m.step if index is None else index.get(m.step)
+        if at is not None:
+            values[at] = m.value
     out = np.full(max(values, default=-1) + 1, np.nan)
     for step, value in values.items():
         out[step] = value
     return out
+
+
+def episodes_at(client: MlflowClient, run_id: str) -> dict[int, int] | None:
+    """frames step -> episodes finished by then (``progress.episodes``), for a run whose per-batch metrics
+    are logged against frames; None for a run logged before that, whose per-batch steps are that count."""
+    points = client.get_metric_history(run_id, EPISODES_AT.replace("/", "."))
+    return {m.step: int(m.value) for m in points} if points else None
+
+
+def end_reason_codes(client: MlflowClient, run_id: str, logged: Iterable[str], episodes: int) -> np.ndarray:
+    """Per training episode, its index into END_REASONS (NaN where unknown). A run logs each reason's count
+    so far against episodes (``end.<reason>``, a step function): episode e ended with the reason whose count
+    rises at e. A run from before logged the index itself (``episode.end_reason``)."""
+    logged = set(logged)
+    if "episode.end_reason" in logged:
+        return metric_series(client, run_id, "episode.end_reason")
+    codes = np.full(episodes, np.nan)
+    for code, reason in enumerate(END_REASONS):
+        if f"end.{reason}" not in logged:
+            continue
+        counts = np.full(episodes, np.nan)
+        series = metric_series(client, run_id, f"end.{reason}")[:episodes]
+        counts[: series.size] = series
+        for i in range(1, episodes):  # the value held between the points
+            if np.isnan(counts[i]):
+                counts[i] = counts[i - 1]
+        counts = np.nan_to_num(counts)
+        codes[np.diff(counts, prepend=0.0) == 1.0] = code
+    return codes
 
 
 def fetch_checkpoint(
@@ -122,17 +158,19 @@ def load_runs(
             key=lambda a: (group_of(a) != "leader", a),
         )
         rid = r.info.run_id
-        # The job's wall time so far, logged once per batch: its largest value is the last one (batches that
-        # finish no episode share a step, so "last by step" would be ambiguous).
+        # The job's wall time so far, logged once per batch: its largest value is the last one (in runs from
+        # before the frames step, batches that finish no episode share a step: "last by step" is ambiguous).
         wall = [m.value for m in client.get_metric_history(rid, "time.wall_s")]
         ckpt, source = fetch_checkpoint(client, rid, job.run_dir, checkpoint_dir / rid)
+        success = metric_series(client, rid, "episode.success")
+        at = episodes_at(client, rid)  # per-batch metrics by the episodes finished at their batch
         runs.append(
             Run(
                 job=job,
                 run_id=rid,
                 curves={a: metric_series(client, rid, f"eval_return.{a}") for a in agents},
-                success=metric_series(client, rid, "episode.success"),
-                end_reasons=metric_series(client, rid, "episode.end_reason"),
+                success=success,
+                end_reasons=end_reason_codes(client, rid, r.data.metrics, success.size),
                 wall_s=max(wall, default=math.nan),
                 start_ms=r.info.start_time,
                 end_ms=r.info.end_time,
@@ -140,7 +178,7 @@ def load_runs(
                 checkpoint_source=source,
                 asked=max((m.value for m in client.get_metric_history(rid, "judge.asked")), default=math.nan),
                 disc={
-                    k.removeprefix("disc."): metric_series(client, rid, k)
+                    k.removeprefix("disc."): metric_series(client, rid, k, at)
                     for k in r.data.metrics
                     if k.startswith(DISC_PREFIXES)
                 },

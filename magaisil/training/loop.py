@@ -44,7 +44,7 @@ from magaisil.rundir import seed_configs
 from magaisil.training import interrupt
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 from magaisil.training.seedrun import SeedRun
-from magaisil.training.tracking import Tracker, flatten
+from magaisil.training.tracking import BUDGET, Tracker, default_run_name, flatten
 
 BATCH_MARKER = "time/wall_s"  # a metric every batch logs exactly once
 SHARED_KEYS = ("task", "env", "algo", "demos", "trainer", "model", "episodes", "num_envs", "rollout_steps")
@@ -152,18 +152,19 @@ class TrainingLoop:
             run.tracker = Tracker(
                 c.mlflow.tracking_uri,
                 c.mlflow.experiment or self.task.name,
-                c.mlflow.run_name or f"{c.label}-seed{c.seed}",
+                c.mlflow.run_name or default_run_name(run.run_dir),
                 run_id=state["mlflow_run_id"] if state else None,
             )
-            run.warmstart_metrics = warm[k]
             if state:
                 self._load(run, state)
+                self._log_extension(run, int(state["config"]["episodes"]))
             else:
                 run.tracker.log_params(flatten(OmegaConf.to_container(c, resolve=True)))
                 run.tracker.set_tag("run_dir", str(run.run_dir.resolve()))
                 run.tracker.set_tag("label", c.label)
                 (run.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(c, resolve=True))
                 run.tracker.log_artifact(run.run_dir / "config.yaml")
+                run.tracker.log_metrics([(0, {BUDGET: float(run.budget), **warm[k]})])  # frame 0
             # What a crash between the metrics write and the checkpoint left in MLflow: the last episode and
             # the number of batches logged (one time/wall_s point each), skipped when the resumed run redoes.
             run.logged_upto = run.tracker.last_step("episode/length")
@@ -292,8 +293,8 @@ class TrainingLoop:
         laps.append(time.perf_counter())
         phases = ("discriminator", "relabel", "ppo", "episodes", "judge_pool", "plots")
         times = {f"time/{p}_s": t1 - t0 for p, t0, t1 in zip(phases, laps[:-1], laps[1:])}
-        for m, run in zip(metrics, self.runs):
-            m |= times | {f"end/{r}": float(n) for r, n in run.end_reasons.items()}
+        for m in metrics:
+            m |= times
         return metrics
 
     def _progress_status(self, run: SeedRun, metrics: dict[str, float]) -> dict[str, Any]:
@@ -404,6 +405,20 @@ class TrainingLoop:
         run.logged_upto = max(run.logged_upto, run.episodes - 1)
         run.batches_logged = max(run.batches_logged, run.batches)
         return path
+
+    @staticmethod
+    def _log_extension(run: SeedRun, saved_budget: int) -> None:
+        """A resume to a new budget (``episodes=N``) adds it to ``budget.episodes`` at the frames trained so
+        far (params are immutable: ``params.episodes`` keeps the first budget); once, however often the
+        extended run is resumed before its next checkpoint. A run from before the series gets its first
+        budget at frame 0 as well."""
+        if run.budget == saved_budget:
+            return
+        logged = run.tracker.history(BUDGET)
+        if logged and logged[-1][1] == run.budget:
+            return
+        first = [] if logged else [(0, {BUDGET: float(saved_budget)})]
+        run.tracker.log_metrics([*first, (run.frames, {BUDGET: float(run.budget)})])
 
     def _load(self, run: SeedRun, state: dict[str, Any]) -> None:
         run.load_bookkeeping(state)

@@ -17,7 +17,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from magaisil.data.episode import Episode
 from magaisil.envs.core import END_REASONS
-from magaisil.training.tracking import StateSeries, Tracker
+from magaisil.training.tracking import EPISODES_AT, StateSeries, Tracker
 
 
 class SeedRun:
@@ -34,8 +34,9 @@ class SeedRun:
         self.history |= {"episode/length": [], "episode/success": []}
         self.end_reasons: dict[str, int] = {r: 0 for r in END_REASONS[1:]}
         self.recent_lengths: list[int] = []
-        # Metric rows not yet in MLflow: (step, metrics, batch number or None for an episode's row).
-        self.pending_rows: list[tuple[int, dict[str, float], int | None]] = []
+        # Metric rows not yet in MLflow: (step, metrics, episode that wrote it, batch that wrote it); one of
+        # the two is None.
+        self.pending_rows: list[tuple[int, dict[str, float], int | None, int | None]] = []
         self.state_series = StateSeries()  # the rows' run-state metrics, written where they change
         self.training = True  # false once the seed reached its budget (its final checkpoint is written)
         self.status: str | None = None  # FINISHED once closed; else the job's status when it ends
@@ -63,32 +64,38 @@ class SeedRun:
             self.history[f"eval_return/{name}"].append(traj.eval_return)
         row["episode/length"] = float(ep.length)
         row["episode/success"] = float(ep.success)
-        row["episode/end_reason"] = float(END_REASONS.index(ep.end_reason))
         self.history["episode/length"].append(float(ep.length))
         self.history["episode/success"].append(float(ep.success))
         self.end_reasons[ep.end_reason] += 1
+        # How episodes end, by name: each reason's count so far (a step function, written where it moves;
+        # the counts' steps say exactly which episode ended how, see magaisil.report.runs).
+        row |= {f"end/{r}": float(n) for r, n in self.end_reasons.items()}
         self.recent_lengths.append(ep.length)
-        self.pending_rows.append((ep.episode, row, None))
+        for step, part in self.state_series.thin(ep.episode, row):
+            self.pending_rows.append((step, part, ep.episode, None))
         self.episodes += 1
 
     def add_batch_row(self, metrics: dict[str, float]) -> None:
-        """Queue this batch's metrics (at the episode count), its unchanged run-state metrics left out."""
-        for step, row in self.state_series.thin(self.episodes, metrics):
-            self.pending_rows.append((step, row, self.batches))
+        """Queue this batch's metrics at the seed's frames so far (a step every batch advances) with the
+        episode count beside them, its unchanged run-state metrics left out."""
+        metrics[EPISODES_AT] = float(self.episodes)
+        for step, row in self.state_series.thin(self.frames, metrics):
+            self.pending_rows.append((step, row, None, self.batches))
 
     def close_series(self) -> None:
         """Queue the last held value of each run-state metric: the run has ended. The rows count as one
         batch past the last (every batch's rows are logged by then); a crash between their write and the
         closing checkpoint writes them twice, the same values at the same steps."""
         for step, row in self.state_series.close():
-            self.pending_rows.append((step, row, self.batches + 1))
+            self.pending_rows.append((step, row, None, self.batches + 1))
 
     def flush_metrics(self) -> None:
-        """Write the pending rows to MLflow, skipping those a crash left logged already."""
+        """Write the pending rows to MLflow, skipping those a crash left logged already: an episode's rows
+        (including a state value it ends at an earlier step) by the episode, a batch's by the batch."""
         rows = [
             (s, m)
-            for s, m, batch in self.pending_rows
-            if (s > self.logged_upto if batch is None else batch > self.batches_logged)
+            for s, m, episode, batch in self.pending_rows
+            if (episode > self.logged_upto if batch is None else batch > self.batches_logged)
         ]
         self.tracker.log_metrics(rows)
         self.pending_rows = []

@@ -1,5 +1,13 @@
 """MLflow logging for one training job: one run, metrics in batches, artifacts, safe under parallel sweeps.
 
+What a run's metrics are logged against (MLflow's ``step``): a finished episode's metrics (``eval_return.*``,
+``episode.length``, ``episode.success``, the end-reason counts ``end.<reason>``) against its episode number;
+everything a collector batch logs (``ppo.*``, ``disc.*``, ``time.*``, ``judge.*``, ``pool.*``, ``demos.*``)
+against the seed's frames so far (env steps, the batch included), which every batch advances, with the
+episodes finished by then as ``progress.episodes`` at the same step (a report maps frames to episodes
+through it). ``budget.episodes`` (the episode budget, at frame 0 and at each extension) and
+``warmstart.loss_<group>`` (the BC warm start's last losses, at frame 0) are on the frames axis too.
+
 Parallel jobs of a sweep share one local sqlite store, whose writers would race on schema creation and
 lock each other; every write here takes an exclusive file lock beside the database and retries on a
 transient "database is locked", so a sweep neither loses nor corrupts a run. Artifacts go next to the store
@@ -41,10 +49,22 @@ def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
     return out
 
 
-# Metrics that describe the run's state (counts and levels, not one batch's update): end reasons, the offer
-# desk's counts, the pool's fill and swaps, the demonstrations' mean return. Most of them do not change from
-# one batch to the next, so :class:`StateSeries` writes each as a step function.
+# Metrics that describe the run's state (counts and levels, not one batch's update): end reasons (per
+# episode), the offer desk's counts, the pool's fill and swaps, the demonstrations' mean return (per batch).
+# Most of them do not change from one row to the next, so :class:`StateSeries` writes each as a step function.
 STATE_PREFIXES = ("end/", "judge/", "pool/fill_", "pool/swaps", "demos/")
+EPISODES_AT = "progress/episodes"  # per batch: the episodes finished by its frames step
+BUDGET = "budget/episodes"  # the budget from frame 0 on; an extension (resume=... episodes=N) adds a point
+
+
+def default_run_name(run_dir: str | Path) -> str:
+    """The MLflow run name of a run without ``mlflow.run_name``: its run directory below the ``outputs``
+    folder that holds it (``runs/main``, ``runs/task1/magaisil-suboptimal/seed0``,
+    ``sweeps/paper/task1/magaisil_suboptimal/seed3``), else its last four parts: the main run, a batch's
+    seed and a sweep's job differ by name as by directory. A resume keeps the run, so its name stays."""
+    parts = Path(run_dir).resolve().parts
+    below = [i for i, p in enumerate(parts[:-1]) if p == "outputs"]
+    return "/".join(parts[below[-1] + 1 :] if below else parts[-4:])
 
 
 def _same(a: float, b: float) -> bool:
@@ -168,6 +188,11 @@ class Tracker:
         metrics = [Metric(k.replace("/", "."), float(v), now, step) for step, m in rows for k, v in m.items()]
         for i in range(0, len(metrics), 1000):
             self._write(self.client.log_batch, self.run_id, metrics=metrics[i : i + 1000])
+
+    def history(self, metric: str) -> list[tuple[int, float]]:
+        """(step, value) of every point of ``metric``, in step order."""
+        points = self.client.get_metric_history(self.run_id, metric.replace("/", "."))
+        return [(m.step, m.value) for m in sorted(points, key=lambda m: (m.step, m.timestamp))]
 
     def last_step(self, metric: str) -> int:
         """Last step logged for ``metric`` (-1 if none): a resumed job skips what was already logged."""
