@@ -83,6 +83,9 @@ def test_resume_of_a_finished_run_changes_nothing_and_episodes_extends_it(
     assert len(history(c, a["mlflow_run_id"], "time.wall_s")) == extended["batches"] > a["batches"]
     assert load_checkpoint(ckpt)["config"]["episodes"] == budget
     assert c.get_run(a["mlflow_run_id"]).info.status == "FINISHED"
+    # params are immutable: the first budget stays there, the extension is a point of budget.episodes
+    assert c.get_run(a["mlflow_run_id"]).data.params["episodes"] == str(BUDGET)
+    assert history(c, a["mlflow_run_id"], "budget.episodes") == [(0, BUDGET), (a["frames"], budget)]
 
 
 def test_a_kill_between_the_final_checkpoint_and_the_end_resumes_into_the_uninterrupted_run(

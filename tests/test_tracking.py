@@ -1,4 +1,5 @@
-"""MLflow tracking: artifacts next to the store whatever the working directory, flattened params."""
+"""MLflow tracking: artifacts next to the store whatever the working directory, flattened params, run names
+that tell runs apart, run-state series written where they change."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from pathlib import Path
 
 from mlflow.tracking import MlflowClient
 
-from magaisil.training.tracking import StateSeries, Tracker, artifact_root_of, flatten
+from magaisil.training.tracking import StateSeries, Tracker, artifact_root_of, default_run_name, flatten
 
 
 def test_artifact_root_is_derived_from_the_store() -> None:
@@ -45,6 +46,34 @@ def test_a_run_started_elsewhere_writes_its_artifacts_next_to_the_store(
 def test_flatten_nests_keys_with_dots_and_truncates_long_values() -> None:
     flat = flatten({"algo": {"ppo": {"gamma": 0.99}}, "seed": 3, "long": "x" * 7000})
     assert flat == {"algo.ppo.gamma": "0.99", "seed": "3", "long": "x" * 6000}
+
+
+def test_run_names_are_the_run_dir_below_outputs_so_different_runs_differ(tmp_path: Path) -> None:
+    names = [
+        default_run_name("/home/u/magaisil/outputs/runs/main"),  # make train
+        default_run_name("/home/u/magaisil/outputs/runs/batch/seed0"),  # seeds=[0,1,2] run_dir=.../batch
+        default_run_name(
+            "/home/u/magaisil/outputs/sweeps/2026-01-02_03-04-05/task1/magaisil-suboptimal/seed0"
+        ),
+        default_run_name("/home/u/magaisil/outputs/runs/task1/magaisil-suboptimal/seed0"),
+    ]
+    assert names == [
+        "runs/main",
+        "runs/batch/seed0",
+        "sweeps/2026-01-02_03-04-05/task1/magaisil-suboptimal/seed0",
+        "runs/task1/magaisil-suboptimal/seed0",
+    ]
+    assert (
+        default_run_name("/scratch/me/sweep/task1/magail-optimal/seed3") == "sweep/task1/magail-optimal/seed3"
+    )
+    assert default_run_name("/a/outputs/b/outputs/runs/x") == "runs/x"  # the innermost outputs/ folder
+    old = Path.cwd()
+    os.chdir(tmp_path)
+    try:
+        (tmp_path / "outputs").mkdir()
+        assert default_run_name("outputs/runs/main") == "runs/main"  # relative to the working directory
+    finally:
+        os.chdir(old)
 
 
 def step_function(points: list[tuple[int, float]], step: int) -> float:

@@ -6,7 +6,8 @@ everything a collector batch logs (``ppo.*``, ``disc.*``, ``time.*``, ``judge.*`
 against the seed's frames so far (env steps, the batch included), which every batch advances, with the
 episodes finished by then as ``progress.episodes`` at the same step (a report maps frames to episodes
 through it). ``budget.episodes`` (the episode budget, at frame 0 and at each extension) and
-``warmstart.loss_<group>`` (the BC warm start's last losses, at frame 0) are on the frames axis too.
+``warmstart.loss_<group>`` (the behaviour-cloning warm start's last losses, at frame 0) are on the frames
+axis too.
 
 Parallel jobs of a sweep share one local sqlite store, whose writers would race on schema creation and
 lock each other; every write here takes an exclusive file lock beside the database and retries on a
