@@ -13,11 +13,27 @@ from pathlib import Path
 
 from omegaconf import OmegaConf
 
+from magaisil.data.demos import DemoStoreError
 from magaisil.envs.core import END_REASONS
 from magaisil.report.labels import DEMOS, DESCRIPTIONS, FEATURED, GROUPS, TASK_LABELS, title
-from magaisil.report.rows import CONFIDENCE, FINAL_EPISODES, WINDOW, Row, Summary, firsts, training_summary
+from magaisil.report.replication import FRAGILE, Split, load_split, replicate, table
+from magaisil.report.rows import (
+    CONFIDENCE,
+    FINAL_EPISODES,
+    PAPER_SCOPE,
+    WINDOW,
+    Row,
+    Scope,
+    Summary,
+    firsts,
+    scope_levels,
+    training_scopes,
+    training_summary,
+)
 from magaisil.report.runs import Missing, Run
 from magaisil.report.verdicts import CLOSE, SHARE, claims, contributions, fmt
+
+Levels = Mapping[str, Mapping[str, float]]
 
 
 def _ends(counter: Counter) -> str:
@@ -97,6 +113,50 @@ def machine_lines(runs: Sequence[Run], sweep_dir: Path, report_s: float) -> list
     ]
 
 
+def shown_path(path: Path, cwd: Path | None = None) -> str:
+    """A path as the report prints it: relative to the working directory when it lies below it (what a
+    user typed, ``outputs/sweeps/paper``), never the absolute path of the machine that made the report."""
+    cwd = Path.cwd() if cwd is None else cwd
+    if path.is_absolute():
+        try:
+            return path.relative_to(cwd.resolve()).as_posix() or "."
+        except ValueError:
+            return path.as_posix()
+    return path.as_posix()
+
+
+def judged_scope(runs: Sequence[Run], levels: Levels) -> tuple[Scope | None, Levels | None, str]:
+    """The task and dynamics the claims are judged on (the runs' own), its demonstrations' levels (None:
+    not judged) and why not. ``levels``: the paper's Task I levels, used for a Task I sweep."""
+    scopes = training_scopes(runs)
+    if not scopes or scopes == [PAPER_SCOPE]:
+        return PAPER_SCOPE, levels, ""
+    if len(scopes) > 1:
+        mixed = " and ".join(s.text for s in scopes)
+        return None, None, f"the sweep's runs trained on {mixed}: report each training task's sweep alone"
+    try:
+        return scopes[0], scope_levels(scopes[0]), ""
+    except (DemoStoreError, FileNotFoundError) as err:
+        return scopes[0], None, f"no shipped demonstrations of {scopes[0].text} to set the levels ({err})"
+
+
+def verdict_lines(
+    rows: Sequence[Row], scope: Scope | None, levels: Levels | None, why: str, split: Split
+) -> tuple[list[str], list[str]]:
+    """The claims' and the contributions' markdown under the replication protocol (table, then bullets)."""
+    if scope is None or levels is None:
+        note = [f"Not judged: {why}."]
+        return note, note
+    out = []
+    for judge in (
+        lambda r: claims(r, levels, scope.task),
+        lambda r: contributions(r, task=scope.task),
+    ):
+        found = replicate(judge, rows, split)
+        out.append([*table(found, split), "", *[v.line() for v in found]])
+    return out[0], out[1]
+
+
 def write_markdown(
     path: Path,
     *,
@@ -110,9 +170,17 @@ def write_markdown(
     task_figures: Mapping[str, Sequence[Path]],
     report_s: float,
     extra: Sequence[str] = (),
+    split: Split | None = None,
 ) -> Path:
-    """``extra``: further sections (the workload study's), placed before the missing runs."""
+    """``extra``: further sections (the workload study's), placed before the missing runs. The claims are
+    judged on the task and dynamics the runs trained on (``levels``: Task I's, for a Task I sweep), each
+    verdict replicated on two halves of the seeds (``split``; default ``conf/report/replication.yaml``)."""
     out = path.parent
+    split = load_split() if split is None else split
+    scope, judged_levels, why = judged_scope(runs, levels)
+    shown_levels = judged_levels or levels
+    scope_text = (scope or PAPER_SCOPE).text
+    claim_lines, contribution_lines = verdict_lines(rows, scope, judged_levels, why, split)
     rel = [p.relative_to(out).as_posix() for p in curves]
     train = training_summary(runs)
     labels = list(dict.fromkeys(r.label for r in rows))
@@ -120,16 +188,16 @@ def write_markdown(
     lines = [
         f"# Results of sweep `{sweep_dir.name}`",
         "",
-        f"Sweep `{sweep_dir}`, {len(runs)} finished runs, {len(missing)} missing; generated "
+        f"Sweep `{shown_path(sweep_dir)}`, {len(runs)} finished runs, {len(missing)} missing; generated "
         f"{dt.datetime.now().isoformat(timespec='seconds')}. Metrics, checkpoints and wall times are "
         "read from MLflow.",
         "",
-        "## Demonstration levels (Task I)",
+        f"## Demonstration levels ({scope_text if judged_levels else PAPER_SCOPE.text})",
         "",
         "| Demonstrations | " + " | ".join(GROUPS) + " |",
         "|---|" + "---|" * len(GROUPS),
     ]
-    lines += [f"| {d} | " + " | ".join(f"{levels[d][g]:.1f}" for g in GROUPS) + " |" for d in DEMOS]
+    lines += [f"| {d} | " + " | ".join(f"{shown_levels[d][g]:.1f}" for g in GROUPS) + " |" for d in DEMOS]
     lines += [
         "",
         "## Results",
@@ -151,10 +219,10 @@ def write_markdown(
             for k in labels
         ],
         "",
-        "## The paper's claims, for the faithful method",
+        f"## The paper's claims, for the faithful method ({scope_text})",
         "",
         f"Each claim rests on {CONFIDENCE:.0%} stratified-bootstrap intervals (rliable) of the seed mean of "
-        "the greedy Task I return "
+        f"the greedy return on the task the runs trained on ({scope_text}; the paper's is Task I) "
         f"and of the training return (stochastic policy, mean of each seed's last {FINAL_EPISODES} "
         "episodes), "
         "for every agent: **yes** when every interval lies on the claimed side of its threshold, **no** when "
@@ -163,18 +231,24 @@ def write_markdown(
         f"at or above 0. *Stays at the level*: the interval does not reach more than {CLOSE:.0%} above it. "
         f"*As well as* (transfer): mean within {CLOSE:.0%} of the reference's or better; below it with "
         "overlapping intervals: inconclusive. Episodes until a level: the seed-mean of the "
-        f"{WINDOW}-episode training mean.",
+        f"{WINDOW}-episode training mean. "
+        "**Replication**: each claim is judged on all seeds and again on each of two disjoint halves of "
+        "them; a yes or no is *decided* only where both halves reach it too, else it is "
+        f"**{FRAGILE}** (a fresh set of seeds may overturn it), with both halves' numbers; an "
+        "inconclusive whole stays inconclusive; with fewer than two seeds in a half, *unreplicated*.",
         "",
-        *[v.line() for v in claims(rows, levels)],
+        *claim_lines,
         "",
-        "## What each addition contributes (Task I)",
+        f"## What each addition contributes ({scope_text})",
         "",
         "The probability of improvement P(a seed with the addition beats a seed without it) with its "
         f"{CONFIDENCE:.0%} stratified-bootstrap interval (rliable), greedy and training return per agent: "
         "*helps* when the interval lies above 0.5, *hurts* when below, else *no measurable difference*; "
-        "the bootstrap interval of the difference of means stands beside it; at least 2 seeds per row.",
+        "the bootstrap interval of the difference of means stands beside it; at least 2 seeds per row. "
+        f"The same replication: helps or hurts is decided only where both halves of the seeds agree, else "
+        f"*{FRAGILE}*.",
         "",
-        *[v.line() for v in contributions(rows)],
+        *contribution_lines,
         "",
         "## Training (Task I)",
         "",

@@ -13,10 +13,12 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from omegaconf import OmegaConf
 
+from magaisil.data.demos import DEFAULT_DYNAMICS, DemoStore, demo_paths
 from magaisil.envs.core import END_REASONS, group_of
 from magaisil.plotting import mean_confidence_interval, moving_average
-from magaisil.report.labels import DEMOS, TASKS, ordered
+from magaisil.report.labels import DEMOS, GROUPS, SUBOPTIMAL_EXPERTS, TASK_LABELS, TASKS, ordered
 from magaisil.report.robust import NONE, Estimate, iqm_and_mean, mean_difference
 from magaisil.report.runs import Run
 
@@ -36,6 +38,7 @@ class Summary:
     n: int
     values: tuple[float, ...] = ()
     iqm: Estimate = NONE
+    seeds: tuple[int, ...] = ()  # the seed of each value (empty: seeds 0..n-1 in order, synthetic rows)
 
     @property
     def half(self) -> float:
@@ -59,20 +62,28 @@ class Row:
     final: dict[str, Summary] = field(default_factory=dict)  # agent -> training return, last 50 (Task I)
     curves: dict[str, np.ndarray] = field(default_factory=dict)  # agent -> (seeds, episodes), shortest seed
     wall_s: Summary = NO_SUMMARY
+    seed_ids: tuple[int, ...] = ()  # the seed of each row of ``curves`` (empty: 0..n-1 in order)
+    # seed -> (successful greedy episodes, greedy episodes): what a subset of the seeds succeeded in
+    success_by_seed: dict[int, tuple[int, int]] = field(default_factory=dict)
 
     def first_reached(self, agent: str, level: float) -> int | None:
         curve = self.curves.get(agent)
         return None if curve is None or curve.size == 0 else first_reached(curve, level)
 
 
-def summarize(values: Sequence[float]) -> Summary:
-    """Mean and IQM of per-seed values (NaN dropped), each with rliable's stratified-bootstrap interval."""
+def summarize(values: Sequence[float], seeds: Sequence[int] | None = None) -> Summary:
+    """Mean and IQM of per-seed values (NaN dropped), each with rliable's stratified-bootstrap interval;
+    ``seeds`` names the seed of each value (the replication protocol splits by them)."""
     arr = np.asarray(values, dtype=np.float64)
-    kept = tuple(float(v) for v in arr[~np.isnan(arr)])
+    if seeds is not None and len(seeds) != len(arr):
+        raise ValueError(f"summarize: {len(arr)} values but {len(seeds)} seeds")
+    keep = ~np.isnan(arr)
+    kept = tuple(float(v) for v in arr[keep])
     if not kept:
         return NO_SUMMARY
+    ids = () if seeds is None else tuple(int(s) for s, k in zip(seeds, keep) if k)
     iqm, mean = iqm_and_mean(kept)
-    return Summary(mean.point, mean.low, mean.high, len(kept), kept, iqm)
+    return Summary(mean.point, mean.low, mean.high, len(kept), kept, iqm, ids)
 
 
 def difference(a: Summary, b: Summary, scale: float = 1.0) -> Summary:
@@ -114,14 +125,20 @@ def aggregate(runs: Sequence[Run], tasks: Sequence[str] = TASKS) -> list[Row]:
     rows = []
     for key, group in by_label(runs).items():
         agents = group[0].agents
+        ids = [_seed(r, i) for i, r in enumerate(group)]
         curves = {a: stack_curves([r.curves[a] for r in group], shortest=True) for a in agents}
-        final = {a: summarize([np.nanmean(r.curves[a][-FINAL_EPISODES:]) for r in group]) for a in agents}
-        wall = summarize([r.wall_s for r in group])
+        final = {
+            a: summarize([np.nanmean(r.curves[a][-FINAL_EPISODES:]) for r in group], ids) for a in agents
+        }
+        wall = summarize([r.wall_s for r in group], ids)
         for task in tasks:
-            evaluated = [r for r in group if task in r.evals]
-            episodes = [ep for r in evaluated for ep in r.evals[task]]
+            evaluated = [(i, r) for i, r in zip(ids, group) if task in r.evals]
+            episodes = [ep for _, r in evaluated for ep in r.evals[task]]
             returns = {
-                a: summarize([np.mean([ep.agents[a].eval_return for ep in r.evals[task]]) for r in evaluated])
+                a: summarize(
+                    [np.mean([ep.agents[a].eval_return for ep in r.evals[task]]) for _, r in evaluated],
+                    [i for i, _ in evaluated],
+                )
                 for a in agents
             }
             rows.append(
@@ -136,9 +153,19 @@ def aggregate(runs: Sequence[Run], tasks: Sequence[str] = TASKS) -> list[Row]:
                     final=final,
                     curves=curves,
                     wall_s=wall,
+                    seed_ids=tuple(ids),
+                    success_by_seed={
+                        i: (sum(bool(ep.success) for ep in r.evals[task]), len(r.evals[task]))
+                        for i, r in evaluated
+                    },
                 )
             )
     return rows
+
+
+def _seed(run: Run, index: int) -> int:
+    """The run's seed; a job that recorded none counts by its place in the row."""
+    return index if run.job.seed is None else int(run.job.seed)
 
 
 def firsts(row: Row, levels: Mapping[str, Mapping[str, float]]) -> dict[str, dict[str, int | None]]:
@@ -161,3 +188,49 @@ def training_summary(runs: Sequence[Run]) -> dict[str, dict[str, object]]:
             "ends": ends,
         }
     return out
+
+
+@dataclass(frozen=True)
+class Scope:
+    """What a sweep's runs trained on (the task and the dynamics model): the demonstrations' levels, the
+    rows the claims read and the tasks a policy transfers to are this task's (issue 23, point 6)."""
+
+    task: str = "task1"
+    dynamics: str = DEFAULT_DYNAMICS
+
+    @property
+    def text(self) -> str:
+        model = "" if self.dynamics == DEFAULT_DYNAMICS else f", {self.dynamics} dynamics"
+        return f"{TASK_LABELS.get(self.task, self.task)}{model}"
+
+
+PAPER_SCOPE = Scope()
+
+
+def training_scopes(runs: Iterable[Run]) -> list[Scope]:
+    """The (task, dynamics) each run trained on, read from its job's ``.hydra/config.yaml``; a run without a
+    job directory counts as the paper's Task I."""
+    found: dict[Scope, None] = {}
+    for run in runs:
+        path = run.job.job_dir / ".hydra" / "config.yaml" if run.job.job_dir else None
+        if path is None or not path.is_file():
+            found[PAPER_SCOPE] = None
+            continue
+        cfg = OmegaConf.load(path)
+        task = str(OmegaConf.select(cfg, "task.name", default="task1"))
+        model = str(OmegaConf.select(cfg, "env.dynamics.model", default=DEFAULT_DYNAMICS))
+        found[Scope(task, model)] = None
+    return list(found)
+
+
+def scope_levels(scope: Scope) -> dict[str, dict[str, float]]:
+    """Mean evaluation return per agent group of the shipped demonstrations of the scope's task and
+    dynamics: :data:`DEMOS` (required) and each further expert of :data:`SUBOPTIMAL_EXPERTS` with a file."""
+    levels = {}
+    for demos in dict.fromkeys((*DEMOS, *SUBOPTIMAL_EXPERTS)):
+        path = demo_paths(scope.task, demos, dynamics=scope.dynamics)[0]
+        if demos not in DEMOS and not path.is_file():
+            continue
+        store = DemoStore.load(path)
+        levels[demos] = {g: store.mean_episode_return(g) for g in GROUPS}
+    return levels

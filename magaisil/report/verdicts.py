@@ -6,14 +6,16 @@ threshold, **no** when one lies on the other side, **inconclusive** when an inte
 *not judged* when a row it needs is missing; the text names the numbers that decided it, the rule and the
 seeds. The intervals are rliable's stratified-bootstrap 95 % intervals of the seed mean
 (:mod:`magaisil.report.robust`); a contribution is judged by the probability of improvement. Claims are
-judged on both the greedy Task I return and the training return (stochastic policy, last 50 episodes).
+judged on both the greedy return on the task the runs trained on (the paper's: Task I) and the training
+return (stochastic policy, last 50 episodes); :mod:`magaisil.report.replication` asks each verdict again of
+two disjoint halves of the seeds.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from magaisil.envs.core import group_of
 from magaisil.report.labels import (
@@ -25,6 +27,7 @@ from magaisil.report.labels import (
     SIL_OPT,
     SIL_SUB,
     TASK_LABELS,
+    TASKS,
     demos_title,
     row_label,
     title,
@@ -67,10 +70,17 @@ class Verdict:
     evidence: list[str]
     rule: str = ""
     seeds: str = ""
+    # The decisive numbers in short ("follower_0 training 143.0 [140.1, 146.0] -> yes"): the claims table's
+    # cells, one per interval the verdict rests on, so a half's numbers stand beside the whole's.
+    checks: list[str] = field(default_factory=list)
 
     def line(self) -> str:
         how = f" Rule: {self.rule}; {self.seeds}." if self.rule else ""
         return f"- **{self.title}** {'; '.join(self.evidence)}.{how} Verdict: **{self.verdict}**."
+
+
+def task_label(task: str) -> str:
+    return TASK_LABELS.get(task, task)
 
 
 def seeds_of(t: Mapping[tuple[str, str], Row], *keys: tuple[str, str]) -> str:
@@ -131,37 +141,46 @@ def _table(rows: Sequence[Row]) -> dict[tuple[str, str], Row]:
 def _not_judged(
     name: str, table: Mapping[tuple[str, str], Row], needed: Sequence[tuple[str, str]]
 ) -> Verdict:
-    absent = [f"{title(k)} on {TASK_LABELS.get(t, t)}" for k, t in needed if (k, t) not in table]
+    absent = [f"{title(k)} on {task_label(t)}" for k, t in needed if (k, t) not in table]
     return Verdict(name, NOT_JUDGED, [f"no evaluated run of {' / '.join(absent)}"])
 
 
-def claims(rows: Sequence[Row], levels: Levels) -> list[Verdict]:
-    """The paper's five claims about the faithful method (issue 9, point 1 targets), in order."""
+def claims(rows: Sequence[Row], levels: Levels, task: str = "task1") -> list[Verdict]:
+    """The paper's five claims about the faithful method (issue 9, point 1 targets), in order, for runs
+    trained on ``task`` (its rows and its demonstrations' ``levels``; transfer to the other tasks)."""
     t = _table(rows)
-    return [*_claims_1_to_3(t, levels, "suboptimal"), _optimal_reaches_demos(t, levels), _transfers(t)]
-
-
-def expert_claims(rows: Sequence[Row], levels: Levels, demos: str) -> list[Verdict]:
-    """Claims 1-3 with the demonstrations of another sub-optimal expert (``magaisil-<demos>``,
-    ``magail-<demos>`` and MAGAIL-optimal rows; ``levels[demos]``): issue 14, point 5."""
-    return _claims_1_to_3(_table(rows), levels, demos)
-
-
-def _claims_1_to_3(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str) -> list[Verdict]:
     return [
-        _surpasses_demos(t, levels, demos),
-        _reaches_optimal(t, demos),
-        _stays_suboptimal(t, levels, demos),
+        *_claims_1_to_3(t, levels, "suboptimal", task),
+        _optimal_reaches_demos(t, levels, task),
+        _transfers(t, task),
     ]
 
 
-def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str) -> Verdict:
+def expert_claims(rows: Sequence[Row], levels: Levels, demos: str, task: str = "task1") -> list[Verdict]:
+    """Claims 1-3 with the demonstrations of another sub-optimal expert (``magaisil-<demos>``,
+    ``magail-<demos>`` and MAGAIL-optimal rows; ``levels[demos]``): issue 14, point 5."""
+    return _claims_1_to_3(_table(rows), levels, demos, task)
+
+
+def _claims_1_to_3(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str, task: str) -> list[Verdict]:
+    return [
+        _surpasses_demos(t, levels, demos, task),
+        _reaches_optimal(t, demos, task),
+        _stays_suboptimal(t, levels, demos, task),
+    ]
+
+
+def _check(agent: str, what: str, s: Summary, outcome: str) -> str:
+    return f"{agent} {what} {interval(s)} -> {outcome}"
+
+
+def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str, task: str) -> Verdict:
     sil = row_label("magaisil", demos)
-    name = f"Claim 1: MAGAISIL from {demos_title(demos)} demos surpasses them (Task I)."
-    if (sil, "task1") not in t:
-        return _not_judged(name, t, [(sil, "task1")])
-    s = t[sil, "task1"]
-    parts, outcomes = [], []
+    name = f"Claim 1: MAGAISIL from {demos_title(demos)} demos surpasses them ({task_label(task)})."
+    if (sil, task) not in t:
+        return _not_judged(name, t, [(sil, task)])
+    s = t[sil, task]
+    parts, outcomes, checks = [], [], []
     for a in s.returns:
         level = levels[demos][group_of(a)]
         greedy, train = (
@@ -169,24 +188,32 @@ def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels, demos: st
             above(s.final[a], level) if a in s.final else "inconclusive",
         )
         outcomes += [greedy, train]
+        checks += _level_checks(s, a, greedy, train, level)
         parts.append(
             f"{a}: greedy {interval(s.returns[a])} -> {greedy}, training {_final(s, a)} -> {train}, vs the "
             f"{demos_title(demos)} demos' {level:.1f} (training mean reaches it "
             f"{when(s.first_reached(a, level))})"
         )
-    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (sil, "task1")))
+    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (sil, task)), checks)
 
 
-def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str) -> Verdict:
+def _level_checks(row: Row, agent: str, greedy: str, train: str, level: float) -> list[str]:
+    out = [f"{_check(agent, 'greedy', row.returns[agent], greedy)} (vs {level:.1f})"]
+    if agent in row.final:
+        out.append(f"{_check(agent, 'training', row.final[agent], train)} (vs {level:.1f})")
+    return out
+
+
+def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str, task: str) -> Verdict:
     sil = row_label("magaisil", demos)
     name = (
         f"Claim 2: MAGAISIL from {demos_title(demos)} demos reaches >= {SHARE:.0%} of MAGAIL-optimal's "
         "return."
     )
-    if (sil, "task1") not in t or (SIL_OPT, "task1") not in t:
-        return _not_judged(name, t, [(sil, "task1"), (SIL_OPT, "task1")])
-    s, o = t[sil, "task1"], t[SIL_OPT, "task1"]
-    parts, outcomes = [], []
+    if (sil, task) not in t or (SIL_OPT, task) not in t:
+        return _not_judged(name, t, [(sil, task), (SIL_OPT, task)])
+    s, o = t[sil, task], t[SIL_OPT, task]
+    parts, outcomes, checks = [], [], []
     for a in s.returns:
         for what, mine, ref in (("greedy", s.returns, o.returns), ("training", s.final, o.final)):
             if a not in mine or a not in ref:
@@ -194,50 +221,55 @@ def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str) -> Verdict:
                 continue
             d = difference(mine[a], ref[a], SHARE)
             outcomes.append(at_least(d, 0.0))
+            checks.append(f"{a} {what} - {SHARE:.0%} opt. {interval(d)} -> {outcomes[-1]}")
             parts.append(f"{a} {what}: {fmt(mine[a])} minus {SHARE:.0%} of {fmt(ref[a])} = {interval(d)}")
             parts[-1] += f" -> {outcomes[-1]}"
         if a in o.final:
             target = SHARE * o.final[a].mean
             parts.append(f"{a} training mean reaches {target:.1f} {when(s.first_reached(a, target))}")
-    return Verdict(
-        name, combine(outcomes), parts, RULE_SHARE, seeds_of(t, (sil, "task1"), (SIL_OPT, "task1"))
-    )
+    seeds = seeds_of(t, (sil, task), (SIL_OPT, task))
+    return Verdict(name, combine(outcomes), parts, RULE_SHARE, seeds, checks)
 
 
-def _stays_suboptimal(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str) -> Verdict:
+def _stays_suboptimal(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str, task: str) -> Verdict:
     sub = row_label("magail", demos)
-    name = f"Claim 3: MAGAIL from {demos_title(demos)} demos stays at their level, not above it (Task I)."
-    if (sub, "task1") not in t:
-        return _not_judged(name, t, [(sub, "task1")])
-    m = t[sub, "task1"]
-    parts, outcomes = [], []
+    name = (
+        f"Claim 3: MAGAIL from {demos_title(demos)} demos stays at their level, not above it "
+        f"({task_label(task)})."
+    )
+    if (sub, task) not in t:
+        return _not_judged(name, t, [(sub, task)])
+    m = t[sub, task]
+    parts, outcomes, checks = [], [], []
     for a in m.returns:
         level = levels[demos][group_of(a)]
         greedy = not_above(m.returns[a], level)
         train = not_above(m.final[a], level) if a in m.final else "inconclusive"
         outcomes += [greedy, train]
+        checks += _level_checks(m, a, greedy, train, level)
         parts.append(
             f"{a}: greedy {interval(m.returns[a])} -> {greedy}, training {_final(m, a)} -> {train}, vs the "
             f"{demos_title(demos)} demos' {level:.1f} (+{CLOSE:.0%}: {level + CLOSE * abs(level):.1f}; "
             f"training mean reaches the level {when(m.first_reached(a, level))})"
         )
-    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (sub, "task1")))
+    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (sub, task)), checks)
 
 
-def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels) -> Verdict:
+def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels, task: str) -> Verdict:
     name = (
         f"Claim 4: MAGAIL from optimal demos reaches >= {SHARE:.0%} of their return with 100% greedy "
-        "success (Task I)."
+        f"success ({task_label(task)})."
     )
-    if (SIL_OPT, "task1") not in t:
-        return _not_judged(name, t, [(SIL_OPT, "task1")])
-    o = t[SIL_OPT, "task1"]
-    parts, outcomes = [], []
+    if (SIL_OPT, task) not in t:
+        return _not_judged(name, t, [(SIL_OPT, task)])
+    o = t[SIL_OPT, task]
+    parts, outcomes, checks = [], [], []
     for a in o.returns:
         target = SHARE * levels["optimal"][group_of(a)]
         greedy = at_least(o.returns[a], target)
         train = at_least(o.final[a], target) if a in o.final else "inconclusive"
         outcomes += [greedy, train]
+        checks += _level_checks(o, a, greedy, train, target)
         parts.append(
             f"{a}: greedy {interval(o.returns[a])} -> {greedy}, training {_final(o, a)} -> {train}, vs "
             f"{SHARE:.0%} of the optimal demos' = {target:.1f} (training mean reaches it "
@@ -245,29 +277,32 @@ def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels) -> 
         )
     success = "inconclusive" if math.isnan(o.success_rate) else ("yes" if o.success_rate >= 1.0 else "no")
     outcomes.append(success)
+    checks.append(f"greedy success {_rate(o)} -> {success}")
     parts.append(f"greedy success {_rate(o)} -> {success}")
-    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (SIL_OPT, "task1")))
+    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (SIL_OPT, task)), checks)
 
 
-def _transfers(t: Mapping[tuple[str, str], Row]) -> Verdict:
+def _transfers(t: Mapping[tuple[str, str], Row], task: str) -> Verdict:
+    others = [x for x in TASKS if x != task]
     name = (
-        "Claim 5: MAGAISIL's Task I policies succeed on Tasks II and III and score as well as "
+        f"Claim 5: MAGAISIL's {task_label(task)} policies succeed on "
+        f"{' and '.join(task_label(x) for x in others)} and score as well as "
         f"MAGAIL-optimal's (within {CLOSE:.0%}; overlapping intervals below it: inconclusive)."
     )
-    needed = [(k, task) for task in ("task2", "task3") for k in (SIL, SIL_OPT)]
+    needed = [(k, x) for x in others for k in (SIL, SIL_OPT)]
     if any(n not in t for n in needed):
         return _not_judged(name, t, needed)
     parts, outcomes = [], []
-    for task in ("task2", "task3"):
-        s, o = t[SIL, task], t[SIL_OPT, task]
+    for x in others:
+        s, o = t[SIL, x], t[SIL_OPT, x]
         success = "inconclusive" if math.isnan(s.success_rate) else ("yes" if s.success_rate >= 1 else "no")
         outcomes.append(success)
-        parts.append(f"{TASK_LABELS[task]} success {_rate(s)} -> {success}")
+        parts.append(f"{task_label(x)} success {_rate(s)} -> {success}")
         for a in s.returns:
             outcomes.append(as_well_as(s.returns[a], o.returns[a]))
             vs = f"{interval(s.returns[a])} vs {interval(o.returns[a])}"
-            parts.append(f"{TASK_LABELS[task]} {a}: {vs} -> {outcomes[-1]}")
-    return Verdict(name, combine(outcomes), parts, RULE_TRANSFER, seeds_of(t, *needed))
+            parts.append(f"{task_label(x)} {a}: {vs} -> {outcomes[-1]}")
+    return Verdict(name, combine(outcomes), parts, RULE_TRANSFER, seeds_of(t, *needed), list(parts))
 
 
 def _final(row: Row, agent: str) -> str:
@@ -308,25 +343,25 @@ def overall(effects: Iterable[str]) -> str:
 
 
 def contributions(
-    rows: Sequence[Row], pairs: Sequence[tuple[str, str, str]] = CONTRIBUTIONS
+    rows: Sequence[Row], pairs: Sequence[tuple[str, str, str]] = CONTRIBUTIONS, task: str = "task1"
 ) -> list[Verdict]:
-    """Each addition's effect on Task I: the probability of improvement of (with over without) on the
-    per-seed values, with the bootstrap interval of the difference of means beside it. ``pairs``: (what is
-    measured, the row with it, the row without it)."""
+    """Each addition's effect on the training task: the probability of improvement of (with over without)
+    on the per-seed values, with the bootstrap interval of the difference of means beside it. ``pairs``:
+    (what is measured, the row with it, the row without it)."""
     t = _table(rows)
     out = []
     for name, with_, without in pairs:
         heading = f"{name}: {title(with_)} minus {title(without)}."
-        if (with_, "task1") not in t or (without, "task1") not in t:
-            out.append(_not_judged(heading, t, [(with_, "task1"), (without, "task1")]))
+        if (with_, task) not in t or (without, task) not in t:
+            out.append(_not_judged(heading, t, [(with_, task), (without, task)]))
             continue
-        w, wo = t[with_, "task1"], t[without, "task1"]
+        w, wo = t[with_, task], t[without, task]
         if min(w.seeds, wo.seeds) < 2:
             out.append(
                 Verdict(heading, NOT_JUDGED, [f"seeds {w.seeds} and {wo.seeds}: an interval needs 2 each"])
             )
             continue
-        parts, effects = [], []
+        parts, effects, checks = [], [], []
         for a in w.returns:
             for what, mine, ref in (("greedy", w.returns, wo.returns), ("training", w.final, wo.final)):
                 if a in mine and a in ref:
@@ -335,6 +370,7 @@ def contributions(
                     effects.append(effect(p))
                     gain = f"P(improvement) {p.text(2)}, mean difference {interval(d)}"
                     parts.append(f"{a} {what} {gain} -> {effects[-1]}")
-        seeds = seeds_of(t, (with_, "task1"), (without, "task1"))
-        out.append(Verdict(heading, overall(effects), parts, RULE_POI, seeds))
+                    checks.append(f"{a} {what} P {p.text(2)} -> {effects[-1]}")
+        seeds = seeds_of(t, (with_, task), (without, task))
+        out.append(Verdict(heading, overall(effects), parts, RULE_POI, seeds, checks))
     return out
