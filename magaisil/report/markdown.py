@@ -207,10 +207,10 @@ def write_markdown(
         f"final policy run {eval_episodes} greedy episode(s) per task "
         "(identical ones without env disturbances, so the interval is the spread over seeds). "
         "Success and termination reasons count those episodes. Episodes to a level: training episodes "
-        f"on Task I until the seed-mean of the {WINDOW}-episode moving average of the training curve "
+        f"on {scope_text} until the seed-mean of the {WINDOW}-episode moving average of the training curve "
         "first reaches the demonstrations' level (the curve of the learning-curve figures), or never.",
         "",
-        *results_table(rows, levels),
+        *results_table(rows, shown_levels),
         "",
         "Rows:",
         "",
@@ -250,7 +250,7 @@ def write_markdown(
         "",
         *contribution_lines,
         "",
-        "## Training (Task I)",
+        f"## Training ({scope_text})",
         "",
         "| Row | Episodes per seed | "
         + "".join(f"Final {a} return (last {FINAL_EPISODES}) | " for a in agents)
@@ -286,8 +286,8 @@ def write_markdown(
         "",
         "## Figures",
         "",
-        f"Learning curves (Task I, mean over seeds, {CONFIDENCE:.0%} Student-t band, {WINDOW}-episode moving "
-        "average, up to the shortest seed's episode count; red: the demonstrations' levels): the paper's "
+        f"Learning curves ({scope_text}, mean over seeds, {CONFIDENCE:.0%} Student-t band, "
+        f"{WINDOW}-episode moving average, up to the shortest seed's episode count; red: the demonstrations' levels): the paper's "
         "three rows, the additions and baselines, the trainer-noise study, other rows.",
         "",
     ]
