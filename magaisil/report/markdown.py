@@ -287,8 +287,8 @@ def write_markdown(
         "## Figures",
         "",
         f"Learning curves ({scope_text}, mean over seeds, {CONFIDENCE:.0%} Student-t band, "
-        f"{WINDOW}-episode moving average, up to the shortest seed's episode count; red: the demonstrations' levels): the paper's "
-        "three rows, the additions and baselines, the trainer-noise study, other rows.",
+        f"{WINDOW}-episode moving average, up to the shortest seed's episode count; red: the "
+        "demonstrations' levels): the paper's three rows, the additions and baselines, the trainer-noise study, other rows.",
         "",
     ]
     lines += [f"![{p}]({p})" for p in rel]
