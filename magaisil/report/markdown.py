@@ -288,7 +288,8 @@ def write_markdown(
         "",
         f"Learning curves ({scope_text}, mean over seeds, {CONFIDENCE:.0%} Student-t band, "
         f"{WINDOW}-episode moving average, up to the shortest seed's episode count; red: the "
-        "demonstrations' levels): the paper's three rows, the additions and baselines, the trainer-noise study, other rows.",
+        "demonstrations' levels): the paper's three rows, the additions and baselines, the trainer-noise "
+        "study, other rows.",
         "",
     ]
     lines += [f"![{p}]({p})" for p in rel]
