@@ -223,7 +223,9 @@ def test_report_writes_every_figure_and_row(sweep: Path, report_md: Path) -> Non
     claims = [line for line in text.splitlines() if line.startswith("- **Claim")]
     assert [c[: len("- **Claim 1")] for c in claims] == [f"- **Claim {i}" for i in (1, 2, 3, 4, 5)]
     for i in (0, 1, 3, 4):
-        assert re.search(r"Verdict: \*\*(yes|no|inconclusive)\*\*\.$", claims[i]), claims[i]
+        # two seeds: halves of one seed each, so a yes or no cannot be replicated (report/replication.py)
+        verdict = r"Verdict: \*\*(yes \(unreplicated\)|no \(unreplicated\)|inconclusive)\*\*\.$"
+        assert re.search(verdict, claims[i]), claims[i]
     assert "no evaluated run of MAGAIL, sub-optimal demos on Task I. Verdict: **not judged**." in claims[2]
     additions = text.split("## What each addition contributes (Task I)")[1].split("##")[0]
     assert additions.count("Verdict: **not judged**") == 7  # no ablation row in this sweep
@@ -355,6 +357,15 @@ def synthetic(
         final={a: summarize(v) for a, v in trained.items()},
         curves={a: np.repeat(np.asarray(v)[:, None], 60, axis=1) for a, v in trained.items()},
     )
+
+
+@pytest.fixture(autouse=True)
+def percentile_intervals(monkeypatch: pytest.MonkeyPatch) -> None:
+    """These tests pin rliable's percentile-bootstrap interval of the mean (conf/report/statistics.yaml's
+    option; the report's default is Student's t, tested in tests/test_report_coverage.py)."""
+    from magaisil.report import robust
+
+    monkeypatch.setattr(robust, "MEAN_INTERVAL", "percentile")
 
 
 def verdict_of(rows: list[Row], number: int) -> Verdict:

@@ -90,16 +90,18 @@ def test_agreeing_halves_decide_and_disagreeing_halves_are_fragile() -> None:
 
 
 def test_the_parity_split_can_disagree_where_the_halves_agree() -> None:
-    """Near-level follower seeds on the odd seeds only: the first/second halves mix them (both above:
-    decided), the parity split puts them all in one half (fragile)."""
-    leader = [160.0 + k for k in range(10)]
-    follower = [163.0, 139.0, 162.0, 140.0, 161.0, 141.0, 160.0, 142.0, 164.0, 143.0]
+    """Twenty seeds, the odd ones near the follower's level: the first and second halves mix them (both
+    above it: decided), the parity split puts them all in one half (straddling: fragile)."""
+    leader = [160.0 + k for k in range(20)]
+    near = iter(138.5 + 0.5 * k for k in range(10))
+    follower = [160.0 + k if k % 2 == 0 else next(near) for k in range(20)]
     r = [row(SIL, leader, follower)]
     first = replicate(judge, r, Split())[0]
     parity = replicate(judge, r, Split("parity"))[0]
     assert first.whole.verdict == parity.whole.verdict == "yes"
-    assert parity.halves[1].verdict == "inconclusive" and parity.verdict == FRAGILE
     assert (first.halves[0].verdict, first.halves[1].verdict, first.verdict) == ("yes", "yes", "yes")
+    halves = (parity.halves[0].verdict, parity.halves[1].verdict)
+    assert halves == ("yes", "inconclusive") and parity.verdict == FRAGILE
 
 
 def test_a_half_is_judged_on_its_own_seeds_success() -> None:

@@ -14,7 +14,7 @@ from magaisil.envs.core import group_of
 from magaisil.plotting import moving_average, save_figure
 from magaisil.plotting.common import PALETTE, REFERENCE_COLOR, cycle, new_figure
 from magaisil.report.labels import GROUPS, SIL, SIL_OPT, SIL_SUB, TASK_LABELS, curve_figures, title
-from magaisil.report.robust import REPS, Estimate, iqm_curve, probability_of_improvement
+from magaisil.report.robust import REPS, Estimate, interval_name, iqm_curve, probability_of_improvement
 from magaisil.report.rows import WINDOW, Row, by_label, stack_curves
 from magaisil.report.runs import Run
 from magaisil.report.verdicts import CONTRIBUTIONS
@@ -61,8 +61,9 @@ def section(rows: Sequence[Row], figures: Sequence[Path], out: Path) -> list[str
         "## Robust aggregates (rliable)",
         "",
         "Task I, per row: the interquartile mean (IQM) and the mean over seeds of each seed's greedy test "
-        "return and of its training return (last 50 episodes), each with its 95 % stratified-bootstrap "
-        f"interval ({REPS} resamples of the seeds; Agarwal et al. 2021, `rliable`).",
+        "return and of its training return (last 50 episodes): the IQM with its 95 % stratified-bootstrap "
+        f"interval ({REPS} resamples of the seeds; Agarwal et al. 2021, `rliable`), the mean with its 95 % "
+        f"{interval_name()} interval.",
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),

@@ -17,6 +17,7 @@ from magaisil.data.demos import DemoStoreError
 from magaisil.envs.core import END_REASONS
 from magaisil.report.labels import DEMOS, DESCRIPTIONS, FEATURED, GROUPS, TASK_LABELS, title
 from magaisil.report.replication import FRAGILE, Split, load_split, replicate, table
+from magaisil.report.robust import interval_name
 from magaisil.report.rows import (
     CONFIDENCE,
     FINAL_EPISODES,
@@ -203,7 +204,7 @@ def write_markdown(
         "## Results",
         "",
         f"Returns: mean greedy evaluation return over seeds ± the half-width of its {CONFIDENCE:.0%} "
-        "stratified-bootstrap interval (rliable; the IQM is in the robust-aggregate section), each seed's "
+        f"{interval_name()} interval (the IQM is in the robust-aggregate section), each seed's "
         f"final policy run {eval_episodes} greedy episode(s) per task "
         "(identical ones without env disturbances, so the interval is the spread over seeds). "
         "Success and termination reasons count those episodes. Episodes to a level: training episodes "
@@ -221,13 +222,13 @@ def write_markdown(
         "",
         f"## The paper's claims, for the faithful method ({scope_text})",
         "",
-        f"Each claim rests on {CONFIDENCE:.0%} stratified-bootstrap intervals (rliable) of the seed mean of "
+        f"Each claim rests on {CONFIDENCE:.0%} {interval_name()} intervals of the seed mean of "
         f"the greedy return on the task the runs trained on ({scope_text}; the paper's is Task I) "
         f"and of the training return (stochastic policy, mean of each seed's last {FINAL_EPISODES} "
         "episodes), "
         "for every agent: **yes** when every interval lies on the claimed side of its threshold, **no** when "
         "one lies on the other side, **inconclusive** when one straddles it, *not judged* when a row is "
-        f"missing. *Reaches {SHARE:.0%} of a row*: the bootstrap interval of (row - {SHARE:.0%} x reference) "
+        f"missing. *Reaches {SHARE:.0%} of a row*: the interval of (row - {SHARE:.0%} x reference) "
         f"at or above 0. *Stays at the level*: the interval does not reach more than {CLOSE:.0%} above it. "
         f"*As well as* (transfer): mean within {CLOSE:.0%} of the reference's or better; below it with "
         "overlapping intervals: inconclusive. Episodes until a level: the seed-mean of the "
@@ -244,7 +245,8 @@ def write_markdown(
         "The probability of improvement P(a seed with the addition beats a seed without it) with its "
         f"{CONFIDENCE:.0%} stratified-bootstrap interval (rliable), greedy and training return per agent: "
         "*helps* when the interval lies above 0.5, *hurts* when below, else *no measurable difference*; "
-        "the bootstrap interval of the difference of means stands beside it; at least 2 seeds per row. "
+        f"the {interval_name()} interval of the difference of means stands beside it; at least 2 seeds per "
+        "row. "
         f"The same replication: helps or hurts is decided only where both halves of the seeds agree, else "
         f"*{FRAGILE}*.",
         "",

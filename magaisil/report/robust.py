@@ -1,6 +1,13 @@
 """Robust aggregates over seeds with rliable (Agarwal et al. 2021, "Deep RL at the Edge of the Statistical
-Precipice"): the interquartile mean (IQM) and the mean with stratified-bootstrap 95 % confidence intervals,
-the probability of improvement P(X > Y) with its interval, and IQM learning curves with bootstrap bands.
+Precipice"): the interquartile mean (IQM) with its stratified-bootstrap 95 % confidence interval, the mean
+with its 95 % interval, the probability of improvement P(X > Y) with its interval, and IQM learning curves
+with bootstrap bands.
+
+The mean's interval (and a difference of means') is Student's t by default, ``mean_interval`` in
+``conf/report/statistics.yaml``: at 10 seeds rliable's percentile bootstrap covers the mean 90 % of the time
+where it claims 95 % (normal seeds; 88-89 % for left-skewed ones), the t interval 95 % (94 % skewed), and
+BCa no better than the percentile one (:mod:`magaisil.report.coverage`, issue 24). ``percentile`` gives
+rliable's interval, what the reports committed before that change show.
 
 Every function takes per-seed values (one score per run: the report has one task per figure), so the
 bootstrap resamples seeds. The resampling is seeded (:data:`SEED`, NumPy's global generator restored after
@@ -9,15 +16,70 @@ each call), so a report is reproducible.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+import yaml
 
 REPS = 2000  # bootstrap resamples per interval (rliable's default is 50,000; 2,000 keeps the report fast)
 CONFIDENCE = 0.95
 SEED = 0
+MEAN_INTERVALS = ("t", "percentile")
+CONF = Path(__file__).resolve().parents[2] / "conf" / "report" / "statistics.yaml"
+
+
+def load_mean_interval(path: Path = CONF) -> str:
+    """``mean_interval`` of ``conf/report/statistics.yaml``: t (default) or percentile (rliable's)."""
+    cfg = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    kind = str(cfg.get("mean_interval", "t"))
+    if kind not in MEAN_INTERVALS:
+        raise ValueError(f"{path}: mean_interval must be one of {', '.join(MEAN_INTERVALS)}, got {kind!r}")
+    return kind
+
+
+MEAN_INTERVAL = load_mean_interval()
+
+
+def interval_name(kind: str | None = None) -> str:
+    """How the report names the mean's interval."""
+    kind = kind or MEAN_INTERVAL
+    return "Student-t" if kind == "t" else "stratified-bootstrap (rliable, percentile)"
+
+
+def _kind(kind: str | None) -> str:
+    kind = kind or MEAN_INTERVAL
+    if kind not in MEAN_INTERVALS:
+        raise ValueError(f"mean interval must be one of {', '.join(MEAN_INTERVALS)}, got {kind!r}")
+    return kind
+
+
+def t_interval(values: Sequence[float], confidence: float = CONFIDENCE) -> tuple[float, float]:
+    """Student's t interval of the mean: mean +- t_{n-1} s / sqrt(n)."""
+    from scipy import stats
+
+    x = np.asarray(values, dtype=float)
+    half = stats.t.ppf(0.5 + confidence / 2, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x))
+    return float(x.mean() - half), float(x.mean() + half)
+
+
+def welch_interval(
+    x: Sequence[float], y: Sequence[float], scale: float = 1.0, confidence: float = CONFIDENCE
+) -> tuple[float, float]:
+    """Welch's t interval of ``mean(x) - scale * mean(y)`` (unequal variances, Satterthwaite's df)."""
+    from scipy import stats
+
+    a, b = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    va, vb = a.var(ddof=1) / len(a), scale**2 * b.var(ddof=1) / len(b)
+    point = float(a.mean() - scale * b.mean())
+    if va + vb == 0:
+        return point, point
+    df = (va + vb) ** 2 / (va**2 / (len(a) - 1) + vb**2 / (len(b) - 1))
+    half = float(stats.t.ppf(0.5 + confidence / 2, df) * math.sqrt(va + vb))
+    return point - half, point + half
 
 
 @dataclass(frozen=True)
@@ -61,11 +123,12 @@ def _scores(values: Sequence[float]) -> np.ndarray:
     return np.asarray(values, dtype=float).reshape(-1, 1)  # [runs, 1 task]
 
 
-def iqm_and_mean(values: Sequence[float]) -> tuple[Estimate, Estimate]:
-    """IQM and mean of per-seed values, each with its 95 % stratified-bootstrap interval (zero width for a
-    single seed: nothing to resample)."""
+def iqm_and_mean(values: Sequence[float], interval: str | None = None) -> tuple[Estimate, Estimate]:
+    """IQM with its 95 % stratified-bootstrap interval and mean with its 95 % ``interval`` (t or
+    percentile; default :data:`MEAN_INTERVAL`); zero width for a single seed: nothing to resample."""
     from rliable import metrics
 
+    kind = _kind(interval)
     x = _scores(values)
     n = x.shape[0]
     if n == 0:
@@ -79,17 +142,26 @@ def iqm_and_mean(values: Sequence[float]) -> tuple[Estimate, Estimate]:
 
     point, ci = _estimates({"x": x}, both)
     (iqm, mean), ((iqm_lo, mean_lo), (iqm_hi, mean_hi)) = point["x"], ci["x"]
+    if kind == "t":
+        mean_lo, mean_hi = t_interval(x[:, 0])
     return Estimate(float(iqm), float(iqm_lo), float(iqm_hi), n), Estimate(
         float(mean), float(mean_lo), float(mean_hi), n
     )
 
 
-def mean_difference(x: Sequence[float], y: Sequence[float], scale: float = 1.0) -> Estimate:
-    """``mean(x) - scale * mean(y)`` with its 95 % stratified-bootstrap interval (both rows' seeds
-    resampled, cut to the shorter row as :func:`probability_of_improvement`); one seed each: no spread."""
+def mean_difference(
+    x: Sequence[float], y: Sequence[float], scale: float = 1.0, interval: str | None = None
+) -> Estimate:
+    """``mean(x) - scale * mean(y)`` with its 95 % interval: Welch's t over all seeds of each row, or
+    (``percentile``) rliable's stratified bootstrap, both rows' seeds resampled, cut to the shorter row as
+    :func:`probability_of_improvement`; one seed each: no spread."""
     n = min(len(x), len(y))
     if n == 0:
         return NONE
+    if _kind(interval) == "t" and n >= 2:
+        point = float(np.mean(x) - scale * np.mean(y))
+        lo, hi = welch_interval(x, y, scale)
+        return Estimate(point, lo, hi, n)
     a, b = _scores(list(x)[:n]), _scores(list(y)[:n])
     point = float(a.mean() - scale * b.mean())
     if n == 1:

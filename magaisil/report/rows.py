@@ -1,8 +1,9 @@
 """Aggregation: per row (a label) and task, the greedy returns over seeds and the training-curve facts.
 
-Intervals are rliable's stratified-bootstrap 95 % intervals over seeds (:mod:`magaisil.report.robust`,
-Agarwal et al. 2021): of the mean (what the verdicts compare with thresholds) and of the interquartile
-mean (IQM, robust to an outlying seed). :func:`difference` bootstraps a difference of means the same way.
+Intervals are 95 % intervals over seeds (:mod:`magaisil.report.robust`): of the mean (what the verdicts
+compare with thresholds; Student's t by default, rliable's percentile bootstrap as an option) and of the
+interquartile mean (IQM, robust to an outlying seed; rliable's stratified bootstrap, Agarwal et al. 2021).
+:func:`difference` gives a difference of means the same way.
 """
 
 from __future__ import annotations
@@ -71,8 +72,11 @@ class Row:
         return None if curve is None or curve.size == 0 else first_reached(curve, level)
 
 
-def summarize(values: Sequence[float], seeds: Sequence[int] | None = None) -> Summary:
-    """Mean and IQM of per-seed values (NaN dropped), each with rliable's stratified-bootstrap interval;
+def summarize(
+    values: Sequence[float], seeds: Sequence[int] | None = None, interval: str | None = None
+) -> Summary:
+    """Mean and IQM of per-seed values (NaN dropped): the mean with its ``interval`` (t or percentile;
+    default ``conf/report/statistics.yaml``), the IQM with rliable's stratified-bootstrap interval;
     ``seeds`` names the seed of each value (the replication protocol splits by them)."""
     arr = np.asarray(values, dtype=np.float64)
     if seeds is not None and len(seeds) != len(arr):
@@ -82,13 +86,13 @@ def summarize(values: Sequence[float], seeds: Sequence[int] | None = None) -> Su
     if not kept:
         return NO_SUMMARY
     ids = () if seeds is None else tuple(int(s) for s, k in zip(seeds, keep) if k)
-    iqm, mean = iqm_and_mean(kept)
+    iqm, mean = iqm_and_mean(kept, interval)
     return Summary(mean.point, mean.low, mean.high, len(kept), kept, iqm, ids)
 
 
-def difference(a: Summary, b: Summary, scale: float = 1.0) -> Summary:
-    """``mean(a) - scale * mean(b)`` with its stratified-bootstrap interval over both rows' seeds."""
-    d = mean_difference(a.values, b.values, scale)
+def difference(a: Summary, b: Summary, scale: float = 1.0, interval: str | None = None) -> Summary:
+    """``mean(a) - scale * mean(b)`` with its interval over both rows' seeds (:func:`mean_difference`)."""
+    d = mean_difference(a.values, b.values, scale, interval)
     return Summary(d.point, d.low, d.high, d.n)
 
 

@@ -4,11 +4,11 @@ Pure functions of the aggregated rows (and the demonstrations' levels), so each 
 synthetic numbers. A claim is **yes** when every interval it rests on lies on the claimed side of its
 threshold, **no** when one lies on the other side, **inconclusive** when an interval straddles it, and
 *not judged* when a row it needs is missing; the text names the numbers that decided it, the rule and the
-seeds. The intervals are rliable's stratified-bootstrap 95 % intervals of the seed mean
-(:mod:`magaisil.report.robust`); a contribution is judged by the probability of improvement. Claims are
-judged on both the greedy return on the task the runs trained on (the paper's: Task I) and the training
-return (stochastic policy, last 50 episodes); :mod:`magaisil.report.replication` asks each verdict again of
-two disjoint halves of the seeds.
+seeds. The intervals are 95 % intervals of the seed mean (:mod:`magaisil.report.robust`: Student's t by
+default, rliable's stratified percentile bootstrap as an option); a contribution is judged by the
+probability of improvement. Claims are judged on both the greedy return on the task the runs trained on
+(the paper's: Task I) and the training return (stochastic policy, last 50 episodes);
+:mod:`magaisil.report.replication` asks each verdict again of two disjoint halves of the seeds.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from magaisil.report.labels import (
     row_label,
     title,
 )
-from magaisil.report.robust import Estimate, probability_of_improvement
+from magaisil.report.robust import Estimate, interval_name, probability_of_improvement
 from magaisil.report.rows import Row, Summary, difference
 
 CLOSE = 0.05  # "as well as": within 5 % of the reference (issue 9, claim 5)
@@ -42,18 +42,27 @@ NOT_JUDGED = "not judged"
 Levels = Mapping[str, Mapping[str, float]]
 
 
-RULE_LEVEL = (
-    "yes when every 95 % stratified-bootstrap interval of the seed mean lies on the claimed side of its "
-    "threshold, no when one lies wholly on the other side, else inconclusive"
-)
-RULE_SHARE = (
-    f"the bootstrap interval of mean(MAGAISIL) - {SHARE:.0%} x mean(MAGAIL-optimal): yes at or above 0, "
-    "no below 0, inconclusive when it straddles 0"
-)
-RULE_TRANSFER = (
-    f"yes when every greedy episode succeeds and each mean is within {CLOSE:.0%} of MAGAIL-optimal's; "
-    "below it with overlapping bootstrap intervals: inconclusive"
-)
+def rule_level() -> str:
+    return (
+        f"yes when every 95 % {interval_name()} interval of the seed mean lies on the claimed side of its "
+        "threshold, no when one lies wholly on the other side, else inconclusive"
+    )
+
+
+def rule_share() -> str:
+    return (
+        f"the {interval_name()} interval of mean(MAGAISIL) - {SHARE:.0%} x mean(MAGAIL-optimal): yes at or "
+        "above 0, no below 0, inconclusive when it straddles 0"
+    )
+
+
+def rule_transfer() -> str:
+    return (
+        f"yes when every greedy episode succeeds and each mean is within {CLOSE:.0%} of MAGAIL-optimal's; "
+        f"below it with overlapping {interval_name()} intervals: inconclusive"
+    )
+
+
 RULE_POI = (
     "probability of improvement P(a seed with it beats a seed without it), rliable, with its 95 % "
     "stratified-bootstrap interval: helps when the interval lies above 0.5, hurts when below, else no "
@@ -194,7 +203,7 @@ def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels, demos: st
             f"{demos_title(demos)} demos' {level:.1f} (training mean reaches it "
             f"{when(s.first_reached(a, level))})"
         )
-    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (sil, task)), checks)
+    return Verdict(name, combine(outcomes), parts, rule_level(), seeds_of(t, (sil, task)), checks)
 
 
 def _level_checks(row: Row, agent: str, greedy: str, train: str, level: float) -> list[str]:
@@ -228,7 +237,7 @@ def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str, task: str) ->
             target = SHARE * o.final[a].mean
             parts.append(f"{a} training mean reaches {target:.1f} {when(s.first_reached(a, target))}")
     seeds = seeds_of(t, (sil, task), (SIL_OPT, task))
-    return Verdict(name, combine(outcomes), parts, RULE_SHARE, seeds, checks)
+    return Verdict(name, combine(outcomes), parts, rule_share(), seeds, checks)
 
 
 def _stays_suboptimal(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str, task: str) -> Verdict:
@@ -252,7 +261,7 @@ def _stays_suboptimal(t: Mapping[tuple[str, str], Row], levels: Levels, demos: s
             f"{demos_title(demos)} demos' {level:.1f} (+{CLOSE:.0%}: {level + CLOSE * abs(level):.1f}; "
             f"training mean reaches the level {when(m.first_reached(a, level))})"
         )
-    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (sub, task)), checks)
+    return Verdict(name, combine(outcomes), parts, rule_level(), seeds_of(t, (sub, task)), checks)
 
 
 def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels, task: str) -> Verdict:
@@ -279,7 +288,7 @@ def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels, tas
     outcomes.append(success)
     checks.append(f"greedy success {_rate(o)} -> {success}")
     parts.append(f"greedy success {_rate(o)} -> {success}")
-    return Verdict(name, combine(outcomes), parts, RULE_LEVEL, seeds_of(t, (SIL_OPT, task)), checks)
+    return Verdict(name, combine(outcomes), parts, rule_level(), seeds_of(t, (SIL_OPT, task)), checks)
 
 
 def _transfers(t: Mapping[tuple[str, str], Row], task: str) -> Verdict:
@@ -302,7 +311,7 @@ def _transfers(t: Mapping[tuple[str, str], Row], task: str) -> Verdict:
             outcomes.append(as_well_as(s.returns[a], o.returns[a]))
             vs = f"{interval(s.returns[a])} vs {interval(o.returns[a])}"
             parts.append(f"{task_label(x)} {a}: {vs} -> {outcomes[-1]}")
-    return Verdict(name, combine(outcomes), parts, RULE_TRANSFER, seeds_of(t, *needed), list(parts))
+    return Verdict(name, combine(outcomes), parts, rule_transfer(), seeds_of(t, *needed), list(parts))
 
 
 def _final(row: Row, agent: str) -> str:
