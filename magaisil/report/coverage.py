@@ -204,7 +204,7 @@ def main() -> None:
     for name, spread, distance in CLAIMS:
         alone, both = seeds_needed(spread, distance), replicated_seeds_needed(spread, distance)
         at10 = power(spread, distance, 10)
-        print(f"  {name}: sd {spread:.1f}, distance {distance:+.1f}: power at 10 seeds {at10:.2f}, {alone} / {both}")
+        print(f"  {name}: sd {spread:.1f}, distance {distance:+.1f}: power(10) {at10:.2f}, {alone} / {both}")
 
 
 if __name__ == "__main__":
