@@ -1,0 +1,97 @@
+"""The coverage study and the power estimate (magaisil/report/coverage.py), and the report's default interval
+of a seed mean (Student's t, magaisil/report/robust.py). Coverage is a Monte-Carlo fraction: each bound
+below sits at least 3 standard errors (sqrt(p (1 - p) / trials)) from the value the study measured."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from magaisil.report import robust
+from magaisil.report.coverage import (
+    coverage,
+    intervals,
+    power,
+    replicated_seeds_needed,
+    seeds_needed,
+    subset_coverage,
+)
+from magaisil.report.rows import difference, summarize
+
+VALUES = [139.0, 138.0, 137.0, 133.0, 130.0, 136.0, 136.0, 147.0, 141.0, 152.0]  # issue 24: AVX2 seeds 0-9
+
+
+def normal(rng: np.random.Generator, size: tuple[int, int]) -> np.ndarray:
+    return rng.normal(0.0, 6.0, size)
+
+
+def test_the_three_intervals_are_the_reference_ones() -> None:
+    """t: scipy's; percentile: rliable's (what robust.py computes) and BCa: scipy's, within the bootstrap's
+    own Monte-Carlo spread (2000 resamples: a few % of the interval's width)."""
+    x = np.asarray(VALUES)[None, :]
+    low, high = intervals(x, "t")
+    ref = stats.t.interval(0.95, len(VALUES) - 1, loc=np.mean(VALUES), scale=stats.sem(VALUES))
+    assert (low[0], high[0]) == pytest.approx(ref, rel=1e-12)
+    width = ref[1] - ref[0]
+    _, mean = robust.iqm_and_mean(VALUES, "percentile")
+    low, high = intervals(x, "percentile")
+    assert abs(low[0] - mean.low) < 0.05 * width and abs(high[0] - mean.high) < 0.05 * width
+    bca = stats.bootstrap((VALUES,), np.mean, method="BCa", n_resamples=20000, random_state=0)
+    low, high = intervals(x, "bca")
+    ci = bca.confidence_interval
+    assert abs(low[0] - ci.low) < 0.05 * width and abs(high[0] - ci.high) < 0.05 * width
+    with pytest.raises(ValueError, match="kind must be one of percentile, t, bca, got 'z'"):
+        intervals(x, "z")
+
+
+def test_the_percentile_bootstrap_under_covers_at_ten_seeds() -> None:
+    """Normal seeds, n = 10: the t interval covers ~95 % (measured 0.947), the percentile bootstrap ~90 %
+    (0.901); 2000 trials, standard error ~0.006."""
+    cov = coverage(normal, 0.0, n=10, trials=2000, kinds=("percentile", "t"))
+    assert 0.93 <= cov["t"] <= 0.965
+    assert 0.87 <= cov["percentile"] <= 0.925 and cov["percentile"] < cov["t"] - 0.02
+
+
+def test_the_subset_protocol_needs_thirty_seeds() -> None:
+    with pytest.raises(ValueError, match="subset_coverage: needs >= 30 seeds for 10-seed subsets, got 10"):
+        subset_coverage(VALUES)
+    pool = np.random.default_rng(1).normal(0.0, 6.0, 30)
+    cov = subset_coverage(pool, 10, subsets=2000, kinds=("percentile", "t"))
+    # 10 of 30 vary less than fresh draws (finite-population factor 0.83): the protocol overstates coverage,
+    # measured 0.927 / 0.963 against fresh draws' 0.901 / 0.947 (the test above)
+    assert cov["percentile"] >= 0.915 and cov["t"] >= 0.955
+
+
+def test_power_matches_a_simulation_and_seeds_needed_is_the_fewest() -> None:
+    sd, distance = 5.0, 2.9  # claim 1's follower on the fresh seeds: 138.3 vs the demos' 135.4
+    n = seeds_needed(sd, distance)
+    assert power(sd, distance, n) >= 0.8 > power(sd, distance, n - 1)
+    rng = np.random.default_rng(0)
+    x = rng.normal(135.4 + distance, sd, (4000, n))
+    low, _ = intervals(x, "t")
+    assert np.mean(low > 135.4) == pytest.approx(power(sd, distance, n), abs=0.03)
+    assert power(sd, -distance, n) == power(sd, distance, n)  # a "no" needs the same seeds as a "yes"
+    both = replicated_seeds_needed(sd, distance)
+    assert both % 2 == 0 and both > n and power(sd, distance, both // 2) ** 2 >= 0.8
+
+
+def test_the_reports_mean_interval_is_t_by_default() -> None:
+    """conf/report/statistics.yaml: t (Welch's for a difference); percentile stays rliable's."""
+    assert robust.MEAN_INTERVAL == "t" and robust.interval_name() == "Student-t"
+    s = summarize(VALUES)
+    ref = stats.t.interval(0.95, len(VALUES) - 1, loc=np.mean(VALUES), scale=stats.sem(VALUES))
+    assert (s.low, s.high) == pytest.approx(ref, rel=1e-12)
+    other = [146.0, 139.0, 136.0, 143.0, 145.0, 152.0, 141.0, 136.0, 146.0, 142.0]
+    d = difference(summarize(VALUES), summarize(other), 0.95)
+    a, b = np.asarray(VALUES), 0.95 * np.asarray(other)
+    welch = stats.ttest_ind(a, b, equal_var=False).confidence_interval(0.95)
+    assert (d.mean, d.low, d.high) == pytest.approx((a.mean() - b.mean(), welch.low, welch.high), rel=1e-12)
+    assert summarize(VALUES, interval="percentile").low > s.low  # the bootstrap's narrower interval
+
+
+def test_the_interval_option_is_validated(tmp_path) -> None:
+    path = tmp_path / "statistics.yaml"
+    path.write_text("mean_interval: bca\n")
+    with pytest.raises(ValueError, match="mean_interval must be one of t, percentile, got 'bca'"):
+        robust.load_mean_interval(path)
