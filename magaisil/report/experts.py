@@ -23,6 +23,7 @@ from matplotlib.figure import Figure
 from magaisil.envs.core import END_REASONS, group_of
 from magaisil.plotting import save_figure
 from magaisil.report.labels import GROUPS, SIL_OPT, SUBOPTIMAL_EXPERTS, demos_title, row_label, title
+from magaisil.report.replication import load_split, replicate
 from magaisil.report.rows import FINAL_EPISODES, Row, by_label, summarize
 from magaisil.report.runs import Run
 from magaisil.report.verdicts import RULE_POI, contributions, expert_claims
@@ -223,14 +224,15 @@ def section(runs: Sequence[Run], rows: Sequence[Row], levels, out: Path) -> list
         *table(runs, rows, experts),
         "",
     ]
-    pool = []
+    pool, split = [], load_split()
+    lines += [f"Each verdict under the report's replication protocol ({split.text}): see the claims.", ""]
     for demos in experts:
         lines += [f"**With the {demos_title(demos)} expert's demonstrations:**", ""]
-        lines += [v.line() for v in expert_claims(rows, levels, demos)]
+        lines += [v.line() for v in replicate(lambda r, d=demos: expert_claims(r, levels, d), rows, split)]
         lines.append("")
         pool.append((f"The pool, {demos_title(demos)} demos", *_rows_of(demos)))
     lines += [f"**The self-imitation pool with each expert** ({RULE_POI}):", ""]
-    lines += [v.line() for v in contributions(rows, pool)]
+    lines += [v.line() for v in replicate(lambda r: contributions(r, pool), rows, split)]
     lines += [
         "",
         "**The discriminator on demonstration pairs.** D near 1 means a pair looks like the demonstrations; "

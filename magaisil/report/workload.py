@@ -25,8 +25,10 @@ from matplotlib.figure import Figure
 
 from magaisil.envs.core import group_of
 from magaisil.report.labels import SIL
+from magaisil.report.replication import MIN_HALF, Split, decide, load_split, restrict, split_seeds
 from magaisil.report.rows import FINAL_EPISODES, Summary, by_label, first_reached, stack_curves, summarize
 from magaisil.report.runs import Run
+from magaisil.report.verdicts import NOT_JUDGED
 
 CONF = Path(__file__).resolve().parents[2] / "conf" / "report" / "workload.yaml"
 LEVEL_SHARE = 0.95  # episodes until 95 % of the optimal demonstrations' level, as the main report
@@ -70,12 +72,28 @@ class Point:
     reached: dict[str, int | None]  # agent -> episodes to 95 % of the optimal level (seed-mean curve)
     minutes: float | None = None  # a person's time on the offers (shown to answered), person-judged rows
     claim1: bool = field(init=False, default=False)
+    # claim 1 under the replication protocol: yes / no where both halves of the seeds agree, else fragile
+    # (unreplicated with fewer than two seeds a half); the halves' yes / no beside it
+    claim1_verdict: str = field(init=False, default="no")
+    claim1_halves: tuple[str, str] = field(init=False, default=("", ""))
 
-    def judge_claim1(self, suboptimal: Mapping[str, float]) -> None:
-        """Claim 1: every agent's training-return interval lies above the sub-optimal demonstrations'."""
-        self.claim1 = bool(self.final) and all(
-            s.n > 0 and s.low > suboptimal[group_of(a)] for a, s in self.final.items()
-        )
+    def judge_claim1(self, suboptimal: Mapping[str, float], split: Split | None = None) -> None:
+        """Claim 1: every agent's training-return interval lies above the sub-optimal demonstrations', on
+        all seeds (``claim1``) and on each half of them (``claim1_verdict``, :mod:`.replication`)."""
+
+        def met(final: Mapping[str, Summary]) -> bool:
+            return bool(final) and all(s.n > 0 and s.low > suboptimal[group_of(a)] for a, s in final.items())
+
+        self.claim1 = met(self.final)
+        whole = "yes" if self.claim1 else "no"
+        seeds = sorted({i for s in self.final.values() for i in (s.seeds or range(s.n))})
+        halves = split_seeds(seeds, split or load_split())
+        if min(len(h) for h in halves) < MIN_HALF:
+            self.claim1_verdict = decide(whole, NOT_JUDGED, NOT_JUDGED)
+            return
+        found = ["yes" if met({a: restrict(s, h) for a, s in self.final.items()}) else "no" for h in halves]
+        self.claim1_halves = (found[0], found[1])
+        self.claim1_verdict = decide(whole, *found)
 
 
 def noise_of(trainer: Mapping) -> str:
@@ -113,7 +131,10 @@ def points(runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]]) -> li
     for label, group in by_label([r for r in runs if is_study_run(r)]).items():
         trainer = group[0].job.trainer or {}
         agents = group[0].agents
-        final = {a: summarize([np.nanmean(r.curves[a][-FINAL_EPISODES:]) for r in group]) for a in agents}
+        ids = [r.job.seed if r.job.seed is not None else k for k, r in enumerate(group)]
+        final = {
+            a: summarize([np.nanmean(r.curves[a][-FINAL_EPISODES:]) for r in group], ids) for a in agents
+        }
         reached = {
             a: first_reached(
                 stack_curves([r.curves[a] for r in group], shortest=True),
@@ -288,6 +309,15 @@ def _fmt(s: Summary) -> str:
     return "–" if s.n == 0 or math.isnan(s.mean) else f"{s.mean:.1f} ± {s.half:.1f}"
 
 
+def _claim1(p: Point) -> str:
+    """All seeds' claim 1, and the replication protocol's verdict with the halves' where it differs."""
+    whole = "yes" if p.claim1 else "no"
+    if p.claim1_verdict == whole:
+        return whole
+    halves = " / ".join(p.claim1_halves) if all(p.claim1_halves) else ""
+    return f"{whole}: {p.claim1_verdict}" + (f" (halves {halves})" if halves else "")
+
+
 def markdown(pts: Sequence[Point], assumption: Assumption, figure: Path | None, out: Path) -> list[str]:
     """The report's section: the sentences, the table of rows and the figure."""
     if not pts:
@@ -308,7 +338,7 @@ def markdown(pts: Sequence[Point], assumption: Assumption, figure: Path | None, 
         minutes = "–" if p.minutes is None else f"{p.minutes:.1f} (measured)"
         lines.append(
             f"| `{p.label}` | {trainer} | {p.budget or 'unlimited'} | {p.selector} | {p.seeds} | "
-            f"{_fmt(p.asked)} | {finals} | {reached} | {'yes' if p.claim1 else 'no'} | {minutes} |"
+            f"{_fmt(p.asked)} | {finals} | {reached} | {_claim1(p)} | {minutes} |"
         )
     if figure is not None:
         rel = figure.relative_to(out).as_posix()
