@@ -4,6 +4,7 @@ lands in this checkout's outputs/.
 
     python benchmarks/newcomer.py            # the whole pass (~5-10 min on a busy 2-core machine)
     python benchmarks/newcomer.py --keep     # and keep the copy, to look at what each command wrote
+    python benchmarks/newcomer.py --copy DIR --start 5   # go on in a kept copy from step 5
 
 Each step is the README's command with a tiny budget added; it checks the exit code and the first line
 of the command's output (stdout and stderr together, as a terminal shows them). Where following the README
@@ -73,7 +74,7 @@ STEPS = (
     # ... which then runs, and ends with the command that reports it (make report, below).
     Step(
         f"{PY} -m magaisil.train --multirun hydra/launcher=parallel algo=magaisil,magail demos=suboptimal "
-        f"seed=0 {TINY} {SMALL_D} \"run_dir='${{hydra:runtime.output_dir}}'\"",
+        f"seed=0 {TINY} {SMALL_D} run_dir='${{hydra:runtime.output_dir}}'",
         0,
         r"\[[\d\-: ,]+\]\[HYDRA\] Joblib\.Parallel\(n_jobs=2",
     ),
@@ -222,11 +223,13 @@ def run_pass(root: Path, steps: tuple[Step, ...] = STEPS) -> list[Result]:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--keep", action="store_true", help="keep the temporary copy (its path is printed)")
+    parser.add_argument("--copy", type=Path, help="go on in a kept copy (with --start), instead of a new one")
+    parser.add_argument("--start", type=int, default=1, help="the first step to run (1-based)")
     args = parser.parse_args()
-    tmp = Path(tempfile.mkdtemp(prefix="magaisil-newcomer-"))
+    tmp = args.copy or Path(tempfile.mkdtemp(prefix="magaisil-newcomer-"))
     t0 = time.perf_counter()
     try:
-        results = run_pass(copy_repo(tmp))
+        results = run_pass(tmp if args.copy else copy_repo(tmp), STEPS[args.start - 1 :])
         for r in results:
             print(
                 f"{'ok  ' if r.ok else 'FAIL'} {r.seconds:6.1f} s  rc {r.rc}  {r.step.cmd}\n      {r.first}"
@@ -235,12 +238,14 @@ def main() -> int:
         if failed:
             print(f"\n{failed[0].output[-3000:]}")
         took = time.perf_counter() - t0
-        print(f"{len(results)} of {len(STEPS)} steps run, {len(failed)} failed, {took:.0f} s")
+        print(
+            f"{len(results)} of {len(STEPS) - args.start + 1} steps run, {len(failed)} failed, {took:.0f} s"
+        )
         if args.keep:
             print(f"copy: {tmp}")
-        return 1 if failed or len(results) < len(STEPS) else 0
+        return 1 if failed or len(results) < len(STEPS) - args.start + 1 else 0
     finally:
-        if not args.keep:
+        if not args.keep and not args.copy:
             shutil.rmtree(tmp, ignore_errors=True)
 
 
