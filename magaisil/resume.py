@@ -154,6 +154,19 @@ def plan_resumes(cfg: DictConfig, overrides: list[str] | None = None) -> list[Re
     return plans
 
 
+def started_with(run_dir: Path) -> set[str]:
+    """The overrides the run was started with: its first ``.hydra/overrides.yaml`` (a seed batch's is in the
+    directory above its runs); empty where Hydra wrote it elsewhere (a sweep job's run dir of its own)."""
+    for where in (run_dir, run_dir.parent):
+        path = where / ".hydra" / "overrides.yaml"
+        if path.is_file():
+            try:
+                return set(raw_overrides(OmegaConf.load(path)))
+            except Exception:  # an unreadable file: every override is compared, as without one
+                return set()
+    return set()
+
+
 def plan_resume(cfg: DictConfig, overrides: list[str] | None = None) -> ResumePlan:
     """The resumed job's configuration: the saved one, with the safe keys taken from ``cfg`` (``episodes``
     and ``device`` only where ``overrides`` give them) and the run directory being ``cfg.resume``."""
@@ -163,7 +176,10 @@ def plan_resume(cfg: DictConfig, overrides: list[str] | None = None) -> ResumePl
     state = load_checkpoint(check_resumable(run_dir))
     saved = typed_train_config(state["config"])
     overrides = hydra_overrides() if overrides is None else list(overrides)
-    changed = changed_overrides(cfg, saved, overrides)
+    # An override the run was started with is no change (`make train TRAIN_ARGS=resume=...` repeats the
+    # `algo=magaisil ...` of its first command, whose run may have set keys inside the group too).
+    started = started_with(run_dir)
+    changed = changed_overrides(cfg, saved, [o for o in overrides if o not in started])
     if changed:
         raise ResumeError(
             f"resume={run_dir} runs the configuration it was started with: {', '.join(changed)} would "

@@ -9,6 +9,8 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 from test_training_loop import (
     BUDGET,
     assert_same_run,
@@ -22,7 +24,7 @@ from test_training_loop import (
 
 from magaisil.resume import ResumeError, changed_overrides, no_checkpoint_reason, plan_resume, requeued
 from magaisil.rundir import OutputExistsError, refuse_existing_run
-from magaisil.train import train
+from magaisil.train import CONF_DIR, train
 from magaisil.training import loop
 from magaisil.training.checkpoint import load_checkpoint
 
@@ -69,6 +71,20 @@ def test_resume_of_a_finished_run_changes_nothing_and_episodes_extends_it(
     with pytest.raises(ResumeError, match=f"episodes=4: run .* has already trained {a['episodes']} episodes"):
         plan_resume(make_cfg(tmp_path, "A", f"resume={tmp_path / 'A'}", "episodes=4"), ["episodes=4"])
     assert digest(ckpt) == before
+
+    # `make train TRAIN_ARGS=resume=...` repeats the first command's `algo=magaisil`, whose run set keys
+    # inside the group (tiny sizes): an override the run was started with is no change.
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        bare = compose("train", overrides=[f"resume={tmp_path / 'A'}", "algo=magaisil"])
+    with pytest.raises(ResumeError, match=r"algo=magaisil would change it"):
+        plan_resume(bare, ["algo=magaisil"])
+    (tmp_path / "A" / ".hydra").mkdir()
+    OmegaConf.save(
+        OmegaConf.create(["algo=magaisil", "seed=0"]), tmp_path / "A" / ".hydra" / "overrides.yaml"
+    )
+    assert plan_resume(bare, ["algo=magaisil"]).finished
+    with pytest.raises(ResumeError, match=r"algo=magail would change it"):
+        plan_resume(bare, ["algo=magail"])
 
     budget = a["episodes"] + 8
     with inside(tmp_path):
