@@ -119,7 +119,7 @@ STEPS = (
         suite=True,
     ),
     Step(
-        f"{PY} -m magaisil.train resume=outputs/runs/main episodes=8",
+        f"{PY} -m magaisil.train resume=outputs/runs/main episodes=8 progress=false",
         0,
         LOG + r"FINISHED after \d+ episodes .* Run dir outputs/runs/main,",
     ),
