@@ -47,7 +47,7 @@ MEAN_INTERVAL = load_mean_interval()
 def interval_name(kind: str | None = None) -> str:
     """How the report names the mean's interval."""
     kind = kind or MEAN_INTERVAL
-    return "Student-t" if kind == "t" else "stratified-bootstrap (rliable, percentile)"
+    return "Student-t" if kind == "t" else "stratified-bootstrap"
 
 
 def _kind(kind: str | None) -> str:
