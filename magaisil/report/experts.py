@@ -225,7 +225,7 @@ def section(runs: Sequence[Run], rows: Sequence[Row], levels, out: Path) -> list
         "",
     ]
     pool, split = [], load_split()
-    lines += [f"Each verdict under the report's replication protocol ({split.text}): see the claims.", ""]
+    lines += [f"Each verdict is replicated on two halves of the seeds ({split.text}), as the claims are.", ""]
     for demos in experts:
         lines += [f"**With the {demos_title(demos)} expert's demonstrations:**", ""]
         lines += [v.line() for v in replicate(lambda r, d=demos: expert_claims(r, levels, d), rows, split)]

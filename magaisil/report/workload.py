@@ -269,7 +269,8 @@ def sentences(pts: Sequence[Point], assumption: Assumption) -> list[str]:
         first = (
             f"**Answers for claim 1**: about {best.asked.mean:.0f} answers per run suffice "
             f"({best.selector} selector, budget {best.budget or 'unlimited'}): the fewest of the rows tried "
-            f"({tried} per run) whose training-return intervals all lie above the sub-optimal level."
+            f"({tried} per run) whose training-return intervals all lie above the sub-optimal level "
+            f"(on two halves of its seeds: {best.claim1_verdict})."
         )
     per_selector = {
         s: _fewest([p for p in rational if p.selector == s or p.budget is None])
