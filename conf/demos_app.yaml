@@ -13,12 +13,15 @@ device: cpu
 # A user's recordings go under outputs/ (never into the tracked datasets/, whose six shipped stores only
 # `make demos` re-records, passing out=datasets/...); training finds them there by task and demos name.
 out: outputs/datasets/${task.name}_${expert.name}.pt
-plots: 3              # episodes drawn into outputs/demos/.../ (0: none)
+plots: 3              # episodes drawn into <out>_plots/ (0: none)
 overwrite: false      # true: replace an existing store (the shipped datasets/ included); default: refuse
 
 hydra:
-  run:
-    dir: outputs/demos/${task.name}_${expert.name}
+  callbacks:            # config errors (episodes=0, unknown keys, device) before Hydra creates anything
+    check:
+      _target_: magaisil.cli.CheckBeforeRun
+  run:                  # Hydra's own log of one recording (the store, episodes and plots sit beside `out`)
+    dir: outputs/demos/${task.name}_${expert.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:
     dir: outputs/demos
     subdir: ${task.name}_${expert.name}

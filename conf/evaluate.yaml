@@ -15,6 +15,9 @@ device: cpu
 seed: 0
 
 hydra:
+  callbacks:            # config errors before Hydra creates anything
+    check:
+      _target_: magaisil.cli.CheckBeforeRun
   run:
     dir: outputs/eval
   output_subdir: null

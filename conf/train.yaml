@@ -46,7 +46,7 @@ model:
 mlflow:
   tracking_uri: sqlite:///outputs/mlflow.db
   experiment: null    # default: the task name
-  run_name: null      # default: <label>-seed<seed>
+  run_name: null      # default: the run dir below outputs/ (runs/main, sweeps/<sweep>/<task>/<label>/seed<k>)
 
 hydra:
   callbacks:            # refuse a run_dir or sweep dir that holds earlier work before Hydra writes into it

@@ -42,9 +42,11 @@ class ResumePlan:
     state: dict[str, Any]
 
     def finished_line(self) -> str:
+        done, budget = self.episodes_done, self.config.episodes
+        past = "; its last batch's episodes complete" if done > budget else ""
         return (
-            f"run {self.run_dir} is finished ({self.episodes_done} episodes, budget {self.config.episodes}): "
-            f"nothing changed; resume={self.run_dir} episodes=N (N > {self.episodes_done}) extends it"
+            f"run {self.run_dir} is finished ({done} episodes, budget {budget}{past}): nothing changed; "
+            f"resume={self.run_dir} episodes=N with N > {done} extends it"
         )
 
 
@@ -187,11 +189,13 @@ def plan_resume(cfg: DictConfig, overrides: list[str] | None = None) -> ResumePl
         )
     given = {o.split("=", 1)[0].lstrip("+") for o in overrides}
     done = int(state["counters"]["episodes"])
+    closed = state.get("closed", done >= state["config"]["episodes"])  # checkpoints before issue 16
     if "episodes" in given:
-        if cfg.episodes < done:
+        if cfg.episodes < done:  # N = done ends an unfinished run there; a finished one needs more
+            need = f"N > {done} extends it" if closed else f"N >= {done} continues it ({done}: ends it there)"
             raise ResumeError(
                 f"episodes={cfg.episodes}: run {run_dir} has already trained {done} episodes; "
-                f"give a budget of at least {done}"
+                f"resume={run_dir} episodes=N with {need}"
             )
         saved.episodes = cfg.episodes
     if "device" in given:
@@ -199,5 +203,4 @@ def plan_resume(cfg: DictConfig, overrides: list[str] | None = None) -> ResumePl
     saved.resume, saved.run_dir = str(run_dir), str(run_dir)
     saved.progress, saved.verbose = cfg.progress, cfg.verbose
     saved.stop_after_batches = cfg.stop_after_batches
-    closed = state.get("closed", done >= state["config"]["episodes"])  # checkpoints before issue 16
     return ResumePlan(run_dir, saved, done, bool(closed) and done >= saved.episodes, state)

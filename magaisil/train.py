@@ -119,15 +119,21 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> list[dict]:
         for r in results:
             r["exit_code"] = stop.exit_code
         return results
+    budgets = {str(c.run_dir): int(c.episodes) for c in cfgs}
     for result in results:
         if result["status"] == "ALREADY_FINISHED":
             continue
         r = result["last50"]
         agents = [k.split("/")[1] for k in r if k.startswith("eval_return/")]
+        budget = budgets.get(result["run_dir"], result["episodes"])  # the bar stops at it
+        past = (
+            f" (budget {budget}: the last batch's episodes complete)" if result["episodes"] > budget else ""
+        )
         log.info(
-            "%s after %d episodes (%.0f s): %s; success %.2f. Run dir %s, MLflow %s (run %s)",
+            "%s after %d episodes%s (%.0f s): %s; success %.2f. Run dir %s, MLflow %s (run %s)",
             result["status"],
             result["episodes"],
+            past,
             result["wall_time_s"],
             ", ".join(f"{a} {r['eval_return/' + a]:.1f}" for a in agents),
             r["episode/success"],

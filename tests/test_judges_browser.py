@@ -963,13 +963,20 @@ def test_browser_judge_in_the_training_loop(person_run):
     run_id = result["mlflow_run_id"]
     fills = {g: metric(root, run_id, f"pool.fill_{g}") for g in ("leader", "follower")}
     swaps = metric(root, run_id, "pool.swaps")
+    episodes_at = metric(root, run_id, "progress.episodes")  # a batch's frames step -> episodes by then
+
+    def held(series: dict[int, float], frames: int) -> float:  # a run-state series is a step function
+        return [v for s, v in sorted(series.items()) if s <= frames][-1]
+
     checked = 0
-    for p in person.progress:  # the page's report after a batch vs what the algorithm logged for it
-        step = p["episodes"]
-        if step not in swaps:
-            continue
-        assert p["pool_fill"] == {g: fills[g][step] for g in fills}, step
-        assert p["swaps"] == swaps[step] and p["pool_capacity"] == 40
+    for p in person.progress:  # the page's report after a batch vs what the algorithm logged for a batch
+        logged = [
+            ({g: held(fills[g], f) for g in fills}, held(swaps, f))
+            for f, episodes in episodes_at.items()
+            if episodes == p["episodes"]
+        ]
+        assert (p["pool_fill"], p["swaps"]) in logged, p["episodes"]
+        assert p["pool_capacity"] == 40
         checked += 1
     assert checked >= 2
     assert max(p["swaps"] for p in person.progress) >= 1  # accepted leaders filled the pool and swapped

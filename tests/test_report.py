@@ -20,6 +20,7 @@ from hydra import compose, initialize_config_dir
 from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 
+from magaisil.envs.core import END_REASONS
 from magaisil.report import (
     ORDER,
     Job,
@@ -248,6 +249,14 @@ def test_curves_are_read_back_from_mlflow(sweep: Path, tmp_path: Path) -> None:
         for agent in ("leader_0", "follower_0"):
             np.testing.assert_allclose(run.curves[agent], history[f"eval_return/{agent}"], rtol=1e-6)
         assert len(run.curves["leader_0"]) >= 6 and run.wall_s > 0
+        # each episode's end, read from the named counts (end.<reason>), sums to the checkpoint's counts
+        ends = load_checkpoint(run.checkpoint)["end_reasons"]
+        assert not np.isnan(run.end_reasons).any()
+        codes = run.end_reasons.astype(int).tolist()
+        assert len(codes) == len(run.curves["leader_0"])
+        assert {r: codes.count(END_REASONS.index(r)) for r in ends} == ends
+        # the discriminator's series by the episodes finished at each batch: the last batch's is all of them
+        assert run.disc and all(s.size == len(codes) + 1 for s in run.disc.values())
 
 
 def test_a_missing_or_unfinished_run_is_reported(sweep: Path, tmp_path: Path) -> None:

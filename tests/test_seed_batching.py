@@ -27,6 +27,7 @@ from magaisil.seeding import SeedAdam, clip_grad_norm_per_seed, seed_view
 from magaisil.train import CONF_DIR, job_configs, train
 from magaisil.training.checkpoint import load_checkpoint
 from magaisil.training.loop import TrainingLoop
+from magaisil.training.tracking import default_run_name
 
 SEEDS = "seeds=[0,1,2]"
 
@@ -132,7 +133,8 @@ def test_each_seed_writes_a_solo_runs_directory_config_and_mlflow_run(tmp_path: 
         assert saved.seed == seed and saved.seeds is None and saved.run_dir == str(run_dir)
         run = c.get_run(result["mlflow_run_id"])
         assert run.data.params["seed"] == str(seed) and run.data.params["seeds"] == "None"
-        assert run.info.run_name == f"magaisil-suboptimal-seed{seed}" and run.info.status == "FINISHED"
+        assert run.info.run_name == default_run_name(run_dir) and run.info.status == "FINISHED"
+        assert run.info.run_name.endswith(f"/batch/seed{seed}")  # each seed its own name
         state = load_checkpoint(run_dir)
         assert state["config"]["seed"] == seed
         # a seed's checkpoint holds one seed's slice: the solo layout

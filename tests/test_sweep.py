@@ -38,7 +38,6 @@ EPISODE_METRICS = (
     "eval_return.follower_0",
     "episode.length",
     "episode.success",
-    "episode.end_reason",
 )
 
 
@@ -69,7 +68,11 @@ def check_two_complete_runs(tmp: Path) -> None:
     runs = c.search_runs([c.get_experiment_by_name("task1").experiment_id])
     assert len(runs) == 2
     assert sorted(r.data.params["seed"] for r in runs) == ["0", "1"]
-    assert sorted(r.info.run_name for r in runs) == ["magaisil-suboptimal-seed0", "magaisil-suboptimal-seed1"]
+    # named by the run dir below outputs/: a sweep's jobs, the main run and a batch's seeds never share a name
+    assert sorted(r.info.run_name for r in runs) == [
+        "runs/task1/magaisil-suboptimal/seed0",
+        "runs/task1/magaisil-suboptimal/seed1",
+    ]
     for r in runs:
         assert r.info.status == "FINISHED"
         run_dir = Path(r.data.tags["run_dir"])

@@ -348,9 +348,9 @@ def test_cuda_that_is_not_there_fails_in_one_line_before_anything_is_created(
 def test_the_check_before_run_callback_fails_before_hydra_creates_anything(
     tmp_path: Path, app: str, args: tuple[str, ...]
 ) -> None:
-    """magaisil.cli.CheckBeforeRun, in an app's hydra.callbacks: its config errors come before Hydra
-    creates the run dir (.hydra/, the job's log), as the training app's do."""
-    proc = cli(app, *args, "+hydra.callbacks.check._target_=magaisil.cli.CheckBeforeRun", cwd=tmp_path)
+    """magaisil.cli.CheckBeforeRun, in the app's hydra.callbacks (conf/demos_app.yaml, conf/evaluate.yaml):
+    its config errors come before Hydra creates the run dir (.hydra/, the job's log), as training's do."""
+    proc = cli(app, *args, cwd=tmp_path)
     assert proc.returncode == 1
     assert proc.stderr.strip().splitlines() == [
         f"magaisil.{app}: error: episodes must be > 0, got 0  (HYDRA_FULL_ERROR=1 for the full traceback)"
@@ -485,8 +485,9 @@ def test_a_resume_touches_only_its_run_and_a_finished_one_changes_nothing(first)
     finished = cli("train", f"resume={run}", cwd=root)
     assert finished.returncode == 0, finished.stderr[-2000:]
     assert finished.stdout.strip().splitlines()[-1] == (
-        f"run {run} is finished ({done} episodes, budget 8): nothing changed; "
-        f"resume={run} episodes=N (N > {done}) extends it"
+        f"run {run} is finished ({done} episodes, budget 8"
+        + ("; its last batch's episodes complete" if done > 8 else "")
+        + f"): nothing changed; resume={run} episodes=N with N > {done} extends it"
     )
     refusals = [
         (("resume=mine",), "resume=mine: no such run directory"),
