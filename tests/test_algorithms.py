@@ -535,16 +535,20 @@ def test_the_discriminator_step_includes_the_gradient_penalty_when_it_is_on() ->
 
 
 def test_filtered_bc_never_calls_ppo_or_a_discriminator(monkeypatch: pytest.MonkeyPatch) -> None:
-    from torchrl.objectives import ClipPPOLoss
-
-    from magaisil.objectives import GAILDiscriminatorLoss
+    from magaisil.objectives import GAILDiscriminatorLoss, SeedPPOLoss
 
     def forbidden(*args, **kwargs):
         raise AssertionError("filtered BC must not call PPO or a discriminator")
 
-    monkeypatch.setattr(ClipPPOLoss, "forward", forbidden)
+    # The losses every PPO and GAIL update goes through; the guard is live: IPPO's update trips it.
+    monkeypatch.setattr(SeedPPOLoss, "forward", forbidden)
     monkeypatch.setattr(GAILDiscriminatorLoss, "forward", forbidden)
     monkeypatch.setattr(GAILDiscriminatorLoss, "reward", forbidden)
+    ippo, ippo_env = make_algo("ippo", 1)
+    ippo_batch = rollout(ippo, ippo_env)
+    ippo.relabel(ippo_batch)
+    with pytest.raises(AssertionError, match="must not call PPO"):
+        ippo.update_policy(ippo_batch, 1.0)
     algo, env = make_algo("filtered_bc", 1, "algo.pool_capacity=100")
     assert not algo.uses_ppo and not algo.ppo_losses and not hasattr(algo, "discriminators")
     assert not hasattr(algo, "policy_optimizer")
