@@ -1,15 +1,42 @@
-"""Behaviour pins: short fixed-seed runs whose final numbers were re-recorded once for the seed batching of
-issue 14 (every network initialised from its own per-seed stream, actions and minibatches drawn from
-per-seed generators: the same method, other random numbers). A refactor that is meant to change nothing
-must reproduce them bit for bit; a change that
-is meant to alter learning re-records them in the same commit and says why.
+"""Behaviour pins: six short fixed-seed runs (one per algorithm) whose outcome a refactor that is meant to
+change nothing must reproduce, on any x86-64 CPU.
 
-The overrides pin every setting the numbers depend on, so a change of the *defaults* leaves them valid.
+What is pinned, per run (16 episodes of Task I with the goal 22 m ahead, ~4 batches of updates):
+- exactly, what is discrete: every episode's length in order, and how many episodes ended for each reason;
+- within ``RTOL_RETURN`` (relative), the mean evaluation return of each agent over the episodes. The
+  returns are float32 sums in the world; a different action in one episode moves them far more (by 4e-5
+  to 1e-2 relative in every changed run measured below), so they pin the actions too;
+- within ``RTOL_NETWORK`` (relative), the float64 sum of each trained network's parameters (actors,
+  critics, GAIL's discriminators) in the final checkpoint: what a change of learning moves.
+
+Why tolerances: a CPU's kernels (AVX512, AVX2 or none: ``ATEN_CPU_CAPABILITY``) round differently. Measured
+for issue 22 on an AMD EPYC (torch 2.13.0+cpu), each capability in a fresh process, against the values
+recorded on another CPU: native AVX2 and ``ATEN_CPU_CAPABILITY=avx2`` give identical numbers, and across
+the recording CPU (its mean length and success), AVX2 and ``default`` the episodes' lengths and ends are
+equal and the largest relative spreads are 8.6e-8 for a return (float32 rounding in the world's kernels)
+and 2.9e-9 for a network sum. A real change moves the network sums by much more: a 1 % larger learning
+rate (``algo.ppo.lr``, ``algo.bc_lr``) by 2.4e-5 to 8.6e-5, one behaviour-cloning step more (11 warm-start
+steps instead of 10) by 4.0e-5 to 7.1e-4, one PPO epoch more (IPPO) by 3.6e-4, a 1 % larger discriminator
+learning rate by 1.0e-5 (its discriminators' sum); none of them changes an episode's length or end.
+``RTOL_NETWORK = 1e-7`` is 34x the widest spread and 100x below the smallest of those changes;
+``RTOL_RETURN = 1e-6`` is 12x the returns' spread. ``test_a_real_change_fails_the_pin`` checks two of the
+changes on every run.
+
+The overrides pin every setting the numbers depend on, so a change of the *defaults* leaves them valid. A
+change meant to alter learning re-records the pins in the same commit and says why:
+
+    PYTHONPATH=. python tests/test_golden.py           # prints GOLDEN = {...} (all six runs, ~1 min)
+    PYTHONPATH=. python tests/test_golden.py bc ippo   # only those runs' entries
 """
 
 from __future__ import annotations
 
+import json
+import math
+import sys
+import tempfile
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hydra import compose, initialize_config_dir
@@ -55,80 +82,143 @@ OVERRIDES = {
     "filtered_bc": [*BC, "algo.bc_warmstart_steps=10", "trainer.beta=0.001", "algo.pool_capacity=40"],
     "ippo": PPO,
 }
+NETWORKS = ("actors", "critics", "discriminators")  # those the algorithm has
+EXACT = ("lengths", "end_reasons")
+RTOL_RETURN = 1e-6  # relative; the measured spreads are in the module docstring
+RTOL_NETWORK = 1e-7
 
 
-def fingerprint(run_dir: Path) -> dict[str, float]:
-    """Exact sums of the trained actors' and critics' parameters (float64) from the final checkpoint."""
-    state = load_checkpoint(run_dir / CHECKPOINT_NAME)["algorithm"]
-    out = {}
-    for part in ("actors", "critics"):
-        out[part] = float(sum(v.double().sum() for v in state[part].values() if v.is_floating_point()))
-    return out
-
-
-# Re-recorded for issue 14 (seed batching): the networks are now seed-stacked and initialised from
-# derived_seed(seed, name), and rollout actions, PPO minibatches and the penalty's pairs come from per-seed
-# generators instead of the global one, so the numbers moved while the method did not
-# (tests/test_seed_batching checks the batch against the solo run). 2-core CPU, torch 2.13.0+cpu.
-GOLDEN: dict[str, dict[str, float]] = {
-    "magaisil": {
-        "eval_return/leader_0": 12.021584212779999,
-        "eval_return/follower_0": 11.737039625644684,
-        "episode/length": 15.0625,
-        "episode/success": 1.0,
-        "actors": 414.1681514429074,
-        "critics": 388.303652195882,
-    },
-    "gasil": {
-        "eval_return/leader_0": 11.84413856267929,
-        "eval_return/follower_0": 11.627533227205276,
-        "episode/length": 15.125,
-        "episode/success": 1.0,
-        "actors": 412.77662134962884,
-        "critics": 388.21488958792906,
-    },
-    "bc": {
-        "eval_return/leader_0": 12.441351592540741,
-        "eval_return/follower_0": 12.585607588291168,
-        "episode/length": 15.0,
-        "episode/success": 1.0,
-        "actors": 421.427608208578,
-        "critics": 389.6750114320239,
-    },
-    "magail": {
-        "eval_return/leader_0": 11.84413856267929,
-        "eval_return/follower_0": 11.627533227205276,
-        "episode/length": 15.125,
-        "episode/success": 1.0,
-        "actors": 412.77662134962884,
-        "critics": 388.21488958792906,
-    },
-    "ippo": {
-        "eval_return/leader_0": 10.607191532850266,
-        "eval_return/follower_0": 11.169374972581863,
-        "episode/length": 15.375,
-        "episode/success": 1.0,
-        "actors": 409.60130362738346,
-        "critics": 388.5536942871513,
-    },
-    "filtered_bc": {
-        "eval_return/leader_0": 12.441351592540741,
-        "eval_return/follower_0": 12.543853878974915,
-        "episode/length": 15.0,
-        "episode/success": 1.0,
-        "actors": 420.4909864677875,
-        "critics": 389.6750114320239,
-    },
-}
-
-
-@pytest.mark.parametrize("algo", sorted(OVERRIDES))
-def test_fixed_seed_run_is_unchanged(algo: str, tmp_path: Path, empty_db: Path) -> None:
-    root = new_root(tmp_path, empty_db)
-    overrides = [*RUN, f"algo={algo}", *OVERRIDES[algo], f"run_dir={root / 'run'}"]
+def run_numbers(root: Path, algo: str, *extra: str) -> dict[str, Any]:
+    """Train ``algo``'s pinned run (plus ``extra`` overrides) under ``root``; the numbers the pins hold."""
+    overrides = [*RUN, f"algo={algo}", *OVERRIDES[algo], *extra, f"run_dir={root / 'run'}"]
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose("train", overrides=[*overrides, f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db"])
     with inside(root):
         (result,) = train(cfg)
-    got = {**{k: float(v) for k, v in result["last50"].items()}, **fingerprint(root / "run")}
-    assert got == GOLDEN[algo]
+    state = load_checkpoint(root / "run" / CHECKPOINT_NAME)
+    out: dict[str, Any] = {
+        "lengths": [int(n) for n in state["history"]["episode/length"]],
+        "end_reasons": {r: n for r, n in state["end_reasons"].items() if n},
+    }
+    out |= {k: float(v) for k, v in result["last50"].items() if k.startswith("eval_return/")}
+    for part in NETWORKS:
+        if part in state["algorithm"]:
+            params = state["algorithm"][part].values()
+            out[part] = float(sum(v.double().sum() for v in params if v.is_floating_point()))
+    return out
+
+
+def mismatches(got: dict[str, Any], pinned: dict[str, Any]) -> dict[str, str]:
+    """Each key whose value leaves its pin (discrete keys exactly, the others by their tolerance)."""
+    if set(got) != set(pinned):
+        return {"keys": f"{sorted(got)} != {sorted(pinned)}"}
+    out = {}
+    for key, want in pinned.items():
+        if key in EXACT:
+            if got[key] != want:
+                out[key] = f"{got[key]} != {want}"
+            continue
+        rtol = RTOL_NETWORK if key in NETWORKS else RTOL_RETURN
+        if not math.isclose(got[key], want, rel_tol=rtol, abs_tol=0.0):
+            out[key] = f"{got[key]!r} != {want!r} (relative {abs(got[key] - want) / abs(want):.1e} > {rtol})"
+    return out
+
+
+# Re-recorded for issue 22 (the lengths, end reasons and discriminators' sums added) on the AMD EPYC of the
+# docstring, native AVX2, torch 2.13.0+cpu; the returns, lengths and outcomes are those of issue 14's
+# recording. Issue 14 re-recorded them for the seed batching: the networks are seed-stacked and initialised
+# from derived_seed(seed, name), and rollout actions, PPO minibatches and the penalty's pairs come from
+# per-seed generators (tests/test_seed_batching checks the batch against the solo run).
+GOLDEN: dict[str, dict[str, Any]] = {
+    "magaisil": {
+        "lengths": [15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 16, 15, 15, 15, 15],
+        "end_reasons": {"success": 16},
+        "eval_return/leader_0": 12.021584212779999,
+        "eval_return/follower_0": 11.737039625644684,
+        "actors": 414.16815215459064,
+        "critics": 388.30365218214865,
+        "discriminators": 388.18768625798475,
+    },
+    "magail": {
+        "lengths": [15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 16, 15, 15, 16, 15],
+        "end_reasons": {"success": 16},
+        "eval_return/leader_0": 11.84413856267929,
+        "eval_return/follower_0": 11.627533227205276,
+        "actors": 412.7766215590236,
+        "critics": 388.21488973494706,
+        "discriminators": 388.3489292694576,
+    },
+    "gasil": {
+        "lengths": [15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 16, 15, 15, 16, 15],
+        "end_reasons": {"success": 16},
+        "eval_return/leader_0": 11.84413856267929,
+        "eval_return/follower_0": 11.627533227205276,
+        "actors": 412.7766215590236,
+        "critics": 388.21488973494706,
+        "discriminators": 388.3489292694576,
+    },
+    "bc": {
+        "lengths": [15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15],
+        "end_reasons": {"success": 16},
+        "eval_return/leader_0": 12.441351592540741,
+        "eval_return/follower_0": 12.585607588291168,
+        "actors": 421.42760708565766,
+        "critics": 389.6750114320239,
+    },
+    "filtered_bc": {
+        "lengths": [15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15],
+        "end_reasons": {"success": 16},
+        "eval_return/leader_0": 12.441351592540741,
+        "eval_return/follower_0": 12.543853878974915,
+        "actors": 420.49098622986276,
+        "critics": 389.6750114320239,
+    },
+    "ippo": {
+        "lengths": [15, 15, 16, 16, 16, 15, 15, 16, 15, 15, 15, 16, 15, 15, 16, 15],
+        "end_reasons": {"success": 16},
+        "eval_return/leader_0": 10.607191532850266,
+        "eval_return/follower_0": 11.169374972581863,
+        "actors": 409.6013034857897,
+        "critics": 388.5536941872451,
+    },
+}
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("algo", sorted(OVERRIDES))
+def test_fixed_seed_run_is_unchanged(algo: str, tmp_path: Path, empty_db: Path) -> None:
+    got = run_numbers(new_root(tmp_path, empty_db), algo)
+    assert not mismatches(got, GOLDEN[algo]), (mismatches(got, GOLDEN[algo]), got)
+
+
+# A 1 % larger learning rate, and one behaviour-cloning step more: each must leave the pin in a network
+# sum, the part whose tolerance could hide a change of learning (neither changes an episode's outcome).
+REAL_CHANGES = [("ippo", "algo.ppo.lr=0.000101"), ("bc", "algo.bc_warmstart_steps=11")]
+
+
+@pytest.mark.parametrize(("algo", "change"), REAL_CHANGES)
+def test_a_real_change_fails_the_pin(algo: str, change: str, tmp_path: Path, empty_db: Path) -> None:
+    got = run_numbers(new_root(tmp_path, empty_db), algo, change)
+    assert set(NETWORKS) & set(mismatches(got, GOLDEN[algo])), got
+
+
+def record(algos: list[str]) -> str:
+    """The GOLDEN literal for ``algos`` (ruff-formatted), each run in a fresh temporary root."""
+    from mlflow.tracking import MlflowClient
+
+    lines = ["GOLDEN: dict[str, dict[str, Any]] = {"]
+    with tempfile.TemporaryDirectory() as tmp:
+        template = Path(tmp) / "template.db"
+        MlflowClient(f"sqlite:///{template}").search_experiments()
+        for algo in algos:
+            numbers = run_numbers(new_root(Path(tmp) / algo, template), algo)
+            lines += [f'    "{algo}": {{', *(f'        "{k}": {json.dumps(v)},' for k, v in numbers.items())]
+            lines.append("    },")
+    return "\n".join([*lines, "}"])
+
+
+if __name__ == "__main__":
+    unknown = sorted(set(sys.argv[1:]) - set(OVERRIDES))
+    if unknown:
+        sys.exit(f"unknown algorithm(s) {unknown}; allowed: {sorted(OVERRIDES)}")
+    print(record(sys.argv[1:] or list(OVERRIDES)))
