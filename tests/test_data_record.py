@@ -4,6 +4,16 @@ Re-recording a dataset with the recorder's settings (``conf/demos_app.yaml``) mu
 demonstrations are the learner's only supervision, so a change of the world or the experts that alters
 them must re-record them in the same commit. The expert configs' comments state each expert's measured
 success rate and distance swing per task; they are checked against the shipped data.
+
+A re-recording reproduces the expert's actions exactly (they are discrete) and the observations within
+``OBS_ATOL``: the world runs in float32 and a CPU's kernels round differently (``ATEN_CPU_CAPABILITY``), and
+over a ~220-step episode the difference grows. Measured for issue 22 on an AMD EPYC (native AVX2 and
+``ATEN_CPU_CAPABILITY=avx2`` identical, and ``default``), each in a fresh process, against the shipped
+datasets (recorded on another CPU), the first two episodes of Task I with the sub-optimal expert differ by
+at most 1.9e-6 m (AVX2) and 1.2e-4 m (default) with the Nomoto model, 2.5e-4 m and 7.5e-4 m with the
+manoeuvring one; headings (the follower's second entry, in rad) by at most 6.7e-6. ``OBS_ATOL = 5e-3`` (5 mm
+on sonar ranges up to 33 m) is 6.7x the widest of these, and over 3x the widest two CPUs other than the
+recording one can be apart (twice it). A changed world or expert changes the actions, which must be equal.
 """
 
 from __future__ import annotations
@@ -27,45 +37,56 @@ MANOEUVRING_EXPERTS = ("optimal", "suboptimal")  # issue 17: the safe expert has
 DATASETS = [(task, expert) for task in BUILTIN_TASKS for expert in EXPERTS]
 TASK_NUMERAL = {"task1": "I", "task2": "II", "task3": "III"}
 RECORDER = OmegaConf.load(CONF_DIR / "demos_app.yaml")  # the settings the shipped datasets were made with
+OBS_ATOL = 5e-3  # metres (radians for the heading entry); measured spread in the module docstring
 SLOW = pytest.mark.skipif(
     os.environ.get("MAGAISIL_SLOW_TESTS") != "1",
     reason="slow (~2-3 min on 2 cores): set MAGAISIL_SLOW_TESTS=1 to run it",
 )
 
 
-def rerecord(task: str, expert: str, episodes: int) -> tuple[DemoStore, float]:
+def rerecord(task: str, expert: str, episodes: int, dynamics: str = "nomoto") -> tuple[DemoStore, float]:
+    """The first ``episodes`` completed episodes the recorder makes (the manoeuvring model's expert is
+    ``conf/expert/<expert>_manoeuvring.yaml``, issue 17)."""
+    manoeuvring = dynamics == "manoeuvring"
     recorded, success_rate = record_episodes(
         load_task(task),
-        load_expert_config(expert),
+        load_expert_config(f"{expert}_manoeuvring" if manoeuvring else expert),
         episodes,
         num_envs=RECORDER.num_envs,
         seed=RECORDER.seed,
         successful_only=True,
+        **({"dynamics": {"model": "manoeuvring"}} if manoeuvring else {}),
     )
     obs_dims = {"leader": LEADER_OBS, "follower": FOLLOWER_OBS}
     return DemoStore.from_episodes(recorded, task=task, expert=expert, obs_dims=obs_dims), success_rate
 
 
-def assert_reproduces(task: str, expert: str, episodes: int) -> tuple[DemoStore, float]:
-    """Re-record the first ``episodes`` episodes: actions identical, observations within 1e-5."""
-    fresh, success_rate = rerecord(task, expert, episodes)
-    shipped = DemoStore.load(demo_paths(task, expert)[0])
+def assert_reproduces(
+    task: str, expert: str, episodes: int, dynamics: str = "nomoto"
+) -> tuple[DemoStore, float]:
+    """Re-record the first ``episodes`` episodes: actions identical, observations within ``OBS_ATOL``."""
+    fresh, success_rate = rerecord(task, expert, episodes, dynamics)
+    shipped = DemoStore.load(demo_paths(task, expert, dynamics=dynamics)[0])
+    where = (task, expert, dynamics)
     for group in shipped.groups:
         new, old = fresh.data(group), shipped.data(group)
         old = old[torch.isin(old["episode"], new["episode"].unique())]  # the same trajectory ids
-        assert new.shape == old.shape, (task, expert, group)
+        assert new.shape == old.shape, (*where, group)
         assert torch.equal(new["episode"], old["episode"]) and torch.equal(new["step"], old["step"])
-        assert torch.equal(new["action"], old["action"]), (task, expert, group)
-        assert (new["observation"] - old["observation"]).abs().max().item() < 1e-5, (task, expert, group)
+        assert torch.equal(new["action"], old["action"]), (*where, group)
+        gap = (new["observation"] - old["observation"]).abs().max().item()
+        assert gap <= OBS_ATOL, (*where, group, gap)
     return shipped, success_rate
 
 
+@pytest.mark.numerics
 def test_rerecording_the_training_default_reproduces_its_first_two_episodes() -> None:
     # Task I with the sub-optimal expert: the demonstrations of every default training run.
     assert_reproduces("task1", "suboptimal", episodes=2)
 
 
 @pytest.mark.slow
+@pytest.mark.numerics
 @SLOW
 @pytest.mark.parametrize(("task", "expert"), DATASETS)
 def test_rerecording_reproduces_every_shipped_dataset(task: str, expert: str) -> None:
@@ -130,22 +151,7 @@ def test_the_manoeuvring_experts_state_their_measured_success_and_swing(expert: 
         assert tuple(np.percentile(g, [5, 95])) == pytest.approx(swing[task], abs=0.5), (task, expert)
 
 
+@pytest.mark.numerics
 def test_rerecording_a_manoeuvring_dataset_reproduces_it() -> None:
-    recorded, success_rate = record_episodes(
-        load_task("task1"),
-        load_expert_config("suboptimal_manoeuvring"),
-        2,
-        num_envs=RECORDER.num_envs,
-        seed=RECORDER.seed,
-        successful_only=True,
-        dynamics={"model": "manoeuvring"},
-    )
-    obs_dims = {"leader": LEADER_OBS, "follower": FOLLOWER_OBS}
-    fresh = DemoStore.from_episodes(recorded, task="task1", expert="suboptimal", obs_dims=obs_dims)
-    shipped = DemoStore.load(demo_paths("task1", "suboptimal", dynamics="manoeuvring")[0])
-    assert success_rate > 0
-    for group in ("leader", "follower"):
-        new = fresh.data(group)
-        old = shipped.data(group)[: new.shape[0]]
-        assert torch.equal(new["action"], old["action"]), group
-        assert (new["observation"] - old["observation"]).abs().max().item() < 1e-5, group
+    shipped, success_rate = assert_reproduces("task1", "suboptimal", episodes=2, dynamics="manoeuvring")
+    assert success_rate > 0 and shipped.metadata["dynamics"] == "manoeuvring"
