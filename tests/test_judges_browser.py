@@ -6,6 +6,7 @@ import copy
 import json
 import logging
 import os
+import re
 import shutil
 import socket
 import threading
@@ -876,10 +877,37 @@ LOOP_METRICS = (
 
 @pytest.fixture(scope="module")
 def person_run(tmp_path_factory, empty_db):
+    """A training run judged on the default page; ``person.panel_titles``: the title of every figure the
+    loop saved, by the path of its PNG."""
+    from magaisil import plotting
+
     root = tmp_path_factory.mktemp("person")
     shutil.copy(empty_db, root / "mlflow.db")
-    result, person = train_with_person(root, "A")
+    titles: dict[Path, str] = {}
+    save = plotting.save_figure
+
+    def saving_title(fig, path, **kwargs):
+        titles[Path(path).resolve()] = fig.get_suptitle()
+        return save(fig, path, **kwargs)
+
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(plotting, "save_figure", saving_title)  # the loop imports it when it draws
+        result, person = train_with_person(root, "A")
+    person.panel_titles = titles
     return root, result, person
+
+
+def test_the_default_pages_panels_show_no_evaluation_return(person_run):
+    """Issue 22: the README's screenshot showed "evaluation return: ..." in the panel's title, which the
+    default page (trainer.show_returns=false) must not. Every PNG the page served is one the loop drew,
+    and each of those has a one-line title without the returns."""
+    root, _, person = person_run
+    drawn = {p.resolve(): p.read_bytes() for p in (root / "A" / "offers").glob("*.png")}
+    assert drawn and set(drawn) <= set(person.panel_titles)
+    assert person.plots and set(person.plots.values()) <= set(drawn.values())
+    for path in drawn:
+        title = person.panel_titles[path]
+        assert "return" not in title and re.fullmatch(r"task1, [^\n]+ after \d+ steps", title), title
 
 
 def test_browser_judge_in_the_training_loop(person_run):
