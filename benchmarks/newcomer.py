@@ -116,7 +116,6 @@ STEPS = (
         1,
         r"magaisil\.evaluate: error: checkpoint=outputs/runs/batch is a seed batch, with no checkpoint of "
         r"its own: evaluate each of its runs \(seed0, seed1\)",
-        suite=True,
     ),
     Step(
         f"{PY} -m magaisil.train resume=outputs/runs/main episodes=8 progress=false",
