@@ -65,8 +65,8 @@ def one_line(err: BaseException) -> str:
 def closed_schema_error(err: BaseException) -> BaseException:
     """Hydra's answer to an override of a key a typed schema lacks ("Could not override 'algo.ppo.lrr'. To
     append to your config use +algo.ppo.lrr=1") as the schema's own error: the schemas are closed, so
-    appending would only let the typo in (:func:`magaisil.config.check_closed` refuses it too)."""
-    from magaisil.config import unknown_key
+    appending would only let the typo in (:func:`magaisil.checks.check_closed` refuses it too)."""
+    from magaisil.checks import unknown_key
 
     cause = err.__cause__
     schema = getattr(cause, "object_type", None)
@@ -105,7 +105,7 @@ def task_path_hint(argv: list[str]) -> str | None:
 def device_hint(argv: list[str]) -> str | None:
     """``device=cuda`` (or ``cuda:N``) that this torch or this machine cannot give: one line before Hydra
     creates anything (the apps' own check, in :func:`job`, covers a device set in a config file)."""
-    from magaisil.config import DEVICE_PATTERN, check_device
+    from magaisil.checks import DEVICE_PATTERN, check_device
 
     for arg in argv:
         key, sep, value = arg.lstrip("+").partition("=")

@@ -254,19 +254,19 @@ def test_the_demos_and_evaluate_schemas_are_closed_and_checked() -> None:
 def test_a_cuda_device_is_checked_against_this_torch_and_this_machine(monkeypatch) -> None:
     import torch
 
-    from magaisil import config
-    from magaisil.config import check_device, torch_build
+    from magaisil import checks
+    from magaisil.checks import check_device, torch_build
 
     assert torch_build() == (torch.__version__, torch.version.cuda)  # read without importing torch
     check_device("cpu")
     with pytest.raises(ValueError, match=r"^device must be 'cpu', 'cuda' or 'cuda:N', got 'cuda:x'$"):
         check_device("cuda:x")
-    monkeypatch.setattr(config, "torch_build", lambda: ("2.13.0+cpu", None))
+    monkeypatch.setattr(checks, "torch_build", lambda: ("2.13.0+cpu", None))
     with pytest.raises(
         ValueError, match=r"^device=cuda: this torch \(2\.13\.0\+cpu\) is built without CUDA; "
     ):
         check_device("cuda")
-    monkeypatch.setattr(config, "torch_build", lambda: ("2.13.0+cu130", "13.0"))
+    monkeypatch.setattr(checks, "torch_build", lambda: ("2.13.0+cu130", "13.0"))
     monkeypatch.setattr(torch.cuda, "device_count", lambda: 0)
     with pytest.raises(
         ValueError, match=r"^device=cuda:0: torch 2\.13\.0\+cu130 \(CUDA 13\.0\) sees no GPU here"

@@ -14,7 +14,8 @@ from omegaconf import OmegaConf
 
 from magaisil.algorithms import ALGORITHMS, algorithm_class, register_algorithm
 from magaisil.algorithms.ippo import IPPO
-from magaisil.config import ALGO_SCHEMAS, IppoConfig, check_positive, validate_train
+from magaisil.checks import check_positive
+from magaisil.config import ALGO_SCHEMAS, IppoConfig, validate_train
 from magaisil.train import CONF_DIR
 
 

@@ -25,7 +25,7 @@ from magaisil.report import aggregates, experts, workload
 from magaisil.report.figures import write_learning_curves, write_task_figures
 from magaisil.report.jobs import find_jobs
 from magaisil.report.labels import TASKS
-from magaisil.report.markdown import write_markdown
+from magaisil.report.markdown import judged_scope, write_markdown
 from magaisil.report.rows import aggregate
 from magaisil.report.runs import demo_levels, evaluate_runs, load_runs
 
@@ -44,10 +44,12 @@ def report(
     jobs = find_jobs(sweep_dir)
     if not jobs:
         raise FileNotFoundError(f"{sweep_dir}: no Hydra jobs (.hydra/config.yaml) and no multirun.yaml")
-    levels = demo_levels("task1")
     with tempfile.TemporaryDirectory(prefix="magaisil-report-") as tmp:
         runs, missing = load_runs(jobs, Path(tmp), tracking_uri=tracking_uri, experiment=experiment)
         evaluate_runs(runs, eval_episodes, tasks)
+    # The demonstrations' levels of the task the runs trained on (the figures' red lines and the claims);
+    # a sweep over several training tasks has none of its own, and its text says its claims are not judged.
+    levels = judged_scope(runs, demo_levels("task1"))[1] or demo_levels("task1")
     rows = aggregate(runs, tasks)
     out.mkdir(parents=True, exist_ok=True)
     curves = write_learning_curves(runs, levels, out)

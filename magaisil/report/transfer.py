@@ -4,9 +4,10 @@
 finds each finished job (``.hydra/config.yaml`` beside a ``checkpoint.pt``), runs its final policy greedily
 on Tasks I-III under the Nomoto and the manoeuvring model (the training run's env config otherwise), and
 writes ``report.md``: per training row (algorithm, demonstrations, the model trained on, whose demonstrations)
-x test model x task, the success rate and the evaluation returns (rliable's IQM and mean over seeds with
-stratified-bootstrap 95 % intervals), the termination reasons and the change from the model trained on to the
-other; ``success.png``; and ``trajectories_<task>.png``, one policy's episode under both models.
+x test model x task, the success rate and the evaluation returns (rliable's IQM with its stratified-bootstrap
+95 % interval; the mean with the report's mean interval, Student-t by default), the termination reasons and
+the change from the model trained on to the other; ``success.png``; and ``trajectories_<task>.png``, one
+policy's episode under both models.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from magaisil.evaluate import evaluate_checkpoint
 from magaisil.plotting import plot_trajectories, save_figure
 from magaisil.report.jobs import jobs_from_dir
 from magaisil.report.labels import TASKS
-from magaisil.report.robust import Estimate, iqm_and_mean, mean_difference
+from magaisil.report.robust import Estimate, interval_name, iqm_and_mean, mean_difference
 from magaisil.rundir import OutputExistsError, refuse_existing_output
 from magaisil.training.checkpoint import CHECKPOINT_NAME
 
@@ -119,8 +120,9 @@ def markdown(cells: dict[tuple[Row, str, str], Cell], jobs: Sequence[Job], figur
         "",
         "Each final policy tested greedily on both vehicle models (the training env otherwise). Per seed, "
         "the success rate and the mean evaluation return over its test episodes; over seeds, the mean "
-        "success and the interquartile mean (IQM) of the returns, each with its 95 % stratified-bootstrap "
-        "interval (rliable, Agarwal et al. 2021); 'all ok': seeds that succeed in every test episode; ends: "
+        f"success with its 95 % {interval_name()} interval and the interquartile mean (IQM) of the returns "
+        "with its 95 % stratified-bootstrap interval (rliable, Agarwal et al. 2021); 'all ok': seeds that "
+        "succeed in every test episode; ends: "
         "termination reasons over all test episodes.",
         "",
         "| Row | seeds | tested on | task | success | all ok | leader return (IQM) | follower return (IQM) "
@@ -142,7 +144,7 @@ def markdown(cells: dict[tuple[Row, str, str], Cell], jobs: Sequence[Job], figur
         "## The cost of the other model",
         "",
         "Per training row and task: the policy tested on the model it was not trained on, minus tested on "
-        "its own (mean over seeds, 95 % stratified-bootstrap interval; an interval below 0 is a loss).",
+        f"its own (mean over seeds, 95 % {interval_name()} interval; an interval below 0 is a loss).",
         "",
         "| Row | task | success: other - own | leader return: other - own | follower return: other - own |",
         "|---|---|---|---|---|",
