@@ -355,8 +355,12 @@ def test_make_judge_names_and_arguments():
         match=r"trainer name 'oracle' is unknown; allowed: \['browser', 'console', 'simulated'\]",
     ):
         make_judge("oracle")
-    with pytest.raises(ValueError, match=r"unknown argument\(s\) \['temperature'\]; allowed: \['beta'"):
+    with pytest.raises(
+        ValueError, match=r"^unknown key trainer.temperature \(trainer has beta, decision_log, epsilon, gamma"
+    ):
         make_judge("simulated", temperature=1.0)
+    with pytest.raises(ValueError, match=r"^unknown key trainer.epsilom \(close matches: epsilon\)$"):
+        make_judge("simulated", epsilom=0.1)
 
 
 @pytest.mark.parametrize("name", sorted(JUDGES))

@@ -5,6 +5,7 @@ from __future__ import annotations
 import inspect
 from typing import Any
 
+from magaisil.checks import unknown_key
 from magaisil.judges.asking import AskPolicy, score_for, split_trainer_config
 from magaisil.judges.base import Decision, DecisionLog, Judge, Offer, QueuedJudge, make_offers
 from magaisil.judges.browser import BrowserJudge
@@ -24,7 +25,7 @@ def make_judge(name: str, **kwargs: Any) -> Judge:
     allowed = [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
     unknown = sorted(set(kwargs) - set(allowed))
     if unknown:
-        raise ValueError(f"trainer {name!r}: unknown argument(s) {unknown}; allowed: {allowed}")
+        raise unknown_key(f"trainer.{unknown[0]}", allowed)
     return cls(**kwargs)
 
 
