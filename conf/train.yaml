@@ -9,6 +9,10 @@ defaults:
   - _self_
 
 seed: 0
+# A batch's seed k is bitwise the run seed=k makes alone (same machine and commit): networks, GAE and PPO
+# minibatches per seed (magaisil.seeding). false: one vmapped call for all seeds, minibatches padded to the
+# widest; faster, but its seeds are NOT solo-reproducible (MLflow records the param seed_batch_exact).
+seed_batch_exact: true
 episodes: 1000        # budget: finished training episodes in all
 # Parallel environments (B) and env steps per environment per collector batch: the policy is updated after
 # every B x rollout_steps frames (the paper leaves this open; it updates after each episode). Measured on

@@ -239,6 +239,9 @@ class TrainConfig:
     label: str = MISSING
     seed: int = MISSING
     seeds: list[int] | None = None  # a seed batch: these seeds in one process (magaisil.seeding)
+    # true: each seed of a batch is bitwise its solo run (magaisil.seeding); false: the vmapped, padded path,
+    # whose runs are NOT solo-reproducible. The default reads configs saved before the field.
+    seed_batch_exact: bool = True
     episodes: int = MISSING
     num_envs: int = MISSING
     rollout_steps: int = MISSING

@@ -20,7 +20,9 @@ from torch import nn
 from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import MultiAgentMLP, ProbabilisticActor
 
-from magaisil.seeding import derived_seed
+from magaisil.seeding import Fresh, derived_seed, seeds_in_scope
+
+_ALIGN = 64  # bytes: the CPU allocator's alignment, which MKL's results depend on (magaisil.seeding)
 
 
 class ObservationNormalizer(nn.Module):
@@ -48,8 +50,12 @@ class ObservationNormalizer(nn.Module):
         self.std[seed_index].copy_(flat.std(0).clamp(min=min_std))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        x = obs.reshape(self.n_seeds, -1, obs.shape[-1])
-        return ((x - self.mean[:, None]) / self.std[:, None]).reshape(obs.shape)
+        seeds = seeds_in_scope(self.n_seeds)
+        mean, std = (
+            (self.mean, self.std) if len(seeds) == self.n_seeds else (self.mean[seeds], self.std[seeds])
+        )
+        x = obs.reshape(len(seeds), -1, obs.shape[-1])
+        return ((x - mean[:, None]) / std[:, None]).reshape(obs.shape)
 
 
 class SeedMLP(nn.Module):
@@ -59,6 +65,12 @@ class SeedMLP(nn.Module):
     ``S * units`` networks are the stacked parameters of a single ``MultiAgentMLP(share_params=False)``;
     seed ``k``'s are initialised from :func:`~magaisil.seeding.derived_seed` ``(seed_k, name)``, so they
     are the same whether the seed trains alone or in a batch of any size.
+
+    ``exact`` (the default): each seed's network is evaluated on its own, with the very calls a solo run
+    makes (one ``addmm`` per layer and unit on fresh aligned operands), so seed ``k`` of a batch computes
+    bitwise what it computes alone; :func:`~magaisil.seeding.only_seeds` narrows it to some seeds. Otherwise
+    all seeds go through one vmapped ``MultiAgentMLP`` call (batched ``bmm``: faster, but a seed's rounding
+    then depends on the batch, see :mod:`magaisil.seeding`).
     """
 
     def __init__(
@@ -74,8 +86,10 @@ class SeedMLP(nn.Module):
         normalizer: ObservationNormalizer | None = None,
         activation: type[nn.Module] = nn.Tanh,
         device: torch.device | str = "cpu",
+        exact: bool = True,
     ) -> None:
         super().__init__()
+        self.exact = bool(exact)
         if normalizer is not None and normalizer.n_seeds != len(seeds):
             raise ValueError(
                 f"SeedMLP {name}: normalizer has {normalizer.n_seeds} seeds, expected {len(seeds)}"
@@ -94,6 +108,9 @@ class SeedMLP(nn.Module):
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.normalizer is not None:
             x = self.normalizer(x)
+        seeds = seeds_in_scope(self.n_seeds)
+        if self.exact or len(seeds) != self.n_seeds:
+            return self._per_seed(x, seeds)
         s, n, d = self.n_seeds, x.shape[-2], x.shape[-1]
         lead = x.shape[:-2]
         x = x.reshape(s, -1, n, d)
@@ -103,6 +120,35 @@ class SeedMLP(nn.Module):
         else:  # [S, M, n, d] -> [M, S * n, d]
             y = self.mlp(x.transpose(0, 1).reshape(m, s * n, d)).reshape(m, s, n, -1).transpose(0, 1)
         return y.reshape(*lead, n, y.shape[-1])
+
+    def _per_seed(self, x: torch.Tensor, seeds: list[int]) -> torch.Tensor:
+        """Each seed's rows through its own network, as a solo run computes them (the exact path)."""
+        n, d = x.shape[-2], x.shape[-1]
+        lead = x.shape[:-2]
+        rows = x.reshape(len(seeds), -1, n, d)
+        outs = []
+        for i, k in enumerate(seeds):
+            if self.share:  # the agents' rows of the seed through its one network
+                y = self._layers(k, Fresh.apply(rows[i]).reshape(-1, d)).reshape(rows.shape[1], n, -1)
+            else:
+                u = self.units
+                y = torch.stack([self._layers(k * u + a, Fresh.apply(rows[i, :, a])) for a in range(n)], 1)
+            outs.append(Fresh.apply(y))
+        y = outs[0] if len(outs) == 1 else torch.cat(outs)
+        return y.reshape(*lead, n, y.shape[-1])
+
+    def _layers(self, unit: int, h: torch.Tensor) -> torch.Tensor:
+        """Network ``unit`` of the stack on ``[rows, in_dim]``: its layers' ``addmm`` and activations."""
+        net = self.mlp._empty_net
+        for name, module in net.named_children():
+            if isinstance(module, nn.Linear):
+                w = self.mlp.params[name, "weight"][unit]
+                if w.data_ptr() % _ALIGN:
+                    w = w.clone()
+                h = F.linear(h, w, self.mlp.params[name, "bias"][unit])
+            else:
+                h = module(h)
+        return h
 
 
 # --- discriminator -----------------------------------------------------------------------------------------
@@ -189,6 +235,7 @@ def make_discriminator(
     spectral_norm: bool = False,
     seeds: Sequence[int] = (0,),
     device: torch.device | str = "cpu",
+    exact: bool = True,
 ) -> TensorDictModule:
     """The group's discriminator: in_keys ``(group, "observation"), (group, "action")``, out key
     ``(group, "logit")``. ``normalizer`` defaults to the identity scaling (mean 0, std 1).
@@ -223,6 +270,7 @@ def make_discriminator(
         share=True,
         activation=activation,
         device=device,
+        exact=exact,
     )
     net = GroupDiscriminator(normalizer, n_actions, body)
     return TensorDictModule(
@@ -258,17 +306,22 @@ class ActorCriticFactory:
     """Builds a group's actor and critic from the env's specs: one recipe for training and evaluation.
 
     ``share_followers`` shares one network among a group's agents (within a seed); ``seeds`` stacks one
-    set of networks per seed (:class:`SeedMLP`).
+    set of networks per seed (:class:`SeedMLP`, ``exact`` or vmapped).
     """
 
     hidden: tuple[int, ...]
     share_followers: bool
     device: torch.device | str = "cpu"
     seeds: tuple[int, ...] = (0,)
+    exact: bool = True
 
     @classmethod
     def from_config(
-        cls, model: Mapping[str, Any], device: torch.device | str = "cpu", seeds: Sequence[int] = (0,)
+        cls,
+        model: Mapping[str, Any],
+        device: torch.device | str = "cpu",
+        seeds: Sequence[int] = (0,),
+        exact: bool = True,
     ) -> ActorCriticFactory:
         """From the ``model`` config section (a DictConfig or a checkpoint's plain dict)."""
         hidden = tuple(int(h) for h in model["hidden"])
@@ -279,6 +332,7 @@ class ActorCriticFactory:
             share_followers=bool(model["share_followers"]),
             device=device,
             seeds=tuple(int(s) for s in seeds),
+            exact=bool(exact),
         )
 
     def logits_net(
@@ -296,6 +350,7 @@ class ActorCriticFactory:
             share=self.share_followers,
             normalizer=normalizer,
             device=self.device,
+            exact=self.exact,
         )
 
     def actor(self, env, group: str, normalizer: ObservationNormalizer) -> ProbabilisticActor:

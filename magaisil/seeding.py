@@ -10,15 +10,62 @@ dimension is ``S * u`` (``u`` units per seed, e.g. the agents of a group with un
 leaves a seed that is masked out bitwise unchanged: a seed with fewer updates in a batch, or one past its
 episode budget, simply sits those steps out. :func:`clip_grad_norm_per_seed` is ``clip_grad_norm_`` per
 seed. A solo run is S = 1 of the same code.
+
+Exactness (issue 22): seed ``k`` of a batch computes bitwise what ``seed=k`` alone computes when every kernel
+that touches its numbers sees the same shapes, strides and alignment in both. Element-wise kernels and
+reductions over one seed's rows of a ``[S, ...]`` tensor pass that test (measured: the same bits for every
+S); MKL's matrix products do not (a batched ``bmm`` slice, an ``mm`` on a strided or 4-byte-offset operand
+round differently), nor do ``sigmoid``, ``softplus`` and ``atan2``, whose vectorised and scalar tails
+differ. :func:`only_seeds` scopes the stacked modules to some seeds (each seed's rows of the same shape as
+its solo run's: minibatches are never padded to another seed's), and :class:`Fresh` gives a matrix
+product's operands and gradients their own aligned memory.
 """
 
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
+from contextvars import ContextVar
 
 import torch
 from torch import nn
+
+_SCOPE: ContextVar[tuple[int, ...] | None] = ContextVar("magaisil_seed_scope", default=None)
+
+
+@contextmanager
+def only_seeds(indices: Sequence[int]) -> Iterator[None]:
+    """Within it, stacked modules compute for these seed indices only: inputs hold their rows, seed-major in
+    this order (a batch of seeds whose minibatches have the same size, or one seed)."""
+    token = _SCOPE.set(tuple(int(i) for i in indices))
+    try:
+        yield
+    finally:
+        _SCOPE.reset(token)
+
+
+def seeds_in_scope(n_seeds: int) -> list[int]:
+    """The seed indices a stacked module of ``n_seeds`` computes for now (all, outside :func:`only_seeds`)."""
+    scope = _SCOPE.get()
+    if scope is None:
+        return list(range(n_seeds))
+    if any(i >= n_seeds for i in scope):
+        raise ValueError(f"only_seeds{scope} on a module of {n_seeds} seeds")
+    return list(scope)
+
+
+class Fresh(torch.autograd.Function):
+    """Identity whose output, and the gradient it passes back, are contiguous copies in new (64-byte
+    aligned) memory: a matrix product then reads the same layout in a batch as in a solo run."""
+
+    @staticmethod
+    def forward(ctx, x: torch.Tensor) -> torch.Tensor:
+        return x.clone(memory_format=torch.contiguous_format)
+
+    @staticmethod
+    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
+        return grad.clone(memory_format=torch.contiguous_format)
 
 
 def derived_seed(seed: int, stream: str) -> int:

@@ -1,7 +1,9 @@
 """Seed batching: S seeds in one job are S independent runs (magaisil.seeding, training/loop.py).
 
 Each check compares a seed of a 3-seed batch with the solo run of that seed (the S = 1 case of the same
-code), or two batches that differ in one seed only.
+code), or two batches that differ in one seed only. With ``seed_batch_exact`` (the default) the comparison
+is bitwise: the same process, the same kernels on the same shapes (issue 22); the fast path
+(``seed_batch_exact=false``) is only close.
 """
 
 from __future__ import annotations
@@ -17,13 +19,15 @@ from test_training_loop import (
     assert_same_run,
     assert_same_tensors,
     client,
+    history,
     inside,
     make_cfg,
     new_root,
 )
 
 from magaisil.config import validate_train
-from magaisil.seeding import SeedAdam, clip_grad_norm_per_seed, seed_view
+from magaisil.models import SeedMLP
+from magaisil.seeding import SeedAdam, clip_grad_norm_per_seed, only_seeds, seed_view
 from magaisil.train import CONF_DIR, job_configs, train
 from magaisil.training.checkpoint import load_checkpoint
 from magaisil.training.loop import TrainingLoop
@@ -59,13 +63,18 @@ def first_update(loop: TrainingLoop) -> tuple:
     return batch, disc, ppo, grads
 
 
-def test_seed_k_of_a_batch_starts_exactly_as_its_solo_run(tmp_path: Path, empty_db: Path) -> None:
+@pytest.mark.numerics
+@pytest.mark.parametrize("exact", [True, False])
+def test_seed_k_of_a_batch_starts_as_its_solo_run(tmp_path: Path, empty_db: Path, exact: bool) -> None:
+    """The first batch and update: bitwise on the exact path, to 1e-5 on the fast one."""
     root = new_root(tmp_path, empty_db)
-    batch_loop = loop_of(root, "batch", SEEDS)
+    flag = f"seed_batch_exact={str(exact).lower()}"
+    batch_loop = loop_of(root, "batch", SEEDS, flag)
     batch, disc, ppo, grads = first_update(batch_loop)
     b = batch_loop.cfg.num_envs
+    tol = {"atol": 0, "rtol": 0} if exact else {"atol": 1e-5, "rtol": 1e-5}
     for k in (0, 2):
-        solo_loop = loop_of(root, f"solo{k}", f"seed={k}")
+        solo_loop = loop_of(root, f"solo{k}", f"seed={k}", flag)
         s_batch, s_disc, s_ppo, s_grads = first_update(solo_loop)
         mine = batch[k * b : (k + 1) * b]
         for g in ("leader", "follower"):
@@ -74,10 +83,72 @@ def test_seed_k_of_a_batch_starts_exactly_as_its_solo_run(tmp_path: Path, empty_
         for ours, theirs in ((disc[k], s_disc[0]), (ppo[k], s_ppo[0])):
             assert ours.keys() == theirs.keys()
             for key in ours:
-                assert ours[key] == pytest.approx(theirs[key], abs=1e-5, rel=1e-5), key
+                assert ours[key] == pytest.approx(theirs[key], abs=tol["atol"], rel=tol["rtol"]), key
         for name, stacked in grads.items():
             for g_batch, g_solo in zip(stacked, s_grads[name]):
-                torch.testing.assert_close(seed_view(g_batch, 3)[k], g_solo, atol=1e-5, rtol=1e-5)
+                torch.testing.assert_close(seed_view(g_batch, 3)[k], g_solo, **tol)
+
+
+def metric_histories(root: Path, run_id: str) -> dict[str, list[tuple[int, float]]]:
+    """Every metric of an MLflow run but the wall-clock ones (time.*), as (step, value) points."""
+    c = client(root)
+    keys = [k for k in c.get_run(run_id).data.metrics if not k.startswith("time.")]
+    return {k: history(c, run_id, k) for k in sorted(keys)}
+
+
+@pytest.mark.numerics
+def test_seed_k_of_a_batch_is_bitwise_its_solo_run(tmp_path: Path, empty_db: Path) -> None:
+    """A whole short MAGAISIL run (pool swaps, BC on swap, a periodic checkpoint's reset): seed 1 of a batch
+    and ``seed=1`` alone log the same MLflow metrics and end with the same checkpoint, bit for bit."""
+    root = new_root(tmp_path, empty_db)
+    with inside(root):
+        batch = train(make_cfg(root, "batch", "seeds=[0,1]"))[1]
+        solo = train(make_cfg(root, "solo", "seed=1"))[0]
+    assert batch["seed"] == solo["seed"] == 1
+    for key in ("episodes", "batches", "frames", "last50", "demo_returns", "initial_demo_returns"):
+        assert batch[key] == solo[key], key
+    ours, theirs = (
+        metric_histories(root, batch["mlflow_run_id"]),
+        metric_histories(root, solo["mlflow_run_id"]),
+    )
+    assert ours.keys() == theirs.keys() and len(ours) > 40
+    assert any(k.startswith("pool.swap_new_return") for k in ours)  # a swap happened: every part moved
+    for key in ours:
+        assert ours[key] == theirs[key], key
+    sa, sb = load_checkpoint(Path(batch["run_dir"])), load_checkpoint(Path(solo["run_dir"]))
+    assert sa["history"] == sb["history"] and sa["end_reasons"] == sb["end_reasons"]
+    assert_same_tensors(sa["store"], sb["store"], "store")
+    assert_same_tensors(sa["env_generator"], sb["env_generator"], "env_generator")
+    assert sa["desk"]["judge"] == sb["desk"]["judge"]
+    parts = ("normalizers", "actors", "critics", "discriminators", "pool", "swaps", "sample_generator")
+    for part in (*parts, "action_generator", "policy_optimizer", "disc_optimizer", "bc_optimizer"):
+        assert_same_tensors(sa["algorithm"][part], sb["algorithm"][part], part)
+
+
+def test_the_exact_path_is_per_seed_even_for_unshared_agents() -> None:
+    """Unshared networks (one per agent) and a seed scope: seed k's outputs and gradients in a stack of 3
+    equal a stack of 1 bitwise; the vmapped path is close only."""
+    torch.manual_seed(0)
+    x = torch.randn(3 * 37, 2, 7)  # 37 rows per seed (odd: no vector-width alignment), 2 agents
+
+    def run(seeds: list[int], rows: torch.Tensor, exact: bool, scope: list[int] | None = None):
+        net = SeedMLP(7, 5, 2, (64, 64), seeds=seeds, name="t", share=False, exact=exact)
+        rows = rows.clone().requires_grad_(True)
+        with only_seeds(scope) if scope else torch.enable_grad():
+            y = net(rows)
+        y.pow(2).sum().backward()
+        return y.detach(), rows.grad, [p.grad for p in net.parameters()]
+
+    y3, gx3, gp3 = run([4, 5, 6], x, True)
+    y1, gx1, gp1 = run([5], x[37:74], True)
+    assert torch.equal(y3[37:74], y1) and torch.equal(gx3[37:74], gx1)
+    for a, b in zip(gp3, gp1):
+        assert torch.equal(seed_view(a, 3)[1], b)
+    ys, _, gps = run([4, 5, 6], x[37:74], True, scope=[1])  # the scope: seed 1's rows only
+    assert torch.equal(ys, y1)
+    assert all(float(seed_view(g, 3)[0].abs().sum()) == 0 for g in gps)  # the others got no gradient
+    yf, _, _ = run([4, 5, 6], x, False)
+    torch.testing.assert_close(yf[37:74], y1, atol=1e-5, rtol=1e-5)
 
 
 def test_another_seeds_demonstrations_leave_a_seed_unchanged(tmp_path: Path, empty_db: Path) -> None:

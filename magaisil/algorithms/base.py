@@ -18,11 +18,16 @@ else that belongs to a run is kept per seed: demonstration store, random streams
 (its own mean episode length), so seeds take different numbers of steps in a batch: the steps run in lock
 step, and a seed with fewer steps (or one past its budget, :meth:`Algorithm.freeze`) sits the rest out,
 unchanged. Hooks that return metrics return one dict per seed; per-episode hooks take the seed's index.
+
+``seed_batch_exact`` (the default) makes seed ``k`` of a batch the run ``seed=k`` makes alone, bitwise on
+one machine: networks per seed (:class:`~magaisil.models.SeedMLP`), GAE per seed, and each PPO step's
+seeds grouped by minibatch size, never padded to another seed's. ``false`` takes the vmapped, padded path.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from contextlib import nullcontext
 from typing import Any, ClassVar
 
 import torch
@@ -35,7 +40,14 @@ from magaisil.data.episode import Episode
 from magaisil.judges.base import Offer
 from magaisil.models import ActorCriticFactory, ObservationNormalizer, make_seeded_policy
 from magaisil.objectives import SeedPPOLoss
-from magaisil.seeding import SeedAdam, clip_grad_norm_per_seed, generators, load_slice, slice_state
+from magaisil.seeding import (
+    SeedAdam,
+    clip_grad_norm_per_seed,
+    generators,
+    load_slice,
+    only_seeds,
+    slice_state,
+)
 
 Metrics = list[dict[str, float]]  # one dict per seed
 
@@ -84,6 +96,7 @@ class Algorithm:
         if env.batch_size[0] % s:
             raise ValueError(f"env batch {env.batch_size[0]} is not a multiple of the {s} seeds")
         self.active = torch.ones(s, dtype=torch.bool)  # seeds still training (see freeze)
+        self.exact = bool(cfg.get("seed_batch_exact", True))  # configs saved before the field: exact
         self.groups = list(env.group_map)
         self.n_agents = {g: len(a) for g, a in env.group_map.items()}
         self.obs_dim = {g: env.observation_spec[g, "observation"].shape[-1] for g in self.groups}
@@ -94,7 +107,7 @@ class Algorithm:
         for g in self.groups:
             for k, st in enumerate(self.stores):
                 self.normalizers[g].fit(st.data(g).get("observation").to(device), k)
-        factory = ActorCriticFactory.from_config(cfg.model, device, self.seeds)
+        factory = ActorCriticFactory.from_config(cfg.model, device, self.seeds, self.exact)
         self.actors = nn.ModuleDict({g: factory.actor(env, g, self.normalizers[g]) for g in self.groups})
         self.critics = nn.ModuleDict({g: factory.critic(env, g, self.normalizers[g]) for g in self.groups})
         # Random streams per seed: rollout actions, and the updates' minibatches and demonstration draws.
@@ -158,7 +171,9 @@ class Algorithm:
                 **keys,
             )
             self.ppo_losses[g] = loss
-            gae = GAE(gamma=ppo.gamma, lmbda=ppo.lmbda, value_network=self.critics[g])
+            # Exact: the critic's values are computed per seed first (_gae), and GAE only reads them.
+            critic = None if self.exact else self.critics[g]
+            gae = GAE(gamma=ppo.gamma, lmbda=ppo.lmbda, value_network=critic)
             gae.set_keys(
                 reward=(g, "reward"),
                 done=(g, "done"),
@@ -275,7 +290,7 @@ class Algorithm:
                 batch.set(("next", g, "reward"), batch.get(("next", g, "reward")) * ppo.reward_scale)
         with torch.no_grad():
             for g in self.groups:
-                self.gaes[g](batch)
+                self._gae(g, batch)
         # Only the keys the losses read travel through the minibatches: the batch, seed-major, flattened
         # once to [S * F] rows; each step gathers every seed's minibatch (padded to the longest, masked).
         flat = batch.select(*self._ppo_keys).reshape(-1)
@@ -287,25 +302,19 @@ class Algorithm:
         params = self.policy_optimizer.params
         for j in range(max(len(p) for p in plan)):
             take = [j < len(p) for p in plan]
-            width = max(len(p[j]) for p, t in zip(plan, take) if t)
-            index = torch.zeros(s, width, dtype=torch.int64)
-            mask = torch.zeros(s, width, dtype=torch.bool)
-            for k, t in enumerate(take):
-                if t:
-                    rows_k = plan[k][j]
-                    index[k, : len(rows_k)] = rows_k + k * frames
-                    mask[k, : len(rows_k)] = True
-            mb = flat[index.reshape(-1).to(flat.device)].reshape(s, width)
-            mb.set("mask", mask.to(self.device))
             loss_total = torch.zeros((), device=self.device)
-            row = []
-            for g in self.groups:
-                out = self.ppo_losses[g](mb)
-                loss_total = (
-                    loss_total + (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).sum()
-                )
-                row += [out[k].detach() for k in self.PPO_METRICS]
-            rows.append(torch.stack(row))
+            row = torch.zeros(len(names), s, device=self.device)
+            for group in self._step_groups(plan, j, take):
+                mb = self._minibatch(flat, plan, j, group, frames)
+                with only_seeds(group) if self.exact else nullcontext():
+                    outs = [self.ppo_losses[g](mb) for g in self.groups]
+                for out in outs:
+                    loss_total = (
+                        loss_total + (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).sum()
+                    )
+                values = torch.stack([out[k].detach() for out in outs for k in self.PPO_METRICS])
+                row[:, group] = values if self.exact else values[:, group]
+            rows.append(row)
             taken.append(take)
             self.policy_optimizer.zero_grad()
             loss_total.backward()
@@ -314,6 +323,47 @@ class Algorithm:
         means = per_seed_means(rows, taken, names) or [{} for _ in range(s)]  # 0 epochs: GAE only
         counts = [float(len(p)) for p in plan]
         return [m | {"ppo/updates": c} for m, c in zip(means, counts)]
+
+    def _gae(self, g: str, batch: TensorDictBase) -> None:
+        """GAE of group ``g`` into ``batch``. Exact: the critic's values, then GAE on each seed's rows alone
+        (torchrl pads the batch's trajectories to its longest, which would mix the seeds' shapes)."""
+        if not self.exact:
+            self.gaes[g](batch)
+            return
+        critic, s = self.critics[g], self.n_seeds
+        critic(batch)
+        critic(batch.get("next"))
+        b = batch.shape[0] // s
+        keys = [(g, "advantage"), (g, "value_target")]
+        parts = [self.gaes[g](batch[k * b : (k + 1) * b].clone(False)).select(*keys) for k in range(s)]
+        for key in keys:
+            batch.set(key, torch.cat([p.get(key) for p in parts]))
+
+    def _step_groups(self, plan: list[list[torch.Tensor]], j: int, take: list[bool]) -> list[list[int]]:
+        """The seeds that take PPO step ``j``: exact, grouped by minibatch size (each group one stacked call,
+        none padded); otherwise all in one call, padded to the widest."""
+        seeds = [k for k, t in enumerate(take) if t]
+        if not self.exact:
+            return [list(range(self.n_seeds))]
+        sizes: dict[int, list[int]] = {}
+        for k in seeds:
+            sizes.setdefault(len(plan[k][j]), []).append(k)
+        return list(sizes.values())
+
+    def _minibatch(self, flat, plan, j: int, group: list[int], frames: int) -> TensorDictBase:
+        """Step ``j``'s rows of the seeds in ``group`` as ``[len(group), width]`` with a root ``mask`` of the
+        real rows (the fast path's group is every seed, a seed without step ``j`` all masked)."""
+        width = max(len(plan[k][j]) for k in group if j < len(plan[k]))
+        index = torch.zeros(len(group), width, dtype=torch.int64)
+        mask = torch.zeros(len(group), width, dtype=torch.bool)
+        for i, k in enumerate(group):
+            if j < len(plan[k]):
+                rows_k = plan[k][j]
+                index[i, : len(rows_k)] = rows_k + k * frames
+                mask[i, : len(rows_k)] = True
+        mb = flat[index.reshape(-1).to(flat.device)].reshape(len(group), width)
+        mb.set("mask", mask.to(self.device))
+        return mb
 
     # --- checkpoints ---------------------------------------------------------------------------------
     def seed_state_dict(self, k: int) -> dict[str, Any]:

@@ -43,6 +43,7 @@ class MAGAIL(Algorithm):
                     spectral_norm=d.spectral_norm,
                     seeds=self.seeds,
                     device=device,
+                    exact=self.exact,
                 )
                 for g in self.groups
             }

@@ -24,6 +24,19 @@ def _name(key: NestedKey) -> str:
     return key if isinstance(key, str) else ".".join(key)
 
 
+def _softplus(x: torch.Tensor) -> torch.Tensor:
+    """``log(1 + e^x)`` in the stable form ``max(x, 0) + log1p(e^-|x|)``: torch's ``softplus`` and
+    ``sigmoid`` round a tensor's vectorised body and its scalar tail differently, so a seed's value would
+    depend on where its rows sit in a seed batch; ``exp``, ``log1p`` and ``relu`` do not
+    (:mod:`magaisil.seeding`)."""
+    return torch.relu(x) + torch.log1p(torch.exp(-x.abs()))
+
+
+def _sigmoid(x: torch.Tensor) -> torch.Tensor:
+    """``1 / (1 + e^-x)``, for the reason of :func:`_softplus`."""
+    return 1 / (1 + torch.exp(-x))
+
+
 class GAILDiscriminatorLoss(LossModule):
     """Binary cross-entropy discriminator loss of one agent group, with optional gradient penalty.
 
@@ -201,8 +214,8 @@ class GAILDiscriminatorLoss(LossModule):
             out = {
                 "accuracy_expert": (logit_e > 0).to(loss.dtype).mean(1),
                 "accuracy_agent": (logit_a < 0).to(loss.dtype).mean(1),
-                "d_expert": torch.sigmoid(logit_e).mean(1),
-                "d_agent": torch.sigmoid(logit_a).mean(1),
+                "d_expert": _sigmoid(logit_e).mean(1),
+                "d_agent": _sigmoid(logit_a).mean(1),
             }
         return TensorDict(
             {"loss_discriminator": loss, "loss_gradient_penalty": penalty, **out}, batch_size=[s]
@@ -222,5 +235,5 @@ class GAILDiscriminatorLoss(LossModule):
         obs_in, act_in = self.discriminator.in_keys
         inputs = TensorDict({obs_in: obs, act_in: act}, batch_size=obs.shape[:-1], device=obs.device)
         logit = self.discriminator(inputs).get(self.discriminator.out_keys[0])
-        tensordict.set(k.reward, F.softplus(logit))
+        tensordict.set(k.reward, _softplus(logit))
         return tensordict
