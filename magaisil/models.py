@@ -50,12 +50,9 @@ class ObservationNormalizer(nn.Module):
         self.std[seed_index].copy_(flat.std(0).clamp(min=min_std))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        seeds = seeds_in_scope(self.n_seeds)
-        mean, std = (
-            (self.mean, self.std) if len(seeds) == self.n_seeds else (self.mean[seeds], self.std[seeds])
-        )
+        seeds = seeds_in_scope(self.n_seeds)  # all, or those of an only_seeds scope
         x = obs.reshape(len(seeds), -1, obs.shape[-1])
-        return ((x - mean[:, None]) / std[:, None]).reshape(obs.shape)
+        return ((x - self.mean[seeds, None]) / self.std[seeds, None]).reshape(obs.shape)
 
 
 class SeedMLP(nn.Module):
@@ -138,9 +135,9 @@ class SeedMLP(nn.Module):
         return y.reshape(*lead, n, y.shape[-1])
 
     def _layers(self, unit: int, h: torch.Tensor) -> torch.Tensor:
-        """Network ``unit`` of the stack on ``[rows, in_dim]``: its layers' ``addmm`` and activations."""
-        net = self.mlp._empty_net
-        for name, module in net.named_children():
+        """Network ``unit`` of the stack on ``[rows, in_dim]``: its layers' ``addmm`` and activations (the
+        layer structure is the ``MultiAgentMLP``'s template network, its weights our stacked parameters)."""
+        for name, module in self.mlp._empty_net.named_children():
             if isinstance(module, nn.Linear):
                 w = self.mlp.params[name, "weight"][unit]
                 if w.data_ptr() % _ALIGN:

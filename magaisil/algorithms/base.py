@@ -292,7 +292,7 @@ class Algorithm:
             for g in self.groups:
                 self._gae(g, batch)
         # Only the keys the losses read travel through the minibatches: the batch, seed-major, flattened
-        # once to [S * F] rows; each step gathers every seed's minibatch (padded to the longest, masked).
+        # once to [S * F] rows; each step gathers its seeds' minibatches (_step_groups, _minibatch).
         flat = batch.select(*self._ppo_keys).reshape(-1)
         frames = flat.shape[0] // s
         plan = self._minibatch_plan(frames, self._per_seed(episodes_worth))
@@ -312,8 +312,7 @@ class Algorithm:
                     loss_total = (
                         loss_total + (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).sum()
                     )
-                values = torch.stack([out[k].detach() for out in outs for k in self.PPO_METRICS])
-                row[:, group] = values if self.exact else values[:, group]
+                row[:, group] = torch.stack([out[k].detach() for out in outs for k in self.PPO_METRICS])
             rows.append(row)
             taken.append(take)
             self.policy_optimizer.zero_grad()
@@ -342,11 +341,10 @@ class Algorithm:
     def _step_groups(self, plan: list[list[torch.Tensor]], j: int, take: list[bool]) -> list[list[int]]:
         """The seeds that take PPO step ``j``: exact, grouped by minibatch size (each group one stacked call,
         none padded); otherwise all in one call, padded to the widest."""
-        seeds = [k for k, t in enumerate(take) if t]
         if not self.exact:
             return [list(range(self.n_seeds))]
         sizes: dict[int, list[int]] = {}
-        for k in seeds:
+        for k in (k for k, t in enumerate(take) if t):
             sizes.setdefault(len(plan[k][j]), []).append(k)
         return list(sizes.values())
 
