@@ -20,9 +20,7 @@ from torch import nn
 from torchrl.envs.utils import ExplorationType, exploration_type
 from torchrl.modules import MultiAgentMLP, ProbabilisticActor
 
-from magaisil.seeding import Fresh, derived_seed, seeds_in_scope
-
-_ALIGN = 64  # bytes: the CPU allocator's alignment, which MKL's results depend on (magaisil.seeding)
+from magaisil.seeding import ALIGNMENT, aligned_input, aligned_output, derived_seed, seeds_in_scope
 
 
 class ObservationNormalizer(nn.Module):
@@ -123,28 +121,36 @@ class SeedMLP(nn.Module):
         n, d = x.shape[-2], x.shape[-1]
         lead = x.shape[:-2]
         rows = x.reshape(len(seeds), -1, n, d)
+        # The template network's layers, each Linear as its stacked weights split per unit (one unbind, so
+        # the backward stacks the units' gradients once instead of adding one full-size tensor per unit).
+        layers = [
+            (self.mlp.params[name, "weight"].unbind(0), self.mlp.params[name, "bias"].unbind(0))
+            if isinstance(module, nn.Linear)
+            else module
+            for name, module in self.mlp._empty_net.named_children()
+        ]
         outs = []
         for i, k in enumerate(seeds):
             if self.share:  # the agents' rows of the seed through its one network
-                y = self._layers(k, Fresh.apply(rows[i]).reshape(-1, d)).reshape(rows.shape[1], n, -1)
+                y = self._layers(layers, k, rows[i].reshape(-1, d)).reshape(rows.shape[1], n, -1)
             else:
                 u = self.units
-                y = torch.stack([self._layers(k * u + a, Fresh.apply(rows[i, :, a])) for a in range(n)], 1)
-            outs.append(Fresh.apply(y))
+                y = torch.stack([self._layers(layers, k * u + a, rows[i, :, a]) for a in range(n)], 1)
+            outs.append(aligned_output(y))
         y = outs[0] if len(outs) == 1 else torch.cat(outs)
         return y.reshape(*lead, n, y.shape[-1])
 
-    def _layers(self, unit: int, h: torch.Tensor) -> torch.Tensor:
-        """Network ``unit`` of the stack on ``[rows, in_dim]``: its layers' ``addmm`` and activations (the
-        layer structure is the ``MultiAgentMLP``'s template network, its weights our stacked parameters)."""
-        for name, module in self.mlp._empty_net.named_children():
-            if isinstance(module, nn.Linear):
-                w = self.mlp.params[name, "weight"][unit]
-                if w.data_ptr() % _ALIGN:
-                    w = w.clone()
-                h = F.linear(h, w, self.mlp.params[name, "bias"][unit])
-            else:
-                h = module(h)
+    @staticmethod
+    def _layers(layers: list, unit: int, h: torch.Tensor) -> torch.Tensor:
+        """Network ``unit`` of the stack on ``[rows, in_dim]``: one ``addmm`` per Linear, on aligned
+        operands, and the activations."""
+        h = aligned_input(h)
+        for layer in layers:
+            if isinstance(layer, nn.Module):
+                h = layer(h)
+                continue
+            w = layer[0][unit]
+            h = F.linear(h, w if w.data_ptr() % ALIGNMENT == 0 else w.clone(), layer[1][unit])
         return h
 
 

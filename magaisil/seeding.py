@@ -17,8 +17,8 @@ reductions over one seed's rows of a ``[S, ...]`` tensor pass that test (measure
 S); MKL's matrix products do not (a batched ``bmm`` slice, an ``mm`` on a strided or 4-byte-offset operand
 round differently), nor do ``sigmoid``, ``softplus`` and ``atan2``, whose vectorised and scalar tails
 differ. :func:`only_seeds` scopes the stacked modules to some seeds (each seed's rows of the same shape as
-its solo run's: minibatches are never padded to another seed's), and :class:`Fresh` gives a matrix
-product's operands and gradients their own aligned memory.
+its solo run's: minibatches are never padded to another seed's), and :func:`aligned_input` and
+:func:`aligned_output` give a matrix product's operands and gradients aligned memory.
 """
 
 from __future__ import annotations
@@ -55,17 +55,34 @@ def seeds_in_scope(n_seeds: int) -> list[int]:
     return list(scope)
 
 
-class Fresh(torch.autograd.Function):
-    """Identity whose output, and the gradient it passes back, are contiguous copies in new (64-byte
-    aligned) memory: a matrix product then reads the same layout in a batch as in a solo run."""
+ALIGNMENT = 64  # bytes: the CPU allocator's, and enough for MKL to round an operand as a solo run's
+
+
+def _aligned(t: torch.Tensor) -> bool:
+    return t.is_contiguous() and t.data_ptr() % ALIGNMENT == 0
+
+
+class _AlignedGrad(torch.autograd.Function):
+    """Identity whose backward hands on the gradient contiguous and aligned (copied only if it is not)."""
 
     @staticmethod
     def forward(ctx, x: torch.Tensor) -> torch.Tensor:
-        return x.clone(memory_format=torch.contiguous_format)
+        return x.view_as(x)
 
     @staticmethod
     def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
-        return grad.clone(memory_format=torch.contiguous_format)
+        return grad if _aligned(grad) else grad.clone(memory_format=torch.contiguous_format)
+
+
+def aligned_input(x: torch.Tensor) -> torch.Tensor:
+    """``x`` in contiguous aligned memory (a copy only if it is not): a matrix product's operand then has
+    the same layout in a batch as in a solo run, wherever the seed's rows sat."""
+    return x if _aligned(x) else x.clone(memory_format=torch.contiguous_format)
+
+
+def aligned_output(y: torch.Tensor) -> torch.Tensor:
+    """``y`` unchanged, whose gradient reaches the matrix products behind it contiguous and aligned."""
+    return _AlignedGrad.apply(y)
 
 
 def derived_seed(seed: int, stream: str) -> int:
