@@ -2,6 +2,7 @@
 
     python benchmarks/train_speed.py                 # 1000 episodes, 1 seed then a batch of 10 seeds
     python benchmarks/train_speed.py --episodes 300 --seeds 1 --profile 25
+    python benchmarks/train_speed.py --episodes 100 --seeds 10 --paths exact,fast,exact,fast  # issue 22
 
 Prints wall time, env steps/s, frames, episodes, where the time went (collection, discriminator, reward
 relabel, PPO, episode bookkeeping, judge + pool, plots, checkpoints, MLflow writes, setup, final plots) and
@@ -212,19 +213,31 @@ def main(argv: list[str] | None = None) -> None:
         help="seed-batch sizes to time one after the other in this process (default 1,10): each trains "
         "seeds 0..S-1 for --episodes episodes each",
     )
+    parser.add_argument(
+        "--paths",
+        default="exact",
+        help="seed_batch_exact paths to time for each batch size, in this order (default exact; e.g. "
+        "exact,fast,exact,fast alternates them in one process: the shared machine's load drifts)",
+    )
     parser.add_argument("overrides", nargs="*", help="extra Hydra overrides, e.g. torch_threads=1")
     args = parser.parse_args(argv)
+    paths = args.paths.split(",")
+    if any(p not in ("exact", "fast") for p in paths):
+        raise SystemExit(f"--paths: each must be exact or fast, got {args.paths!r}")
     figures = []
     for n in (int(x) for x in args.seeds.split(",")):
         seeds = f"seeds=[{','.join(str(k) for k in range(n))}]"
-        figures.append(run(args.episodes, [*args.overrides, seeds], args.profile))
-        print()
+        for path in paths:
+            exact = f"seed_batch_exact={str(path == 'exact').lower()}"
+            figures.append(run(args.episodes, [*args.overrides, seeds, exact], args.profile) | {"path": path})
+            print()
     base = figures[0]
     print(f"Seed batching, {args.episodes} episodes per seed, torch_threads as configured (conf/train.yaml):")
     for f in figures:
         print(
-            f"  {f['seeds']:>3d} seed(s): {f['wall_s']:7.1f} s wall ({f['wall_s'] / base['wall_s']:.2f}x "
-            f"the {base['seeds']}-seed run), {f['wall_s'] / f['seeds']:.1f} s per seed"
+            f"  {f['seeds']:>3d} seed(s), {f['path']:>5s}: {f['wall_s']:7.1f} s wall "
+            f"({f['wall_s'] / base['wall_s']:.2f}x the first run), "
+            f"{f['wall_s'] / f['seeds']:.1f} s per seed, loop {f['loop_s']:.1f} s"
         )
 
 
