@@ -283,3 +283,12 @@ def test_a_person_judge_cannot_judge_a_seed_batch() -> None:
         validate_train(
             OmegaConf.to_object(OmegaConf.merge(cfg, {"seeds": [1, 1], "trainer": {"name": "simulated"}}))
         )
+
+
+def test_seed_batch_exact_is_a_validated_bool_recorded_in_the_config() -> None:
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        assert compose("train").seed_batch_exact is True  # the exact path is the default
+        fast = compose("train", overrides=["seed_batch_exact=false"])
+        assert fast.seed_batch_exact is False  # what config.yaml and the MLflow params record
+        with pytest.raises(Exception, match="seed_batch_exact"):
+            compose("train", overrides=["seed_batch_exact=maybe"])
