@@ -140,7 +140,7 @@ class FormationCore:
         self._sonar_std, self._current_std = const(dist.sonar_noise_std), const(dist.current_noise_std)
         self._has_current = dist.current_noise_std > 0 or any(v != 0 for v in dist.current_velocity)
         # One column per condition, in the order of _RULES, then an always-true "running" column: the first
-        # true column of a row (argmax) names the end reason, with the rules' precedence for free.
+        # true column of a row names the end reason, with the rules' precedence for free.
         n = self.n_followers
         columns = {
             "collision": self.n_agents * len(self._cast.segs),
@@ -154,6 +154,12 @@ class FormationCore:
         }
         reasons = [REASON[r] for r in _RULES for _ in range(columns[r])] + [REASON["running"]]
         self._column_reason = torch.tensor(reasons, device=dev)
+        # The first true column is the least index among the true ones: an amin over where(fired, index,
+        # last), which lies in [0, last] by construction. Not argmax of the mask viewed as uint8, which
+        # inductor (torch 2.13, C++ backend, AVX2/AVX512 kernels) vectorises wrongly: it pairs 32 uint8
+        # value lanes with 8 int64 index lanes and returns a wrong or out-of-range column (issue 22).
+        self._column_index = torch.arange(len(reasons), device=dev)
+        self._last_column = torch.tensor(len(reasons) - 1, device=dev)
         self._running = torch.ones(self.num_envs, 1, dtype=torch.bool, device=dev)
         # (done, terminated, truncated, success) per reason, [4, len(END_REASONS)].
         flags = [
@@ -326,7 +332,8 @@ class FormationCore:
             ],
             dim=-1,
         )
-        reason = torch.take(self._column_reason, fired.view(torch.uint8).argmax(-1))
+        first = torch.where(fired, self._column_index, self._last_column).amin(-1)
+        reason = torch.take(self._column_reason, first)
         done, terminated, truncated, success = torch.index_select(self._flags, 1, reason)
         return StepOutput(
             leader_obs=self.leader_obs,
