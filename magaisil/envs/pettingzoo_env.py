@@ -9,13 +9,16 @@ the manoeuvring model's RK4), which is what makes a batch-1 step slow, not arith
 ``fast=True`` is the path that suits batch 1: the same core step compiled once by ``torch.compile``
 (inductor fuses it into a few C++ kernels; the first env of a machine compiles for ~30-40 s, later ones
 reuse the on-disk cache in a few seconds): 4.9k and 3.8k steps/s, both above MPE
-(benchmarks/env_throughput.py). It gives the batched core's numbers to 1e-5
-(tests/test_envs_pettingzoo_env.py); the default ``fast=False`` keeps the eager step.
+(benchmarks/env_throughput.py). It gives the batched core's numbers to 1e-5 and its end reasons exactly,
+under every CPU capability (tests/test_envs_pettingzoo_env.py); the default ``fast=False`` keeps the eager
+step. Where ``torch.compile`` is unavailable or fails (no C compiler, an inductor error at compile or first
+call), ``fast=True`` warns once, in one line, and runs the eager step.
 """
 
 from __future__ import annotations
 
 import functools
+import warnings
 from typing import Any
 
 import numpy as np
@@ -43,9 +46,7 @@ class FormationParallelEnv(ParallelEnv):
             raise ValueError(f"render_mode must be one of [None, 'rgb_array'], got {render_mode!r}")
         self.task, self.cfg, self.render_mode = task, cfg, render_mode
         self.core = FormationCore(task, cfg, 1, device)
-        if fast:
-            self.core.dynamics.pointwise = True
-        self._core_step = torch.compile(self.core.step, dynamic=False) if fast else self.core.step
+        self._core_step = _FastStep(self.core) if fast else self.core.step
         self.possible_agents = ["leader_0"] + [f"follower_{i}" for i in range(cfg.num_followers)]
         self.agents: list[str] = []
         r = cfg.sonar.max_range
@@ -62,6 +63,11 @@ class FormationParallelEnv(ParallelEnv):
         bounds = np.cumsum([0, n_leader] + [n_follower] * cfg.num_followers)
         self._slices = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
         self._reward_at = int(bounds[-1])
+
+    @property
+    def compiled(self) -> bool:
+        """Whether steps run the compiled core step: ``fast=True`` and torch.compile has not failed."""
+        return isinstance(self._core_step, _FastStep) and self._core_step.compiled
 
     @functools.cache  # noqa: B019 - PettingZoo's documented pattern; one env per instance
     def observation_space(self, agent: str) -> spaces.Space:
@@ -142,3 +148,51 @@ class FormationParallelEnv(ParallelEnv):
 
     def close(self) -> None:
         pass
+
+
+class _FastStep:
+    """``core.step`` compiled by ``torch.compile`` for batch 1, or the eager step where that fails.
+
+    Compiling is lazy: a missing C compiler or an inductor error shows at the first call. Then this warns
+    once, in one line, puts the core back as it was before the call (state tensors are replaced, never
+    written in place, so keeping the attribute dicts and the generators' states is enough) and runs the
+    eager step from then on, in the formulation of ``fast=False``: ``fast=True`` never fails where
+    ``fast=False`` runs. Calls after the first one that succeeded are not guarded.
+    """
+
+    def __init__(self, core: FormationCore) -> None:
+        self.core, self.compiled, self._checked = core, True, False
+        core.dynamics.pointwise = True  # the formulation that fuses under torch.compile
+        try:
+            self._step = torch.compile(core.step, dynamic=False)
+        except Exception as err:  # e.g. torch.compile unsupported on this Python
+            self._fall_back(err)
+
+    def _fall_back(self, err: Exception) -> None:
+        reason = (str(err).strip().splitlines() or [""])[0][:200]
+        warnings.warn(
+            f"make_parallel_env(fast=True): torch.compile failed ({type(err).__name__}: {reason}); "
+            "running the eager step",
+            RuntimeWarning,
+            stacklevel=4,
+        )
+        self.core.dynamics.pointwise = False
+        self._step, self.compiled, self._checked = self.core.step, False, True
+
+    def __call__(self, action: torch.Tensor):
+        if self._checked:
+            return self._step(action)
+        core = self.core
+        saved = dict(vars(core)), dict(vars(core.dynamics)), [g.get_state() for g in core.generators]
+        try:
+            out = self._step(action)
+        except Exception as err:
+            for obj, attrs in zip((core, core.dynamics), saved[:2]):
+                vars(obj).clear()
+                vars(obj).update(attrs)
+            for g, state in zip(core.generators, saved[2]):
+                g.set_state(state)
+            self._fall_back(err)
+            return self._step(action)
+        self._checked = True
+        return out
