@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import collections
 import math
+import os
 import warnings
 
 import numpy as np
@@ -11,6 +13,7 @@ import torch
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 from magaisil import make_env, make_parallel_env
+from magaisil.envs.core import END_REASONS
 
 GO_STRAIGHT = 2
 SAFE = 15 / math.sin(math.radians(60))
@@ -123,22 +126,136 @@ def test_render_shows_the_course_for_the_manoeuvring_model() -> None:
     assert frame.shape == (360, 480, 3) and frame.dtype == np.uint8
 
 
-@pytest.mark.parametrize("dynamics", ["nomoto", "manoeuvring"])
-def test_fast_batch_one_path_gives_the_batched_cores_numbers(dynamics: str) -> None:
-    # fast=True compiles the core step for batch 1; it must match the batched core (3 envs, the same actions
-    # in env 1) to 1e-5 over a run with a reset in it. ~30 s per model on a cold torch.compile cache.
-    fast = make_parallel_env(dynamics=dynamics, fast=True)
-    batched = make_env("task1", num_envs=3, dynamics=dynamics).core
+CORE_STATE = (
+    "position",
+    "heading",
+    "yaw_rate",
+    "steps",
+    "sonar_readings",
+    "leader_distance",
+    "heading_deviation",
+)
+# Free-running, compiled and eager kernels round differently and a pose's rounding grows along an episode
+# (a sonar beam grazing a wall amplifies it): the worst gaps measured over 10,000 random steps with resets
+# (native AVX2 and ATEN_CPU_CAPABILITY=default, ~300-900 episodes) were 4e-4 in the observations, 4e-5 in
+# the rewards and 5e-5 m in the positions. These bounds are ~5x that; a wrong kernel is off by metres.
+DRIFT_OBS, DRIFT_REWARD = 2e-3, 2e-4
+
+
+def copy_env(src, dst, env: int) -> None:
+    """Put environment ``env`` of the core ``src`` into the batch-1 core ``dst`` (its whole state)."""
+    for name in CORE_STATE:
+        setattr(dst, name, getattr(src, name)[env : env + 1].clone())
+    if hasattr(src.dynamics, "motion"):  # the manoeuvring model's own state, [3, B, A]
+        dst.dynamics.motion = src.dynamics.motion[:, env : env + 1].clone()
+
+
+def run_against_the_batched_core(
+    fast, batched, steps: int, synced: bool, seed: int = 0
+) -> collections.Counter:
+    """Step ``fast`` (one formation) and env 1 of ``batched`` (a 3-env core; envs 0 and 2 get other actions)
+    with the same random actions for ``steps`` steps, resetting env 1 with ``fast``; returns the end reasons
+    of the episodes. ``synced``: each step starts ``fast`` from env 1's state, so one step of each kernel
+    is compared, to 1e-5; else both run free and the floats agree within the measured drift. End reasons,
+    and so episode lengths, agree exactly either way."""
     fast.reset(seed=0)
-    rng = np.random.default_rng(0)
-    for _ in range(60):
+    batched.reset()
+    tol = dict(rtol=1e-5, atol=1e-5) if synced else dict(rtol=0, atol=DRIFT_OBS)
+    rtol = dict(rtol=1e-5, atol=1e-5) if synced else dict(rtol=0, atol=DRIFT_REWARD)
+    rng = np.random.default_rng(seed)
+    ends: collections.Counter = collections.Counter()
+    for _ in range(steps):
+        if synced:
+            copy_env(batched, fast.core, 1)
         a = rng.integers(5, size=2)
-        obs, rewards, *_ = fast.step(dict(zip(fast.possible_agents, a.tolist())))
+        obs, rewards, _, _, infos = fast.step(dict(zip(fast.possible_agents, a.tolist())))
         out = batched.step(torch.as_tensor(np.stack([rng.integers(5, size=2), a, a]), dtype=torch.int64))
-        np.testing.assert_allclose(obs["leader_0"], out.leader_obs[1, 0].numpy(), rtol=1e-5, atol=1e-5)
-        np.testing.assert_allclose(obs["follower_0"], out.follower_obs[1, 0].numpy(), rtol=1e-5, atol=1e-5)
-        np.testing.assert_allclose(list(rewards.values()), out.eval_reward[1].numpy(), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(obs["leader_0"], out.leader_obs[1, 0].numpy(), **tol)
+        np.testing.assert_allclose(obs["follower_0"], out.follower_obs[1, 0].numpy(), **tol)
+        np.testing.assert_allclose(list(rewards.values()), out.eval_reward[1].numpy(), **rtol)
+        reason = infos["leader_0"].get("end_reason", "running")
+        assert reason == END_REASONS[int(out.end_reason[1])]
         if not fast.agents:
-            assert bool(out.done[1])
+            ends[reason] += 1
             fast.reset()
             batched.reset(torch.tensor([False, True, False]))
+    return ends
+
+
+@pytest.mark.numerics
+@pytest.mark.parametrize("dynamics", ["nomoto", "manoeuvring"])
+def test_fast_batch_one_path_gives_the_batched_cores_numbers(dynamics: str) -> None:
+    # fast=True compiles the core step for batch 1; under every CPU capability (make test reruns this under
+    # ATEN_CPU_CAPABILITY=avx2 and =default) it must give the batched core's steps and episodes, over
+    # random episodes with resets (max_steps short enough that time limits end some: random rudders end
+    # a manoeuvring episode sooner). ~30-40 s per model on a cold torch.compile cache, a few seconds
+    # warm; the steps take a few seconds.
+    max_steps = {"nomoto": 30, "manoeuvring": 12}[dynamics]
+    fast = make_parallel_env(dynamics=dynamics, fast=True, max_steps=max_steps)
+    batched = make_env("task1", num_envs=3, dynamics=dynamics, max_steps=max_steps).core
+    for synced in (True, False):
+        ends = run_against_the_batched_core(fast, batched, steps=800, synced=synced)
+        assert sum(ends.values()) >= 15 and ends["truncated"] > 0 and len(ends) >= 2, ends
+    assert fast.compiled  # it ran compiled, not the eager fallback
+
+
+@pytest.mark.numerics
+@pytest.mark.slow
+@pytest.mark.skipif(
+    os.environ.get("MAGAISIL_SLOW_TESTS") != "1",
+    reason="slow (~1-3 min per model on 2 cores): set MAGAISIL_SLOW_TESTS=1 to run it",
+)
+@pytest.mark.parametrize("dynamics", ["nomoto", "manoeuvring"])
+def test_fast_path_matches_the_batched_core_over_10000_random_steps(dynamics: str) -> None:
+    fast = make_parallel_env(dynamics=dynamics, fast=True)
+    batched = make_env("task1", num_envs=3, dynamics=dynamics).core
+    ends = run_against_the_batched_core(fast, batched, steps=10_000, synced=False, seed=1)
+    assert fast.compiled and sum(ends.values()) >= 100, ends
+
+
+class _Inductor:
+    """What a failing torch.compile hands back: a callable that breaks the core's state, then raises (as a
+    kernel that fails half-way would leave it), so the fallback must restore it."""
+
+    def __init__(self, step) -> None:
+        self.core = step.__self__
+
+    def __call__(self, action: torch.Tensor):
+        self.core.position = self.core.position + 100.0
+        self.core.dynamics.heading_garbage = True
+        self.core._randn(3)  # advances the noise stream
+        raise RuntimeError("InductorError: CppCompileError: C++ compile error\n(long compiler log)")
+
+
+@pytest.mark.parametrize("failure", ["first_call", "compile"])
+def test_fast_falls_back_to_the_eager_step_with_one_warning(failure: str, monkeypatch) -> None:
+    if failure == "compile":
+
+        def unavailable(*args, **kwargs):
+            raise RuntimeError("torch.compile is not supported on this Python")
+
+        monkeypatch.setattr(torch, "compile", unavailable)
+    else:
+        monkeypatch.setattr(torch, "compile", lambda step, **kwargs: _Inductor(step))
+    eager = make_parallel_env(dynamics="manoeuvring", disturbance={"sonar_noise_std": 0.3})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fast = make_parallel_env(dynamics="manoeuvring", disturbance={"sonar_noise_std": 0.3}, fast=True)
+        assert fast.compiled == (failure == "first_call")  # a lazy compile has not failed yet
+        runs = [env.reset(seed=5)[0] for env in (eager, fast)]
+        rng = np.random.default_rng(0)
+        for _ in range(40):
+            actions = dict(zip(eager.possible_agents, rng.integers(5, size=2).tolist()))
+            steps = [env.step(actions) for env in (eager, fast)]
+            for a, b in zip(*steps):
+                assert a.keys() == b.keys()
+                assert all(np.array_equal(a[k], b[k]) for k in a)  # the same eager step: bit for bit
+            if not eager.agents:
+                runs = [env.reset()[0] for env in (eager, fast)]
+    assert all(np.array_equal(runs[0][k], runs[1][k]) for k in runs[0])
+    ours = [w for w in caught if "fast=True" in str(w.message)]
+    assert len(ours) == 1 and ours[0].category is RuntimeWarning
+    message = str(ours[0].message)
+    assert "\n" not in message and "eager" in message and "RuntimeError" in message
+    assert not fast.compiled and not fast.core.dynamics.pointwise
+    assert not hasattr(fast.core.dynamics, "heading_garbage")

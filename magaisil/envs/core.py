@@ -155,11 +155,12 @@ class FormationCore:
         reasons = [REASON[r] for r in _RULES for _ in range(columns[r])] + [REASON["running"]]
         self._column_reason = torch.tensor(reasons, device=dev)
         # The first true column is the least index among the true ones: an amin over where(fired, index,
-        # last), which lies in [0, last] by construction. Not argmax of the mask viewed as uint8, which
-        # inductor (torch 2.13, C++ backend, AVX2/AVX512 kernels) vectorises wrongly: it pairs 32 uint8
-        # value lanes with 8 int64 index lanes and returns a wrong or out-of-range column (issue 22).
-        self._column_index = torch.arange(len(reasons), device=dev)
-        self._last_column = torch.tensor(len(reasons) - 1, device=dev)
+        # last), in [0, last] by construction. Not argmax of the mask viewed as uint8, which inductor's
+        # vectorised C++ kernel gets wrong (torch 2.13, AVX2; issue 22): it accumulates 32 uint8 value
+        # lanes against 8 int64 index lanes and returns a wrong column, or one out of range. int32, as
+        # ATen's int64 amin is ~4x slower.
+        self._column_index = torch.arange(len(reasons), device=dev, dtype=torch.int32)
+        self._last_column = torch.tensor(len(reasons) - 1, device=dev, dtype=torch.int32)
         self._running = torch.ones(self.num_envs, 1, dtype=torch.bool, device=dev)
         # (done, terminated, truncated, success) per reason, [4, len(END_REASONS)].
         flags = [
@@ -333,7 +334,7 @@ class FormationCore:
             dim=-1,
         )
         first = torch.where(fired, self._column_index, self._last_column).amin(-1)
-        reason = torch.take(self._column_reason, first)
+        reason = torch.index_select(self._column_reason, 0, first)
         done, terminated, truncated, success = torch.index_select(self._flags, 1, reason)
         return StepOutput(
             leader_obs=self.leader_obs,
