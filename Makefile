@@ -41,11 +41,28 @@ browser-deps:
 		|| echo "warning: chromium/chromium-driver not installed; the browser tests will be skipped" >&2; \
 	fi
 
-# Lint first (ruff check, ruff format --check), then the whole suite.
+# Lint first (ruff check, ruff format --check), then the whole suite, then the numerics-sensitive tests
+# (`-m numerics`: golden pins, the fast path, re-recordings, resume exactness, batch == solo) once more under
+# each ATEN_CPU_CAPABILITY of NUMERICS_CAPABILITIES, each in a fresh process, so that a developer on one
+# processor sees what a user on another sees. ATen accepts a capability the CPU lacks and dies of SIGILL
+# on its first kernel (ATEN_CPU_CAPABILITY=avx512 on an AVX2-only EPYC, torch 2.13), so one above the
+# CPU's own is skipped with a note. Exit 5 (no test carries the marker) is not a failure.
+NUMERICS_CAPABILITIES ?= avx2 default
 test: venv browser-deps
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(PY) -m pytest -q
+	@native=$$(env -u ATEN_CPU_CAPABILITY $(PY) -c 'import torch; print(torch.backends.cpu.get_cpu_capability())') \
+		|| exit 1; \
+	for cap in $(NUMERICS_CAPABILITIES); do \
+		case "$$cap:$$native" in \
+			default:*|avx2:AVX2|avx2:AVX512*|avx512:AVX512*) ;; \
+			*) echo "make test: skipping ATEN_CPU_CAPABILITY=$$cap, which this CPU ($$native) lacks"; continue ;; \
+		esac; \
+		echo "make test: the numerics tests again under ATEN_CPU_CAPABILITY=$$cap"; \
+		ATEN_CPU_CAPABILITY=$$cap $(PY) -m pytest -q -m numerics; rc=$$?; \
+		[ $$rc -eq 0 ] || [ $$rc -eq 5 ] || exit $$rc; \
+	done
 
 # Re-records the six shipped datasets: refused while they exist, unless `make demos OVERWRITE=true`.
 OVERWRITE ?= false
