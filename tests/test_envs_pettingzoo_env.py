@@ -136,9 +136,10 @@ CORE_STATE = (
     "heading_deviation",
 )
 # Free-running, compiled and eager kernels round differently and a pose's rounding grows along an episode
-# (a sonar beam grazing a wall amplifies it): the worst gaps measured over 10,000 random steps with resets
-# (native AVX2 and ATEN_CPU_CAPABILITY=default, ~300-900 episodes) were 4e-4 in the observations, 4e-5 in
-# the rewards and 5e-5 m in the positions. These bounds are ~5x that; a wrong kernel is off by metres.
+# (a sonar beam grazing a wall amplifies it). Worst gaps to the batched core over 10,000 random steps with
+# resets on an AVX2 EPYC: Nomoto fast=True 3.1e-4 (observations), 3.6e-5 (rewards), 4.0e-5 m (positions),
+# 303 episodes; the manoeuvring model's pointwise formulation (what fast=True compiles), even eager,
+# 3.8e-4, 3.9e-6, 4.4e-5 m, 903 episodes. These bounds are ~5x that; a wrong kernel is off by metres.
 DRIFT_OBS, DRIFT_REWARD = 2e-3, 2e-4
 
 
