@@ -166,11 +166,12 @@ class _FastStep:
         self.core, self.compiled, self._checked = core, True, False
         core.dynamics.pointwise = True  # the formulation that fuses under torch.compile
         try:
-            self._step = torch.compile(core.step, dynamic=False)
+            self._step = torch.compile(core.step, dynamic=False, options=_isa_options())
         except Exception as err:  # e.g. torch.compile unsupported on this Python
             self._fall_back(err)
 
     def _fall_back(self, err: Exception) -> None:
+        err = getattr(err, "inner_exception", None) or err  # inductor wraps the compiler's error
         reason = (str(err).strip().splitlines() or [""])[0][:200]
         warnings.warn(
             f"make_parallel_env(fast=True): torch.compile failed ({type(err).__name__}: {reason}); "
@@ -198,3 +199,18 @@ class _FastStep:
             return self._step(action)
         self._checked = True
         return out
+
+
+def _isa_options() -> dict[str, int]:
+    """Inductor's choice of vector ISA (it follows ATEN_CPU_CAPABILITY), stated as ``cpp.simdlen``.
+
+    torch 2.13's on-disk FX graph cache leaves ATEN_CPU_CAPABILITY out of its key: a graph compiled under
+    AVX2 is found again under ``default`` and its vectorised C++ fails to compile without the vector
+    headers. Stating the width (0: no vectorisation) puts the choice in the key; it changes no kernel.
+    """
+    try:
+        from torch._inductor.cpu_vec_isa import pick_vec_isa
+
+        return {"cpp.simdlen": int(pick_vec_isa().bit_width())}
+    except Exception:  # a private API: without it, inductor's own default
+        return {}
