@@ -7,11 +7,19 @@ configuration is timed in ``--repeats`` windows and the best one is reported: on
 other windows measure the neighbours. Times are printed, never asserted::
 
     python benchmarks/env_throughput.py --task task1 --steps 2000
+
+The compiled PettingZoo path (``fast=True``) is measured in this process, under the CPU's own capability,
+and once more per ``--fast-capabilities`` entry in a fresh process with ``ATEN_CPU_CAPABILITY`` set
+(inductor generates other kernels for each), one row each; a capability the CPU lacks is skipped with a
+note (ATen would accept it and die of SIGILL).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 
@@ -97,10 +105,9 @@ def pettingzoo_rate(
     repeats: int,
     device: str,
     dynamics: str = "nomoto",
-    fast: bool = False,
 ) -> float:
-    """Parallel-API steps/s of the PettingZoo face (one formation), resetting when the episode ends."""
-    env = make_parallel_env(task, device=device, dynamics=dynamics, fast=fast)
+    """Parallel-API steps/s of the eager PettingZoo face (one formation), resetting when an episode ends."""
+    env = make_parallel_env(task, device=device, dynamics=dynamics)
     return parallel_env_rate(env, calls, warmup, repeats)
 
 
@@ -126,6 +133,23 @@ def parallel_env_rate(env, calls: int, warmup: int, repeats: int) -> float:
             env.reset()
 
     return 1 / best_seconds_per_call(step, calls, warmup, repeats, torch.device("cpu"))
+
+
+CAPABILITY_RANK = {"default": 0, "avx2": 1, "avx512": 2}  # ATEN_CPU_CAPABILITY values, each a superset
+
+
+def native_capability() -> str:
+    """The CPU's own capability as torch reports it, asked in a process without ATEN_CPU_CAPABILITY."""
+    env = {k: v for k, v in os.environ.items() if k != "ATEN_CPU_CAPABILITY"}
+    probe = "import torch; print(torch.backends.cpu.get_cpu_capability())"
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+    return out.stdout.strip()
+
+
+def cpu_runs(capability: str, native: str) -> bool:
+    """Whether ``ATEN_CPU_CAPABILITY=capability`` is safe here: not above the CPU's own capability."""
+    own = 2 if native.startswith("AVX512") else 1 if native == "AVX2" else 0
+    return CAPABILITY_RANK[capability] <= own
 
 
 def main() -> None:
@@ -155,19 +179,40 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--dynamics", nargs="+", default=["nomoto", "manoeuvring"], help="vehicle models")
     parser.add_argument("--no-fast", action="store_true", help="skip the compiled batch-1 PettingZoo path")
-    args = parser.parse_args()
-
-    print(
-        f"task={args.task} device={args.device} torch={torch.__version__} "
-        f"threads={torch.get_num_threads()} repeats={args.repeats}"
+    parser.add_argument(
+        "--fast-capabilities",
+        nargs="*",
+        default=["avx2", "default"],
+        choices=list(CAPABILITY_RANK),
+        help="rerun the fast=True rows in a fresh process per ATEN_CPU_CAPABILITY (none: skip)",
     )
-    print(f"{'face':<22}{'dynamics':<13}{'caster':<8}{'B':>6}{'calls':>7}{'env steps/s':>14}{'ms/call':>10}")
+    parser.add_argument(
+        "--only-fast", action="store_true", help="only the fast=True rows, labelled with the capability"
+    )
+    args = parser.parse_args()
 
     def row(face: str, caster: str, b: int, calls: int, rate: float, dynamics: str = "nomoto") -> None:
         print(
-            f"{face:<22}{dynamics:<13}{caster:<8}{b:>6}{calls:>7}{rate:>14,.0f}{1e3 * b / rate:>10.3f}",
+            f"{face:<28}{dynamics:<13}{caster:<8}{b:>6}{calls:>7}{rate:>14,.0f}{1e3 * b / rate:>10.3f}",
             flush=True,
         )
+
+    def fast_rows(label: str) -> None:
+        for dynamics in args.dynamics:
+            env = make_parallel_env(args.task, device=args.device, dynamics=dynamics, fast=True)
+            rate = parallel_env_rate(env, args.steps, args.warmup, args.repeats)
+            face = label + ("" if env.compiled else " (eager fallback)")
+            row(face, "sector", 1, args.steps, rate, dynamics)
+
+    capability = torch.backends.cpu.get_cpu_capability()
+    if args.only_fast:
+        fast_rows(f"pettingzoo fast {os.environ.get('ATEN_CPU_CAPABILITY', capability.lower())}")
+        return
+    print(
+        f"task={args.task} device={args.device} torch={torch.__version__} "
+        f"threads={torch.get_num_threads()} repeats={args.repeats} cpu_capability={capability}"
+    )
+    print(f"{'face':<28}{'dynamics':<13}{'caster':<8}{'B':>6}{'calls':>7}{'env steps/s':>14}{'ms/call':>10}")
 
     for caster in args.casters:
         cap = args.max_env_steps if caster == "sector" else args.max_beams_env_steps
@@ -185,11 +230,20 @@ def main() -> None:
     if mpe is not None:
         row("mpe simple_spread_v4", "-", 1, args.steps, mpe, "-")
     for dynamics in args.dynamics:
-        for fast in (False,) if args.no_fast else (False, True):
-            rate = pettingzoo_rate(
-                args.task, args.steps, args.warmup, args.repeats, args.device, dynamics, fast
-            )
-            row("pettingzoo" + (" fast" if fast else ""), "sector", 1, args.steps, rate, dynamics)
+        rate = pettingzoo_rate(args.task, args.steps, args.warmup, args.repeats, args.device, dynamics)
+        row("pettingzoo", "sector", 1, args.steps, rate, dynamics)
+    if args.no_fast:
+        return
+    fast_rows(f"pettingzoo fast {capability.lower()}")
+    native = native_capability() if args.fast_capabilities else ""
+    for cap in args.fast_capabilities:
+        if not cpu_runs(cap, native):
+            print(f"pettingzoo fast {cap}: skipped, this CPU ({native}) lacks it", flush=True)
+            continue
+        child = [sys.executable, __file__, "--only-fast", "--task", args.task, "--steps", str(args.steps)]
+        child += ["--warmup", str(args.warmup), "--repeats", str(args.repeats), "--device", args.device]
+        child += ["--dynamics", *args.dynamics]
+        subprocess.run(child, env={**os.environ, "ATEN_CPU_CAPABILITY": cap}, check=True)
 
 
 if __name__ == "__main__":
