@@ -234,7 +234,7 @@ def main() -> None:
         row("pettingzoo", "sector", 1, args.steps, rate, dynamics)
     if args.no_fast:
         return
-    fast_rows(f"pettingzoo fast {capability.lower()}")
+    fast_rows(f"pettingzoo fast native {capability.lower()}")
     native = native_capability() if args.fast_capabilities else ""
     for cap in args.fast_capabilities:
         if not cpu_runs(cap, native):
