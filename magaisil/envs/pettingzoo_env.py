@@ -8,13 +8,14 @@ the manoeuvring model's RK4), which is what makes a batch-1 step slow, not arith
 ``simple_spread_v4`` runs ~3.7k steps/s here, the eager step 2.4k (Nomoto) and 0.6k (manoeuvring).
 ``fast=True`` is the path that suits batch 1: the same core step compiled once by ``torch.compile``
 (inductor fuses it into a few C++ kernels; the first env of a machine compiles for ~30-40 s, later ones
-reuse the on-disk cache in a few seconds): 4.9k and 3.8k steps/s, both above MPE
-(benchmarks/env_throughput.py). Under every CPU capability it gives the batched core's step to 1e-5 from
-the same state, and the same episodes (end reasons, lengths) over random runs with resets, whose floats
-drift apart by float32 rounding only (at most 4e-4 in 10,000 steps; tests/test_envs_pettingzoo_env.py).
-The default ``fast=False`` keeps the eager step. Where ``torch.compile`` is unavailable or fails (no C
-compiler, an inductor error at compile or first call), ``fast=True`` warns once, in one line, and runs the
-eager step.
+reuse the on-disk cache in a few seconds): 4.9k and 3.8k steps/s, both above MPE, on the machine of
+those figures; on a shared 2-core AVX2 EPYC 2.8k and 2.1k against MPE's 2.4k in the same run
+(benchmarks/env_throughput.py, which also times it under ATEN_CPU_CAPABILITY=avx2 and =default).
+Under every CPU capability it gives the batched core's step to 1e-5 from the same state, and the same
+episodes (end reasons, lengths) over random runs with resets, whose floats drift apart by float32
+rounding only (at most 4e-4 in 10,000 steps; tests/test_envs_pettingzoo_env.py). The default
+``fast=False`` keeps the eager step. Where ``torch.compile`` is unavailable or fails (no C compiler, an
+inductor error at compile or first call), ``fast=True`` warns once, in one line, and runs the eager step.
 """
 
 from __future__ import annotations
