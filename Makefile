@@ -86,7 +86,7 @@ test: venv browser-deps
 OVERWRITE ?= false
 demos: venv
 	$(PY) -m magaisil.demos --multirun task=task1,task2,task3 expert=optimal,suboptimal overwrite=$(OVERWRITE) \
-		'out=datasets/$${task.name}_$${expert.name}.pt
+		'out=datasets/$${task.name}_$${expert.name}.pt'
 
 benchmark: venv
 	$(PY) benchmarks/env_throughput.py
