@@ -146,3 +146,32 @@ def test_evaluation_rebuilds_exactly_the_trained_actors() -> None:
     for g in algo.groups:
         torch.testing.assert_close(rebuilt.get((g, "logits")), trained.get((g, "logits")))
         assert torch.equal(rebuilt.get((g, "action")), trained.get((g, "action")))
+
+
+# --- rollout sampling ---------------------------------------------------------------------------------------
+def test_seeded_categorical_draws_the_softmax_distribution() -> None:
+    """Each action's frequency matches its softmax probability (a rare one included), per seed of a batch;
+    greedy is the argmax; the log-prob is log_softmax at the drawn action. Issue 24 suspected the sampler
+    of a bias under one CPU capability: a bias shows here as a frequency off by many standard errors."""
+    from magaisil.models import SeededCategorical
+    from magaisil.seeding import generators
+
+    p = torch.tensor([0.001, 0.049, 0.6, 0.3, 0.05], dtype=torch.float64)
+    seeds, rows = 4, 50_000
+    logits = p.log().float().expand(seeds * rows, 1, 5).contiguous() + 3.0  # a shift changes nothing
+    sampler = SeededCategorical("g", generators(range(seeds), "actions"))
+    td = TensorDict({("g", "logits"): logits}, batch_size=[seeds * rows])
+    with set_exploration_type(ExplorationType.RANDOM):
+        sampler(td)
+    action = td["g", "action"].reshape(seeds, rows)
+    for k in range(seeds):
+        freq = torch.bincount(action[k], minlength=5).double() / rows
+        tolerance = 5 * (p * (1 - p) / rows).sqrt()  # 5 binomial standard errors
+        assert ((freq - p).abs() <= tolerance).all(), (k, freq.tolist())
+    pooled = torch.bincount(action.flatten(), minlength=5).double() / action.numel()
+    assert ((pooled - p).abs() <= 5 * (p * (1 - p) / action.numel()).sqrt()).all(), pooled.tolist()
+    want = torch.log_softmax(logits, -1).gather(-1, td["g", "action"][..., None])[..., 0]
+    torch.testing.assert_close(td["g", "action_log_prob"], want)
+    with set_exploration_type(ExplorationType.DETERMINISTIC):
+        greedy = sampler(TensorDict({("g", "logits"): logits[: seeds * 3]}, batch_size=[seeds * 3]))
+    assert (greedy["g", "action"] == 2).all()
