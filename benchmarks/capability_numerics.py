@@ -49,10 +49,12 @@ def make_states(path: str, envs: int = 64, steps: int = 250) -> None:
     core = FormationCore(load_task("task1"), env_config(), envs)
     expert = PipeExpert(core, load_expert_config("optimal"))
     rng = np.random.default_rng(0)
-    keep: dict[str, list[torch.Tensor]] = {"position": [], "heading": [], "yaw_rate": [], "steps": []}
+    keep: dict[str, list[torch.Tensor]] = {k: [] for k in ("position", "heading", "yaw_rate", "steps")}
+    obs = []  # the follower observations of those states: the networks' inputs, the same for both
     for _ in range(steps):
         for k in keep:
             keep[k].append(getattr(core, k).clone())
+        obs.append(core.follower_obs.clone())
         act = expert.act()
         rand = torch.from_numpy(rng.integers(0, core.dynamics.n_actions, act.shape))
         act = torch.where(torch.from_numpy(rng.random(act.shape) < 0.2), rand, act)
@@ -60,7 +62,7 @@ def make_states(path: str, envs: int = 64, steps: int = 250) -> None:
         if out.done.any():
             core.reset(out.done)
             expert.reset(out.done)
-    torch.save({k: torch.cat(v) for k, v in keep.items()}, path)
+    torch.save({"poses": {k: torch.cat(v) for k, v in keep.items()}, "follower_obs": torch.cat(obs)}, path)
 
 
 def elementwise(out: dict, ref: dict) -> None:
@@ -134,13 +136,10 @@ def sonar_error(ref: dict, states: dict) -> None:
     ref["sonar/reading_in_eps"] = ((got - exact) / (exact * torch.finfo(torch.float32).eps))[seen].float()
 
 
-def learning(out: dict, states: dict) -> None:
+def learning(out: dict, obs_all: torch.Tensor) -> None:
     """Actor/critic forward, GAE, the PPO loss and its gradients, SeedAdam, the discriminator, its reward."""
-    n = states["position"].shape[0] // S * S
-    core = FormationCore(load_task("task1"), env_config(), n)
-    for k, v in states.items():
-        setattr(core, k, v[:n].clone())
-    obs = core.step(torch.full((n, 2), 2)).follower_obs  # [n, 1, 8]
+    n = obs_all.shape[0] // S * S
+    obs = obs_all[:n]  # [n, 1, 8] follower observations, saved once: identical inputs
     norm = ObservationNormalizer(8, S)
     for k in range(S):
         norm.fit(obs[k * (n // S) : (k + 1) * (n // S)], k)
@@ -248,9 +247,9 @@ def dump(states_path: str, path: str) -> None:
     ref: dict[str, torch.Tensor] = {}
     elementwise(out, ref)
     sampling(out)
-    env_step(out, states)
-    sonar_error(ref, states)
-    learning(out, states)
+    env_step(out, states["poses"])
+    sonar_error(ref, states["poses"])
+    learning(out, states["follower_obs"])
     torch.save({"capability": torch.backends.cpu.get_cpu_capability(), "out": out, "err": ref}, path)
     print(f"{torch.backends.cpu.get_cpu_capability()}: {len(out)} outputs -> {path}")
 
