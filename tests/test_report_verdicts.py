@@ -116,3 +116,17 @@ def test_the_sweep_directory_is_printed_as_given(tmp_path: Path) -> None:
     assert shown_path(tmp_path / "outputs" / "sweeps" / "paper", cwd=tmp_path) == "outputs/sweeps/paper"
     elsewhere = tmp_path / "elsewhere"
     assert shown_path(elsewhere, cwd=tmp_path / "repo") == elsewhere.as_posix()  # not below: as given
+
+
+def test_the_report_says_what_trained_its_runs() -> None:
+    from types import SimpleNamespace
+
+    from magaisil.report.markdown import training_environment
+
+    avx2 = {"torch": "2.13.0", "cpu_capability": "AVX2"}
+    runs = [
+        SimpleNamespace(environment=avx2),
+        SimpleNamespace(environment=avx2),
+        SimpleNamespace(environment={}),
+    ]
+    assert training_environment(runs) == "torch 2.13.0, cpu_capability AVX2 (2 runs); not recorded (1 runs)"

@@ -123,3 +123,14 @@ def test_state_series_resumes_from_its_held_values_and_treats_nan_as_a_value() -
         ]
         [(end, last)] = s.close()
         assert end == 7 and list(last) == ["pool/fill_leader"] and math.isnan(last["pool/fill_leader"])
+
+
+def test_software_environment_names_the_stack_and_the_cpu_capability() -> None:
+    import torch
+
+    from magaisil.training.tracking import software_environment
+
+    env = software_environment()
+    assert env["env.torch"] == torch.__version__  # the installed distribution's version, local label kept
+    assert env["env.cpu_capability"] == torch.backends.cpu.get_cpu_capability()
+    assert {"env.torchrl", "env.tensordict", "env.numpy", "env.python", "env.machine"} <= set(env)

@@ -89,6 +89,17 @@ def results_table(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]
     return lines
 
 
+def training_environment(runs: Sequence[Run]) -> str:
+    """The versions and CPU capability the runs trained with (their ``env.*`` tags), each distinct one with
+    its count: per-seed numbers reproduce only there; on another CPU, the verdicts and intervals should."""
+    keys = ("torch", "torchrl", "tensordict", "numpy", "python", "cpu_capability", "machine")
+    counts = Counter(
+        ", ".join(f"{k} {r.environment[k]}" for k in keys if k in r.environment) or "not recorded"
+        for r in runs
+    )
+    return "; ".join(f"{text} ({n} runs)" for text, n in counts.most_common()) or "no runs"
+
+
 def machine_lines(runs: Sequence[Run], sweep_dir: Path, report_s: float) -> list[str]:
     import torch
 
@@ -107,6 +118,7 @@ def machine_lines(runs: Sequence[Run], sweep_dir: Path, report_s: float) -> list
     return [
         f"- Report machine: {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPUs, "
         f"Python {platform.python_version()}, torch {torch.__version__}",
+        f"- Training environment: {training_environment(runs)}",
         f"- Sweep launcher: {launcher}; torch_threads per job: {threads}",
         f"- Sweep elapsed (first run start to last run end, from MLflow): {elapsed:.1f} min; "
         f"training wall time summed over runs: {total:.1f} min",

@@ -16,7 +16,7 @@ from magaisil.envs.core import END_REASONS, group_of
 from magaisil.report.jobs import Job
 from magaisil.report.labels import DEMOS, GROUPS, SUBOPTIMAL_EXPERTS, TASKS
 from magaisil.training.checkpoint import CHECKPOINT_NAME
-from magaisil.training.tracking import EPISODES_AT
+from magaisil.training.tracking import ENVIRONMENT_TAG, EPISODES_AT
 
 
 @dataclass
@@ -39,6 +39,9 @@ class Run:
     # finished at each batch, the last batch's value winning; see magaisil.objectives.gail): the expert
     # study reads D on demonstration pairs and on the agent's own.
     disc: dict[str, np.ndarray] = field(default_factory=dict)
+    # What computed its numbers (the ``env.*`` tags: versions, CPU capability); empty for runs made before
+    # they were recorded.
+    environment: dict[str, str] = field(default_factory=dict)
 
     @property
     def agents(self) -> list[str]:
@@ -181,6 +184,11 @@ def load_runs(
                     k.removeprefix("disc."): metric_series(client, rid, k, at)
                     for k in r.data.metrics
                     if k.startswith(DISC_PREFIXES)
+                },
+                environment={
+                    k.removeprefix(ENVIRONMENT_TAG): v
+                    for k, v in r.data.tags.items()
+                    if k.startswith(ENVIRONMENT_TAG)
                 },
             )
         )

@@ -44,7 +44,7 @@ from magaisil.rundir import seed_configs
 from magaisil.training import interrupt
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 from magaisil.training.seedrun import SeedRun
-from magaisil.training.tracking import BUDGET, Tracker, default_run_name, flatten
+from magaisil.training.tracking import BUDGET, Tracker, default_run_name, flatten, software_environment
 
 BATCH_MARKER = "time/wall_s"  # a metric every batch logs exactly once
 SHARED_KEYS = ("task", "env", "algo", "demos", "trainer", "model", "episodes", "num_envs", "rollout_steps")
@@ -162,6 +162,8 @@ class TrainingLoop:
                 run.tracker.log_params(flatten(OmegaConf.to_container(c, resolve=True)))
                 run.tracker.set_tag("run_dir", str(run.run_dir.resolve()))
                 run.tracker.set_tag("label", c.label)
+                for key, value in software_environment().items():
+                    run.tracker.set_tag(key, value)
                 (run.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(c, resolve=True))
                 run.tracker.log_artifact(run.run_dir / "config.yaml")
                 run.tracker.log_metrics([(0, {BUDGET: float(run.budget), **warm[k]})])  # frame 0

@@ -58,6 +58,28 @@ EPISODES_AT = "progress/episodes"  # per batch: the episodes finished by its fra
 BUDGET = "budget/episodes"  # the budget from frame 0 on; an extension (resume=... episodes=N) adds a point
 
 
+ENVIRONMENT_TAG = "env."  # MLflow tags of what computed a run's numbers (software_environment)
+
+
+def software_environment() -> dict[str, str]:
+    """What a run's numbers depend on beyond the code: the versions of the numerical stack and the CPU
+    capability ATen dispatched to (``ATEN_CPU_CAPABILITY`` changes it), logged as ``env.*`` tags so that a
+    report says what made its numbers (a run of 1000 episodes diverges between capabilities)."""
+    import platform
+    from importlib import metadata
+
+    import torch
+
+    out = {"python": platform.python_version(), "cpu_capability": torch.backends.cpu.get_cpu_capability()}
+    for package in ("torch", "torchrl", "tensordict", "numpy"):
+        try:
+            out[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[package] = "absent"
+    out["machine"] = f"{platform.machine()}, {platform.processor() or 'cpu'}"
+    return {f"{ENVIRONMENT_TAG}{k}": v for k, v in out.items()}
+
+
 def default_run_name(run_dir: str | Path) -> str:
     """The MLflow run name of a run without ``mlflow.run_name``: its run directory below the ``outputs``
     folder that holds it (``runs/main``, ``runs/task1/magaisil-suboptimal/seed0``,
