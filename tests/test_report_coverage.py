@@ -95,3 +95,12 @@ def test_the_interval_option_is_validated(tmp_path) -> None:
     path.write_text("mean_interval: bca\n")
     with pytest.raises(ValueError, match="mean_interval must be one of t, percentile, got 'bca'"):
         robust.load_mean_interval(path)
+
+
+def test_a_success_rates_t_interval_stays_in_its_range() -> None:
+    from magaisil.report.robust import iqm_and_mean
+
+    free = iqm_and_mean([0.0, 1.0], interval="t")[1]
+    cut = iqm_and_mean([0.0, 1.0], interval="t", bounds=(0.0, 1.0))[1]
+    assert free.low < -1 and free.high > 2  # t_1 with two seeds: far outside [0, 1]
+    assert (cut.point, cut.low, cut.high) == (0.5, 0.0, 1.0)

@@ -123,9 +123,13 @@ def _scores(values: Sequence[float]) -> np.ndarray:
     return np.asarray(values, dtype=float).reshape(-1, 1)  # [runs, 1 task]
 
 
-def iqm_and_mean(values: Sequence[float], interval: str | None = None) -> tuple[Estimate, Estimate]:
+def iqm_and_mean(
+    values: Sequence[float], interval: str | None = None, bounds: tuple[float, float] | None = None
+) -> tuple[Estimate, Estimate]:
     """IQM with its 95 % stratified-bootstrap interval and mean with its 95 % ``interval`` (t or
-    percentile; default :data:`MEAN_INTERVAL`); zero width for a single seed: nothing to resample."""
+    percentile; default :data:`MEAN_INTERVAL`); zero width for a single seed: nothing to resample.
+    ``bounds``: the range of a bounded quantity (a success rate: 0, 1), to which the t interval, which
+    knows no range, is cut (with two seeds it can otherwise read [-585 %, 685 %])."""
     from rliable import metrics
 
     kind = _kind(interval)
@@ -144,23 +148,32 @@ def iqm_and_mean(values: Sequence[float], interval: str | None = None) -> tuple[
     (iqm, mean), ((iqm_lo, mean_lo), (iqm_hi, mean_hi)) = point["x"], ci["x"]
     if kind == "t":
         mean_lo, mean_hi = t_interval(x[:, 0])
+        if bounds is not None:
+            mean_lo, mean_hi = max(mean_lo, bounds[0]), min(mean_hi, bounds[1])
     return Estimate(float(iqm), float(iqm_lo), float(iqm_hi), n), Estimate(
         float(mean), float(mean_lo), float(mean_hi), n
     )
 
 
 def mean_difference(
-    x: Sequence[float], y: Sequence[float], scale: float = 1.0, interval: str | None = None
+    x: Sequence[float],
+    y: Sequence[float],
+    scale: float = 1.0,
+    interval: str | None = None,
+    bounds: tuple[float, float] | None = None,
 ) -> Estimate:
     """``mean(x) - scale * mean(y)`` with its 95 % interval: Welch's t over all seeds of each row, or
     (``percentile``) rliable's stratified bootstrap, both rows' seeds resampled, cut to the shorter row as
-    :func:`probability_of_improvement`; one seed each: no spread."""
+    :func:`probability_of_improvement`; one seed each: no spread. ``bounds``: the range of the difference
+    (two success rates: -1, 1), to which the t interval is cut."""
     n = min(len(x), len(y))
     if n == 0:
         return NONE
     if _kind(interval) == "t" and n >= 2:
         point = float(np.mean(x) - scale * np.mean(y))
         lo, hi = welch_interval(x, y, scale)
+        if bounds is not None:
+            lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
         return Estimate(point, lo, hi, n)
     a, b = _scores(list(x)[:n]), _scores(list(y)[:n])
     point = float(a.mean() - scale * b.mean())

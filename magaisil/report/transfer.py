@@ -131,7 +131,7 @@ def markdown(cells: dict[tuple[Row, str, str], Cell], jobs: Sequence[Job], figur
     ]
     for (row, model, task), cell in _ordered(cells):
         ends = ", ".join(f"{k} {v}" for k, v in cell.ends.most_common())
-        success = iqm_and_mean(cell.success)[1]
+        success = iqm_and_mean(cell.success, bounds=(0.0, 1.0))[1]
         leader = iqm_and_mean(cell.returns.get("leader_0", []))[0]
         follower = iqm_and_mean(cell.returns.get("follower_0", []))[0]
         lines.append(
@@ -155,7 +155,7 @@ def markdown(cells: dict[tuple[Row, str, str], Cell], jobs: Sequence[Job], figur
         other = cells.get((row, next(m for m in MODELS if m != model), task))
         if other is None:
             continue
-        diffs = [mean_difference(other.success, own.success, 1.0)]
+        diffs = [mean_difference(other.success, own.success, 1.0, bounds=(-1.0, 1.0))]
         diffs += [mean_difference(other.returns[a], own.returns[a]) for a in ("leader_0", "follower_0")]
         lines.append(
             f"| {row.label} | {task} | {_percent(diffs[0], signed=True)} | {diffs[1].text()} | "
@@ -184,7 +184,7 @@ def success_figure(cells: dict[tuple[Row, str, str], Cell], out: Path, tasks: Se
                 cell = cells.get((row, model, task))
                 if cell is None:
                     continue
-                e = iqm_and_mean(cell.success)[1]
+                e = iqm_and_mean(cell.success, bounds=(0.0, 1.0))[1]
                 ax.bar(x, e.point, width, color=f"C{j}", alpha=0.6, label=model if x == xs[0] else None)
                 ax.errorbar(x, e.point, [[e.point - e.low], [e.high - e.point]], color="k", capsize=3)
                 ax.plot(np.full(len(cell.success), x), cell.success, "k.", alpha=0.5)
