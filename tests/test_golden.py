@@ -131,7 +131,7 @@ def mismatches(got: dict[str, Any], pinned: dict[str, Any]) -> dict[str, str]:
 # <= 1e-9 relative, inside the tolerance, and every length, end reason and return is unchanged; the values
 # are re-centred on the code that runs. Issue 14 re-recorded them for the seed batching: the networks are
 # seed-stacked and initialised from derived_seed(seed, name), and rollout actions, PPO minibatches and the
-# penalty's pairs come from per-seed generators (tests/test_seed_batching checks the batch against the solo run).
+# penalty's pairs come from per-seed generators (tests/test_seed_batching checks a batch against solo runs).
 GOLDEN: dict[str, dict[str, Any]] = {
     "magaisil": {
         "lengths": [15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 15, 16, 15, 15, 15, 15],
