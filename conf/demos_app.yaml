@@ -19,7 +19,7 @@ overwrite: false      # true: replace an existing store (the shipped datasets/ i
 hydra:
   callbacks:            # config errors (episodes=0, unknown keys, device) before Hydra creates anything
     check:
-      _target_: magaisil.cli.CheckBeforeRun
+      _target_: magaisil.callbacks.CheckBeforeRun
   run:                  # Hydra's own log of one recording (the store, episodes and plots sit beside `out`)
     dir: outputs/demos/${task.name}_${expert.name}/${now:%Y-%m-%d_%H-%M-%S}
   sweep:

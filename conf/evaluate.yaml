@@ -17,7 +17,7 @@ seed: 0
 hydra:
   callbacks:            # config errors before Hydra creates anything
     check:
-      _target_: magaisil.cli.CheckBeforeRun
+      _target_: magaisil.callbacks.CheckBeforeRun
   run:
     dir: outputs/eval
   output_subdir: null

@@ -55,7 +55,7 @@ mlflow:
 hydra:
   callbacks:            # refuse a run_dir or sweep dir that holds earlier work before Hydra writes into it
     refuse_existing:
-      _target_: magaisil.rundir.RefuseExistingRuns
+      _target_: magaisil.callbacks.RefuseExistingRuns
   run:                  # a resume runs in the run it resumes (and writes nothing anywhere else)
     dir: ${magaisil.first_set:${resume},${run_dir}}
   output_subdir: ${magaisil.hydra_subdir:${resume}}  # .hydra; a resume's beside it, .hydra/resume-<time>

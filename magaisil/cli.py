@@ -9,7 +9,6 @@ traceback with ``HYDRA_FULL_ERROR=1``, Hydra's own switch).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import functools
 import importlib
@@ -21,10 +20,6 @@ import traceback
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any, NoReturn
-
-from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, open_dict
-from omegaconf.errors import InterpolationResolutionError
 
 # library -> the loggers it configures on import
 LIBRARY_LOGGERS = {"torchrl": ("torchrl",), "mlflow": ("mlflow", "alembic")}
@@ -153,26 +148,6 @@ def refuse(err: Exception) -> NoReturn:
         raise AppError(err) from err
     traceback.print_exception(err)
     raise SystemExit(1)
-
-
-class CheckBeforeRun(Callback):
-    """Hydra callback (``hydra.callbacks`` of an app's config): the app's config checks
-    (:func:`magaisil.config.validate_app`) before Hydra creates the run dir and writes ``.hydra/`` into it,
-    as the training app's :class:`~magaisil.rundir.RefuseExistingRuns` does. A value that needs the running
-    job (``${hydra:...}``) is left to the job's own check (:func:`job`)."""
-
-    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        from magaisil.config import validate_app
-
-        cfg = copy.deepcopy(config)
-        with open_dict(cfg):
-            cfg.pop("hydra", None)
-        try:
-            validate_app(cfg)
-        except InterpolationResolutionError:
-            return
-        except ValueError as err:
-            refuse(err)
 
 
 def job(fn: Callable[[Any], Any]) -> Callable[[Any], Any]:

@@ -21,7 +21,8 @@ from omegaconf import DictConfig, OmegaConf
 
 from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs
-from magaisil.rundir import CHECKPOINT_NAME, OutputExistsError
+from magaisil.rundir import OutputExistsError
+from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
 if TYPE_CHECKING:  # torch, torchrl and the world load when a job runs: a config error prints at once
     import torch
@@ -84,7 +85,6 @@ def evaluate_checkpoint(
 ) -> list[Episode]:
     from magaisil.envs.config import env_config
     from magaisil.envs.torchrl_env import FormationEnv
-    from magaisil.training.checkpoint import load_checkpoint
 
     state = load_checkpoint(Path(checkpoint), map_location=device)
     env_cfg = env_config(env_overrides if env_overrides is not None else state["config"]["env"])
@@ -277,7 +277,6 @@ def run_evaluation(
     cfg: DictConfig, task: Task, ckpt: Path, out_dir: Path, key: dict[str, Any]
 ) -> dict[str, Any]:
     from magaisil.envs.config import env_config
-    from magaisil.training.checkpoint import load_checkpoint
 
     overrides = key["env"]
     episodes = evaluate_checkpoint(

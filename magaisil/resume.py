@@ -20,7 +20,8 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from magaisil.config import typed_train_config
-from magaisil.rundir import CHECKPOINT_NAME, CLAIM, raw_overrides
+from magaisil.rundir import CLAIM, raw_overrides
+from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
 # Keys a resume may change: the budget (extends the run), where it runs and what the console shows;
 # ``stop_after_batches`` is the tests' simulated crash. ``resume`` and ``run_dir`` name the run itself.
@@ -172,8 +173,6 @@ def started_with(run_dir: Path) -> set[str]:
 def plan_resume(cfg: DictConfig, overrides: list[str] | None = None) -> ResumePlan:
     """The resumed job's configuration: the saved one, with the safe keys taken from ``cfg`` (``episodes``
     and ``device`` only where ``overrides`` give them) and the run directory being ``cfg.resume``."""
-    from magaisil.training.checkpoint import load_checkpoint
-
     run_dir = Path(str(cfg.resume))
     state = load_checkpoint(check_resumable(run_dir))
     saved = typed_train_config(state["config"])

@@ -3,7 +3,8 @@
 A new run into a directory that already holds one refuses before anything is written (no MLflow run, no
 file), naming what is there and the ways on; ``overwrite=true`` replaces it, ``resume=<dir>`` continues it.
 A run claims its directory by creating ``config.yaml`` exclusively, so two parallel jobs that resolve to
-the same directory cannot both start in it.
+the same directory cannot both start in it. The checks run before Hydra writes anything, from the
+training app's callback (:class:`magaisil.callbacks.RefuseExistingRuns`), so this module is cheap to import.
 """
 
 from __future__ import annotations
@@ -11,22 +12,19 @@ from __future__ import annotations
 import copy
 import os
 import shutil
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
-from hydra.experimental.callback import Callback
-from omegaconf import DictConfig, OmegaConf, open_dict
+from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from magaisil.cli import refuse
+from magaisil.training.checkpoint import CHECKPOINT_FILES, CHECKPOINT_NAME
 
-CHECKPOINT_NAME = "checkpoint.pt"
 CLAIM = "config.yaml"
 # What a run leaves in its directory (the training loop's files and evaluate's default output):
 # ``overwrite=true`` removes exactly these, never anything else a user may have put there.
-RUN_FILES = (CHECKPOINT_NAME, CHECKPOINT_NAME + ".tmp", CLAIM, "decisions.jsonl")
+RUN_FILES = (*CHECKPOINT_FILES, CLAIM, "decisions.jsonl")
 RUN_DIRS = ("plots", "offers", "eval")
 
 
@@ -198,144 +196,6 @@ def sweeper_arguments(sweeper: Any) -> list[str]:
     if OmegaConf.is_config(params):
         params = OmegaConf.to_container(params, resolve=False)
     return [f"{k}={v}" for k, v in (params or {}).items()]
-
-
-def check_task_name(config: DictConfig) -> None:
-    """A task file must not carry the name of a shipped task it is not (``name: task1`` kept in a copy of
-    conf/task/task1.yaml): its runs, demonstrations and MLflow experiment are named by it, so they would
-    be mixed up with that task's."""
-    choice = OmegaConf.select(config, "hydra.runtime.choices.task", default=None)
-    name = OmegaConf.select(config, "task.name", default=None, throw_on_resolution_failure=False)
-    shipped = Path(__file__).resolve().parents[1] / "conf" / "task"
-    if choice is None or name is None or str(name) == str(choice) or not (shipped / f"{name}.yaml").is_file():
-        return
-    raise ValueError(
-        f"task={choice}: its file says name: {name}, the name of conf/task/{name}.yaml, whose runs, "
-        f"demonstrations and MLflow experiment would then be mixed with its own: set name: {choice} in it"
-    )
-
-
-def job_config(config: DictConfig) -> DictConfig | None:
-    """The job's own config (Hydra's node left out), resolved; None where it cannot be resolved before
-    the job runs (a ``${hydra:...}`` run dir): the job itself then checks."""
-    cfg = copy.deepcopy(config)
-    with open_dict(cfg):
-        cfg.pop("hydra", None)
-    try:
-        OmegaConf.resolve(cfg)
-    except OmegaConfBaseException:
-        return None
-    return cfg
-
-
-def occupied_sweep_run_dirs(config: DictConfig, config_name: str | None) -> tuple[list[str], int]:
-    """The run dirs of a basic sweep's jobs that already hold a run, and the number of jobs. Jobs whose
-    run dir lies in the sweep dir (``${hydra:runtime.output_dir}``) are covered by the sweep-dir check."""
-    from hydra import compose
-    from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-
-    if not str(config.hydra.sweeper.get("_target_", "")).endswith("BasicSweeper"):
-        return [], 0
-    args = [*sweeper_arguments(config.hydra.sweeper), *raw_overrides(config.hydra.overrides.task)]
-    raw = OmegaConf.to_container(config, resolve=False)["run_dir"]
-    if "hydra:" in str(raw) and not any(a.lstrip("+").startswith("run_dir=") for a in args):
-        return [], 0
-    try:  # a sweep this cannot expand (a glob over a config group, say): each job still checks its own
-        jobs = BasicSweeper.split_arguments(OverridesParser.create().parse_overrides(args), None)[0]
-        cfgs = [compose(config_name, overrides=list(overrides)) for overrides in jobs]
-    except Exception:
-        return [], 0
-    occupied = [
-        str(cfg.run_dir)
-        for cfg in cfgs
-        if "hydra:" not in str(OmegaConf.to_container(cfg, resolve=False)["run_dir"])
-        and existing_run(Path(str(cfg.run_dir)))
-    ]
-    return occupied, len(jobs)
-
-
-class RefuseExistingRuns(Callback):
-    """Hydra callback (conf/train.yaml): check before Hydra writes anything (``.hydra/``, the job's log,
-    ``multirun.yaml``): first the config's values, then the resumed run or the run dir (or, for a sweep, the
-    sweep dir and its jobs' run dirs). Hydra turns a callback's exception into a warning, so a refusal is
-    raised through :func:`~magaisil.cli.refuse` (a SystemExit)."""
-
-    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
-        if "run_dir" in config:
-            try:
-                check_task_name(config)
-            except ValueError as err:
-                refuse(err)
-        sweep_dir = Path(str(config.hydra.sweep.dir))
-        overwrite = bool(config.get("overwrite", False))
-        if (sweep_dir / "multirun.yaml").exists() and not overwrite:
-            refuse(
-                OutputExistsError(
-                    f"hydra.sweep.dir={sweep_dir} already holds a sweep (multirun.yaml): another "
-                    f"hydra.sweep.dir=... runs the sweep again beside it, overwrite=true replaces its runs; "
-                    f"python -m magaisil.report {sweep_dir} reports the one there"
-                )
-            )
-        if "run_dir" not in config or overwrite:
-            return
-        occupied, n_jobs = occupied_sweep_run_dirs(config, kwargs.get("config_name"))
-        if occupied:
-            shown = ", ".join(occupied[:3]) + (f" and {len(occupied) - 3} more" if len(occupied) > 3 else "")
-            refuse(
-                OutputExistsError(
-                    f"{len(occupied)} of this sweep's {n_jobs} jobs would reuse run dirs that already hold "
-                    f"runs ({shown}): run_dir='${{hydra:runtime.output_dir}}' gives each job its own "
-                    f"directory in the sweep dir (as conf/experiment/*.yaml do); overwrite=true replaces them"
-                )
-            )
-
-    def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        if "run_dir" in config:  # the training app: the command that reports this sweep
-            print(f"report: python -m magaisil.report {Path(str(config.hydra.sweep.dir))}", file=sys.stderr)
-
-    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
-        """Before Hydra writes ``.hydra/`` into the run dir (``hydra.run.dir`` is the resumed run or
-        ``${run_dir}``): value errors first, then the resume or the run dir."""
-        if "run_dir" not in config:
-            return
-        from magaisil.resume import ResumeError
-
-        cfg = job_config(config)
-        if cfg is None:
-            return
-        try:
-            check_task_name(config)
-            validate_job(cfg)
-            if cfg.get("resume"):
-                preflight_resume(cfg, raw_overrides(config.hydra.overrides.task))
-            else:
-                for one in seed_configs(cfg):  # every run dir of a seed batch
-                    refuse_existing_run(str(one.run_dir), bool(cfg.get("overwrite", False)), one)
-        except (ValueError, OutputExistsError, ResumeError) as err:
-            refuse(err)
-
-
-def validate_job(cfg: DictConfig) -> None:
-    """The training config's value checks (``magaisil.config.validate_train``), before any heavy import."""
-    from magaisil.config import validate_train
-
-    validate_train(OmegaConf.to_object(cfg))  # type: ignore[arg-type]
-
-
-def preflight_resume(cfg: DictConfig, overrides: list[str]) -> None:
-    """Refuse a resume's overrides, or end here (exit 0, one line each) when every run is already finished."""
-    from magaisil.resume import plan_resumes
-    from magaisil.training.checkpoint import CheckpointError
-
-    try:
-        plans = plan_resumes(cfg, overrides)
-    except CheckpointError as err:
-        refuse(err)
-    if all(plan.finished for plan in plans):
-        for plan in plans:
-            print(plan.finished_line())
-        raise SystemExit(0)
 
 
 def batch_seeds(cfg: DictConfig) -> list[int]:

@@ -24,10 +24,11 @@ import hydra
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
+from magaisil.callbacks import validate_job
 from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs
 from magaisil.resume import ResumePlan, plan_resumes, requeued
-from magaisil.rundir import CLAIM, claim_run_dir, release_claim, seed_configs, validate_job
+from magaisil.rundir import CLAIM, claim_run_dir, release_claim, seed_configs
 
 register_configs()
 log = logging.getLogger(__name__)

@@ -1,14 +1,22 @@
-"""Checkpoint files: one atomic ``torch.save`` per run directory, with a clear error on a bad file."""
+"""Checkpoint files: one atomic ``torch.save`` per run directory, with a clear error on a bad file.
+
+The file names are here, and torch is imported only to save or load, so that the run-directory checks
+(:mod:`magaisil.rundir`, :mod:`magaisil.resume`, Hydra's callbacks) can name the files cheaply.
+"""
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import torch
+if TYPE_CHECKING:
+    import torch
 
-from magaisil.rundir import CHECKPOINT_NAME
+CHECKPOINT_NAME = "checkpoint.pt"
+# save_checkpoint writes here first and renames: a run directory may hold it after a crash mid-write.
+TMP_SUFFIX = ".tmp"
+CHECKPOINT_FILES = (CHECKPOINT_NAME, CHECKPOINT_NAME + TMP_SUFFIX)
 
 # 2: offer bookkeeping under "desk" (no longer in the algorithm's state), CUDA RNG states under "rng".
 # 3: seed batching: networks and optimiser moments in the seed-stacked layout (one seed's slice), every
@@ -22,15 +30,20 @@ class CheckpointError(RuntimeError):
 
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
     """Write to a temporary file and rename it, so a crash mid-write leaves the previous checkpoint intact."""
+    import torch
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(path.name + TMP_SUFFIX)
     torch.save({"format_version": FORMAT_VERSION, **state}, tmp)
     os.replace(tmp, path)
     return path
 
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """The state saved at ``path`` (a checkpoint file or its run directory), or :class:`CheckpointError`."""
+    import torch
+
     path = Path(path)
     if path.is_dir():
         path = path / CHECKPOINT_NAME
