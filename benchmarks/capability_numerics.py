@@ -27,12 +27,13 @@ from tensordict.nn import TensorDictModule
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.objectives.value import GAE
 
+from magaisil.discriminator import GroupDiscriminator
 from magaisil.envs.config import env_config
 from magaisil.envs.core import FormationCore
 from magaisil.envs.experts import PipeExpert, load_expert_config
 from magaisil.envs.geometry import load_task
 from magaisil.envs.sonar import SectorCaster
-from magaisil.models import GroupDiscriminator, ObservationNormalizer, SeededCategorical, SeedMLP
+from magaisil.models import ObservationNormalizer, SeededCategorical, SeedMLP
 from magaisil.objectives.gail import GAILDiscriminatorLoss
 from magaisil.objectives.ppo import SeedPPOLoss
 from magaisil.seeding import SeedAdam, clip_grad_norm_per_seed, generators

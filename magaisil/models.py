@@ -1,10 +1,11 @@
-"""Network builders: per-group actor, critic (torchrl MultiAgentMLP, decentralised), discriminator and
-observation scaling.
+"""Network builders: observation scaling, seed-stacked MLPs, per-group actor and critic (torchrl
+MultiAgentMLP, decentralised) and the seeded rollout policy.
 
 IPPO as in the paper's Methodology: each agent's actor and critic see only its own observation
 (``centralized=False``). One :class:`ObservationNormalizer` per group, fitted on the demonstrations,
-is shared by the actor, the critic and the group's discriminator, so all three see the same inputs.
-:class:`ActorCriticFactory` is the one place that builds actors and critics, for training and evaluation.
+is shared by the actor, the critic and the group's discriminator (:mod:`magaisil.discriminator`), so all
+three see the same inputs. :class:`ActorCriticFactory` is the one place that builds actors and critics,
+for training and evaluation.
 """
 
 from __future__ import annotations
@@ -152,133 +153,6 @@ class SeedMLP(nn.Module):
             w = layer[0][unit]
             h = F.linear(h, w if w.data_ptr() % ALIGNMENT == 0 else w.clone(), layer[1][unit])
         return h
-
-
-# --- discriminator -----------------------------------------------------------------------------------------
-class GroupDiscriminator(nn.Module):
-    """``D_g(o, a)`` as a logit: normalises the observation and one-hot encodes the discrete action itself.
-
-    Two stages, because the gradient penalty needs the space in between: :meth:`features` is the raw
-    ``cat([observation, one_hot(action)], -1)`` (validated, detached, in the body's dtype) and :meth:`head`
-    maps such features to a logit (the normaliser applied to the observation part, then the MLP body).
-    ``forward(observation, action)`` is ``head(features(...))`` with any leading batch shape kept.
-    """
-
-    def __init__(self, normalizer: ObservationNormalizer, n_actions: int, body: nn.Module) -> None:
-        super().__init__()
-        self.normalizer, self.body = normalizer, body
-        self.obs_dim = normalizer.dim
-        self.n_actions = n_actions
-
-    @property
-    def n_seeds(self) -> int:
-        return self.normalizer.n_seeds
-
-    def _dtype(self) -> torch.dtype:
-        param = next(self.body.parameters(), None)
-        return param.dtype if param is not None else torch.get_default_dtype()
-
-    def features(
-        self, observation: torch.Tensor, action: torch.Tensor, *, name: str = "discriminator"
-    ) -> torch.Tensor:
-        """``cat([observation, one_hot(action)], -1)`` with leading dims kept; ``name`` titles the errors.
-
-        Actions are integer indices ``[...]`` / ``[..., 1]`` or one-hot floats ``[..., n_actions]``.
-        """
-        if not torch.is_floating_point(observation) or observation.shape[-1:] != (self.obs_dim,):
-            raise ValueError(
-                f"{name} observation must be a float tensor [..., {self.obs_dim}], got dtype "
-                f"{observation.dtype} shape {tuple(observation.shape)}"
-            )
-        lead = observation.shape[:-1]
-        if torch.is_floating_point(action):
-            if action.shape != (*lead, self.n_actions):
-                raise ValueError(
-                    f"{name} action: a float action must be one-hot of shape {(*lead, self.n_actions)}, "
-                    f"got {tuple(action.shape)}"
-                )
-            one_hot = action
-        else:
-            if action.shape == (*lead, 1):
-                action = action.squeeze(-1)
-            if action.shape != lead:
-                raise ValueError(
-                    f"{name} action: integer actions must have shape {tuple(lead)} or {(*lead, 1)} to match "
-                    f"the observation {tuple(observation.shape)}, got {tuple(action.shape)}"
-                )
-            if action.numel() and (int(action.min()) < 0 or int(action.max()) >= self.n_actions):
-                raise ValueError(
-                    f"{name} action: values must lie in [0, {self.n_actions}), got "
-                    f"[{int(action.min())}, {int(action.max())}]"
-                )
-            one_hot = F.one_hot(action.long(), self.n_actions)
-        dtype = self._dtype()
-        return torch.cat([observation.to(dtype), one_hot.to(dtype)], dim=-1).detach()
-
-    def head(self, features: torch.Tensor) -> torch.Tensor:
-        """``[S * N, obs_dim + n_actions]`` (or ``[S, N, ...]``) seed-major raw features -> ``[..., 1]``
-        logits, each seed's rows through its own network."""
-        obs, act = features[..., : self.obs_dim], features[..., self.obs_dim :]
-        x = torch.cat([self.normalizer(obs), act], dim=-1)
-        return self.body(x.unsqueeze(-2)).squeeze(-2)
-
-    def forward(self, observation: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
-        x = self.features(observation, action)
-        return self.head(x.reshape(-1, x.shape[-1])).reshape(*x.shape[:-1], 1)
-
-
-def make_discriminator(
-    *,
-    group: str,
-    obs_dim: int,
-    n_actions: int,
-    normalizer: ObservationNormalizer | None = None,
-    hidden: Sequence[int] = (64, 64),
-    activation: type[nn.Module] = nn.Tanh,
-    spectral_norm: bool = False,
-    seeds: Sequence[int] = (0,),
-    device: torch.device | str = "cpu",
-    exact: bool = True,
-) -> TensorDictModule:
-    """The group's discriminator: in_keys ``(group, "observation"), (group, "action")``, out key
-    ``(group, "logit")``. ``normalizer`` defaults to the identity scaling (mean 0, std 1).
-
-    One network per seed (``seeds``), stacked (:class:`SeedMLP`). ``spectral_norm`` is refused: its power
-    iteration is per weight matrix and does not apply to stacked seeds (no configuration uses it; the
-    gradient penalty is the regulariser that remains).
-    """
-    if spectral_norm:
-        raise ValueError("discriminator.spectral_norm: not supported with seed-stacked networks; use false")
-    if not isinstance(group, str) or not group:
-        raise ValueError(f"make_discriminator: group must be a non-empty str, got {group!r}")
-    for name, value in (("obs_dim", obs_dim), ("n_actions", n_actions)):
-        if not isinstance(value, int) or value < 1:
-            raise ValueError(f"make_discriminator: {name} must be a positive int, got {value!r}")
-    hidden = tuple(hidden)
-    if any(not isinstance(h, int) or h < 1 for h in hidden):
-        raise ValueError(f"make_discriminator: hidden must hold positive ints, got {hidden!r}")
-    normalizer = normalizer or ObservationNormalizer(obs_dim, len(seeds)).to(device)
-    if normalizer.dim != obs_dim or normalizer.n_seeds != len(seeds):
-        raise ValueError(
-            f"make_discriminator: normalizer [{normalizer.n_seeds}, {normalizer.dim}] != "
-            f"[{len(seeds)} seeds, obs_dim {obs_dim}]"
-        )
-    body = SeedMLP(
-        obs_dim + n_actions,
-        1,
-        1,
-        hidden,
-        seeds=seeds,
-        name=f"discriminator/{group}",
-        share=True,
-        activation=activation,
-        device=device,
-        exact=exact,
-    )
-    net = GroupDiscriminator(normalizer, n_actions, body)
-    return TensorDictModule(
-        net, in_keys=[(group, "observation"), (group, "action")], out_keys=[(group, "logit")]
-    )
 
 
 # --- actor and critic --------------------------------------------------------------------------------------

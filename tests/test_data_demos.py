@@ -3,6 +3,7 @@ import pytest
 import torch
 from tensordict import TensorDict
 
+from magaisil.data.demofile import write_demo_file
 from magaisil.data.demos import DemoStore, DemoStoreError, agent_trajectory_td, demo_paths, trajectory_id
 from magaisil.data.episode import AgentTrajectory, Episode
 
@@ -100,42 +101,12 @@ def test_save_load_round_trip(store, tmp_path):
         assert loaded.episode_returns(group) == store.episode_returns(group)
 
 
-def test_load_rejects_mismatched_expectations(store, tmp_path):
-    path = store.save(tmp_path / "d.pt")
-    with pytest.raises(DemoStoreError, match=r"d\.pt: task mismatch, expected 'task2', found 'task1'"):
-        DemoStore.load(path, expect={"task": "task2"})
-    with pytest.raises(DemoStoreError, match=r"obs_dims mismatch, expected \{'leader': 7, 'follower': 8\}"):
-        DemoStore.load(path, expect={"obs_dims": {"leader": 7, "follower": 8}})
-    with pytest.raises(DemoStoreError, match="unknown field 'colour'"):
-        DemoStore.load(path, expect={"colour": "red"})
-
-
-def test_load_rejects_damaged_files(store, tmp_path):
-    path = store.save(tmp_path / "d.pt")
-    raw = path.read_bytes()
-    truncated = tmp_path / "truncated.pt"
-    truncated.write_bytes(raw[: len(raw) // 2])
-    with pytest.raises(DemoStoreError, match=r"truncated\.pt: checksum mismatch"):
-        DemoStore.load(truncated)
-    flipped = bytearray(raw)
-    middle = len(raw) // 2
-    flipped[middle : middle + 4] = bytes(b ^ 0xFF for b in flipped[middle : middle + 4])
-    damaged = tmp_path / "flipped.pt"
-    damaged.write_bytes(bytes(flipped))
-    with pytest.raises(DemoStoreError, match=r"flipped\.pt: checksum mismatch"):
-        DemoStore.load(damaged)
-    garbage = tmp_path / "garbage.pt"
-    garbage.write_bytes(b"hello")
-    with pytest.raises(DemoStoreError, match="bad header"):
-        DemoStore.load(garbage)
-    with pytest.raises(DemoStoreError, match=r"missing\.pt: not found"):
-        DemoStore.load(tmp_path / "missing.pt")
-
-
-def test_load_rejects_other_format_version(store, tmp_path):
-    store.metadata["format_version"] = 99
-    path = store.save(tmp_path / "future.pt")
-    with pytest.raises(DemoStoreError, match="format_version is 99, this code reads 1"):
+def test_load_refuses_a_file_whose_contents_are_no_store(store, tmp_path):
+    """The file format's checks are tests/test_data_demofile.py's; the store's own come after them."""
+    state = store.state_dict()
+    state["groups"]["leader"].pop("action")
+    path = write_demo_file(tmp_path / "d.pt", state)
+    with pytest.raises(DemoStoreError, match=r"d\.pt: invalid contents \(DemoStore group 'leader': keys"):
         DemoStore.load(path)
 
 

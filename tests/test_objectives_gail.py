@@ -8,7 +8,7 @@ from tensordict import TensorDict
 from tensordict.nn import TensorDictModule
 from torch import nn
 
-from magaisil.models import make_discriminator
+from magaisil.discriminator import make_discriminator
 from magaisil.objectives import GAILDiscriminatorLoss
 
 OBS, N_ACT = 2, 3

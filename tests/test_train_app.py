@@ -348,8 +348,9 @@ def test_cuda_that_is_not_there_fails_in_one_line_before_anything_is_created(
 def test_the_check_before_run_callback_fails_before_hydra_creates_anything(
     tmp_path: Path, app: str, args: tuple[str, ...]
 ) -> None:
-    """magaisil.callbacks.CheckBeforeRun, in the app's hydra.callbacks (conf/demos_app.yaml, conf/evaluate.yaml):
-    its config errors come before Hydra creates the run dir (.hydra/, the job's log), as training's do."""
+    """magaisil.callbacks.CheckBeforeRun, in the app's hydra.callbacks (conf/demos_app.yaml,
+    conf/evaluate.yaml): its config errors come before Hydra creates the run dir (.hydra/, the job's log),
+    as training's do."""
     proc = cli(app, *args, cwd=tmp_path)
     assert proc.returncode == 1
     assert proc.stderr.strip().splitlines() == [

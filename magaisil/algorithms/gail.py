@@ -20,7 +20,7 @@ from magaisil.algorithms.pool import OWN_EPISODE_OFFSET, JudgedPool
 from magaisil.config import GasilConfig, MagailConfig, MagaisilConfig
 from magaisil.data.demos import agent_trajectory_td, trajectory_id
 from magaisil.data.episode import AgentTrajectory, Episode
-from magaisil.models import make_discriminator
+from magaisil.discriminator import make_discriminator
 from magaisil.objectives import GAILDiscriminatorLoss
 from magaisil.seeding import load_slice, slice_state
 

@@ -7,19 +7,13 @@ demonstrations and, in MAGAISIL, is replaced wholesale by the self-imitation poo
 ``eval_reward`` and the per-trajectory returns are kept only for the simulated trainer (which compares an
 agent's evaluation return with the demonstrations') and for metrics; learning never reads them.
 
-File layout (:meth:`DemoStore.save`): a magic line, the hex sha256 of the payload and a newline, then the
-payload, a ``torch.save`` of plain tensors and metadata. The checksum catches truncation and bit rot before
-anything is unpickled, and loading uses ``weights_only=True``.
+The file format (header, checksum, version and metadata checks) is :mod:`magaisil.data.demofile`'s.
 """
 
 from __future__ import annotations
 
 import copy
 import datetime as _dt
-import hashlib
-import io
-import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -29,12 +23,18 @@ import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 
+from magaisil.data.demofile import (
+    FORMAT_VERSION,
+    METADATA_KEYS,
+    OPTIONAL_METADATA,
+    DemoStoreError,
+    read_demo_file,
+    write_demo_file,
+)
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.geometry import CONF_DIR
 
 DATASET_DIR = CONF_DIR.parent / "datasets"  # the shipped demonstrations, rebuilt by `make demos`
-FORMAT_VERSION = 1
-MAGIC = b"MAGAISIL-DEMOS\n"
 AGENTS_PER_EPISODE = 100  # trajectory ids are episode * 100 + agent index
 FIELDS = {
     "observation": torch.float32,
@@ -43,14 +43,7 @@ FIELDS = {
     "episode": torch.int64,
     "step": torch.int64,
 }
-METADATA_KEYS = ("task", "expert", "obs_dims", "n_actions", "format_version", "num_episodes", "created")
-# Optional metadata and the value a file without it has: the six shipped Nomoto datasets predate "dynamics".
-OPTIONAL_METADATA = {"dynamics": "nomoto"}
 DEFAULT_DYNAMICS = OPTIONAL_METADATA["dynamics"]
-
-
-class DemoStoreError(ValueError):
-    """A demonstration file or state that cannot be used; the message names the file and the reason."""
 
 
 def demo_paths(
@@ -336,24 +329,8 @@ class DemoStore:
 
     # ----------------------------------------------------------------------------------------- files
     def save(self, path: str | Path) -> Path:
-        """Write the store atomically (temp file in the same folder, fsync, ``os.replace``)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        buffer = io.BytesIO()
-        torch.save(self._payload(), buffer)
-        payload = buffer.getvalue()
-        digest = hashlib.sha256(payload).hexdigest().encode("ascii")
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(MAGIC + digest + b"\n" + payload)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
-        return path
+        """Write the store atomically (:func:`magaisil.data.demofile.write_demo_file`)."""
+        return write_demo_file(path, self._payload())
 
     @classmethod
     def load(
@@ -364,55 +341,11 @@ class DemoStore:
         device: str | torch.device = "cpu",
     ) -> DemoStore:
         """Read a file written by :meth:`save`; ``expect`` lists metadata values the caller relies on."""
-        path = Path(path)
-        if not path.is_file():
-            raise DemoStoreError(f"demonstration file {path}: not found")
-        raw = path.read_bytes()
-        header = len(MAGIC) + 64 + 1
-        if not raw.startswith(MAGIC) or len(raw) < header or raw[header - 1 : header] != b"\n":
-            raise DemoStoreError(f"demonstration file {path}: not a MAGAISIL demonstration file (bad header)")
-        payload = raw[header:]
-        if hashlib.sha256(payload).hexdigest().encode("ascii") != raw[len(MAGIC) : header - 1]:
-            raise DemoStoreError(f"demonstration file {path}: checksum mismatch (truncated or damaged file)")
+        state = read_demo_file(path, expect)
         try:
-            state = torch.load(io.BytesIO(payload), map_location="cpu", weights_only=True)
-            metadata = state["metadata"]
-        except Exception as err:
-            raise DemoStoreError(f"demonstration file {path}: unreadable payload ({err})") from err
-        version = metadata.get("format_version")
-        if version != FORMAT_VERSION:
-            raise DemoStoreError(
-                f"demonstration file {path}: format_version is {version!r}, this code reads {FORMAT_VERSION}"
-            )
-        for key, wanted in (expect or {}).items():
-            if key not in METADATA_KEYS and key not in OPTIONAL_METADATA:
-                raise DemoStoreError(
-                    f"demonstration file {path}: cannot check unknown field {key!r}; "
-                    f"fields: {list(METADATA_KEYS) + list(OPTIONAL_METADATA)}"
-                )
-            found = metadata.get(key, OPTIONAL_METADATA.get(key))
-            if key == "dynamics" and wanted != found:
-                raise DemoStoreError(
-                    f"demonstration file {path} was made with {found} dynamics, this run uses {wanted}; "
-                    f"set demos.dynamics={found} to train on them anyway (a transfer study)"
-                )
-            if _plain(wanted) != found:
-                raise DemoStoreError(
-                    f"demonstration file {path}: {key} mismatch, expected {_plain(wanted)!r}, found {found!r}"
-                )
-        try:
-            return cls(_contents(state["groups"]), state["episode_returns"], metadata, device=device)
+            return cls(_contents(state["groups"]), state["episode_returns"], state["metadata"], device=device)
         except (KeyError, DemoStoreError) as err:
-            raise DemoStoreError(f"demonstration file {path}: invalid contents ({err})") from err
-
-
-def _plain(value: Any) -> Any:
-    """Mappings and sequences (e.g. from a config) as dicts and lists, so they compare to stored metadata."""
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    return value
+            raise DemoStoreError(f"demonstration file {Path(path)}: invalid contents ({err})") from err
 
 
 def _contents(groups: Mapping[str, Mapping[str, torch.Tensor]]) -> dict[str, TensorDict]:

@@ -2,7 +2,7 @@
 
 torchrl's ``GAILLoss`` cannot be used here: our batches carry ``("agent", group, ...)`` nested keys with a
 ``[B, T, n_agents]`` batch shape, and its gradient penalty interpolates and differentiates the raw action
-tensor, which fails on integer actions. The discriminator (:func:`magaisil.models.make_discriminator`)
+tensor, which fails on integer actions. The discriminator (:func:`magaisil.discriminator.make_discriminator`)
 normalises and one-hot encodes its inputs itself; the penalty interpolates in its feature space
 ``cat([observation, one_hot(action)], -1)``, where interpolation is defined.
 """
@@ -54,7 +54,7 @@ class GAILDiscriminatorLoss(LossModule):
     Args:
         discriminator: a ``TensorDictModule`` with in_keys ``[observation, action]`` and one logit out key,
             whose module offers ``features(observation, action, name=)`` and ``head(features)``
-            (:class:`magaisil.models.GroupDiscriminator`): the penalty interpolates between features.
+            (:class:`magaisil.discriminator.GroupDiscriminator`): the penalty interpolates between features.
         gradient_penalty: weight of the WGAN-GP term; 0 switches it off.
 
     Keys (``set_keys``): ``agent_observation``, ``agent_action``, ``expert_observation``, ``expert_action``
@@ -103,7 +103,7 @@ class GAILDiscriminatorLoss(LossModule):
         if not (callable(getattr(net, "features", None)) and callable(getattr(net, "head", None))):
             raise TypeError(
                 "GAILDiscriminatorLoss: discriminator.module must offer features() and head() "
-                "(see magaisil.models.GroupDiscriminator)"
+                "(see magaisil.discriminator.GroupDiscriminator)"
             )
         if not math.isfinite(gradient_penalty) or gradient_penalty < 0:
             raise ValueError(
