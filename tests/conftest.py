@@ -20,3 +20,21 @@ def empty_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
         MlflowClient(f"sqlite:///{tmp}").search_experiments()
         os.replace(tmp, path)
     return path
+
+
+@pytest.fixture(scope="session")
+def paper_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny paper sweep of tests/report_fixtures.py, trained once per test session (a few minutes on two
+    cores) and read by the report's tests."""
+    from report_fixtures import train_tiny_sweep
+
+    return train_tiny_sweep(tmp_path_factory.mktemp("paper"))
+
+
+@pytest.fixture
+def percentile_intervals(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Pin rliable's percentile-bootstrap interval of the mean (conf/report/statistics.yaml's option; the
+    report's default is Student's t, tested in tests/test_report_coverage.py)."""
+    from magaisil.report import robust
+
+    monkeypatch.setattr(robust, "MEAN_INTERVAL", "percentile")

@@ -15,8 +15,10 @@ from omegaconf import OmegaConf
 
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.core import END_REASONS
+from magaisil.report import find_jobs
 from magaisil.report.jobs import Job
 from magaisil.report.runs import load_runs
+from magaisil.training.checkpoint import load_checkpoint
 from magaisil.training.seedrun import SeedRun
 from magaisil.training.tracking import Tracker
 
@@ -127,3 +129,27 @@ def test_the_current_layout_names_end_reasons_and_gives_batches_distinct_steps(b
     assert steps == [FRAMES * (b + 1) for b in range(len(BATCHES))]  # one value a step, each batch its own
     episodes = [m.value for m in client.get_metric_history(current_id, "progress.episodes")]
     assert episodes == [2, 2, 3, 3, 6, 7]
+
+
+# ------------------------------------------------------------------ the runs of a sweep trained for real
+
+
+def test_curves_are_read_back_from_mlflow(paper_sweep: Path, tmp_path: Path) -> None:
+    """The report's learning curves equal each run's own history in its checkpoint, episode by episode."""
+    runs, missing = load_runs(find_jobs(paper_sweep / "sweep"), tmp_path)
+    assert missing == [] and len(runs) == 4
+    for run in runs:
+        assert run.checkpoint_source == "artifact"
+        assert run.job.run_dir == run.job.job_dir.resolve() / f"seed{run.job.seed}"  # a batch's seed
+        history = load_checkpoint(run.checkpoint)["history"]
+        for agent in ("leader_0", "follower_0"):
+            np.testing.assert_allclose(run.curves[agent], history[f"eval_return/{agent}"], rtol=1e-6)
+        assert len(run.curves["leader_0"]) >= 6 and run.wall_s > 0
+        # each episode's end, read from the named counts (end.<reason>), sums to the checkpoint's counts
+        ends = load_checkpoint(run.checkpoint)["end_reasons"]
+        assert not np.isnan(run.end_reasons).any()
+        codes = run.end_reasons.astype(int).tolist()
+        assert len(codes) == len(run.curves["leader_0"])
+        assert {r: codes.count(END_REASONS.index(r)) for r in ends} == ends
+        # the discriminator's series by the episodes finished at each batch: the last batch's is all of them
+        assert run.disc and all(s.size == len(codes) + 1 for s in run.disc.values())

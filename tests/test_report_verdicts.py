@@ -7,9 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from report_fixtures import GOOD_OPT, LEVELS, synthetic
 
+from magaisil.report import Verdict, contributions
 from magaisil.report.jobs import Job
-from magaisil.report.labels import SIL, SIL_OPT
+from magaisil.report.labels import BC_ASSIST, FILTERED_BC, NOISE, SIL, SIL_OPT, SIL_SUB
 from magaisil.report.markdown import judged_scope, shown_path, write_markdown
 from magaisil.report.replication import Split
 from magaisil.report.rows import PAPER_SCOPE, Row, Scope, scope_levels, summarize, training_scopes
@@ -130,3 +132,147 @@ def test_the_report_says_what_trained_its_runs() -> None:
         SimpleNamespace(environment={}),
     ]
     assert training_environment(runs) == "torch 2.13.0, cpu_capability AVX2 (2 runs); not recorded (1 runs)"
+
+
+# --------------------------------------------------------------- the claims' rules on synthetic rows
+
+
+def verdict_of(rows: list[Row], number: int) -> Verdict:
+    return claims(rows, LEVELS)[number - 1]
+
+
+@pytest.mark.usefixtures("percentile_intervals")
+def test_claim_1_surpassing_the_suboptimal_demos() -> None:
+    """Every interval above 150 / 140: yes; one below: no; one straddling the level: inconclusive."""
+    above = synthetic(SIL, [160.0, 161.0, 162.0], [150.0, 151.0, 152.0])
+    v = verdict_of([above], 1)
+    assert v.verdict == "yes" and "leader_0: greedy 161.0 [160.0, 162.0] -> yes" in v.line()
+    assert "Rule: yes when every 95 % stratified-bootstrap interval" in v.line() and "demos 3." in v.line()
+    assert "vs the sub-optimal demos' 150.0 (training mean reaches it after 1 episode)" in v.line()
+    late = synthetic(SIL, [160.0, 161.0, 162.0], [150.0, 151.0, 152.0])
+    late.curves = {a: np.tile(np.arange(100.0) * 2, (3, 1)) for a in AGENTS}
+    # 50-episode mean of 0, 2, 4, ...: 2 (k - 1) - 49 past episode 50, first >= 150 at k = 101 (never here).
+    assert "reaches it never" in verdict_of([late], 1).line()
+    below = synthetic(SIL, [120.0, 121.0, 122.0], [150.0, 151.0, 152.0])
+    assert verdict_of([below], 1).verdict == "no"
+    # A greedy policy above the level does not make the claim when the training return stays below it.
+    train_below = synthetic(
+        SIL, [160.0, 161.0, 162.0], [150.0, 151.0, 152.0], train=([120.0] * 3, [150.0] * 3)
+    )
+    v = verdict_of([train_below], 1)
+    assert v.verdict == "no" and "training 120.0 [120.0, 120.0] -> no" in v.line()
+    straddles = synthetic(SIL, [140.0, 160.0, 150.0], [150.0, 151.0, 152.0])
+    assert verdict_of([straddles], 1).verdict == "inconclusive"
+    v = verdict_of([synthetic(SIL_OPT, *GOOD_OPT)], 1)
+    assert v.verdict == "not judged" and "MAGAISIL, sub-optimal demos on Task I" in v.line()
+
+
+@pytest.mark.usefixtures("percentile_intervals")
+def test_claim_2_reaching_95_percent_of_magail_optimal() -> None:
+    """95 % of 200 / 180 is 190 / 171: the bootstrap interval of (MAGAISIL - 0.95 MAGAIL-opt) against 0."""
+    opt = synthetic(SIL_OPT, *GOOD_OPT)
+    close = synthetic(SIL, [195.0, 196.0, 194.0], [176.0, 175.0, 177.0])
+    v = verdict_of([close, opt], 2)
+    assert v.verdict == "yes" and "leader_0 greedy: 195.0 ± 1.0 minus 95% of 200.0 ± 1.0 = 5.0" in v.line()
+    assert verdict_of([synthetic(SIL, [160.0, 161.0, 159.0], [176.0, 175.0, 177.0]), opt], 2).verdict == "no"
+    wide = synthetic(SIL, [180.0, 200.0, 190.0], [176.0, 175.0, 177.0])
+    assert verdict_of([wide, opt], 2).verdict == "inconclusive"
+    assert verdict_of([close], 2).verdict == "not judged"
+
+
+@pytest.mark.usefixtures("percentile_intervals")
+def test_claim_3_magail_suboptimal_stays_at_their_level() -> None:
+    """At most 5 % above 150 / 140 (157.5 / 147): yes; wholly above: no; in between: inconclusive."""
+    at = synthetic(SIL_SUB, [148.0, 150.0, 152.0], [138.0, 140.0, 142.0])
+    v = verdict_of([at], 3)
+    assert v.verdict == "yes" and "(+5%: 157.5;" in v.line()
+    assert verdict_of([synthetic(SIL_SUB, [170.0, 171.0, 172.0], [138.0, 140.0, 142.0])], 3).verdict == "no"
+    wide = synthetic(SIL_SUB, [140.0, 160.0, 150.0], [138.0, 140.0, 142.0])
+    assert verdict_of([wide], 3).verdict == "inconclusive"
+    assert verdict_of([], 3).verdict == "not judged"
+
+
+@pytest.mark.usefixtures("percentile_intervals")
+def test_claim_4_magail_optimal_reaches_the_optimal_demos() -> None:
+    """>= 95 % of 200 / 180 for both agents and 100 % greedy success."""
+    v = verdict_of([synthetic(SIL_OPT, *GOOD_OPT)], 4)
+    assert v.verdict == "yes" and "greedy success 100% of 3 -> yes" in v.line()
+    v = verdict_of([synthetic(SIL_OPT, *GOOD_OPT, success=2 / 3)], 4)
+    assert v.verdict == "no" and "greedy success 67% of 3 -> no" in v.line()
+    assert verdict_of([synthetic(SIL_OPT, [150.0, 151.0, 152.0], GOOD_OPT[1])], 4).verdict == "no"
+    straddles = synthetic(SIL_OPT, [180.0, 200.0, 190.0], GOOD_OPT[1])
+    assert verdict_of([straddles], 4).verdict == "inconclusive"
+
+
+@pytest.mark.usefixtures("percentile_intervals")
+def test_claim_5_transfer_to_tasks_2_and_3() -> None:
+    """Success on both tasks, and each agent within 5 % of MAGAIL-optimal's return there."""
+
+    def rows(sil: tuple[list[float], list[float]], success: float = 1.0) -> list[Row]:
+        out = []
+        for task in ("task2", "task3"):
+            out += [
+                synthetic(SIL, *sil, task=task, success=success),
+                synthetic(SIL_OPT, *GOOD_OPT, task=task),
+            ]
+        return out
+
+    v = verdict_of(rows(([192.0, 193.0, 194.0], [178.0, 179.0, 180.0])), 5)
+    assert v.verdict == "yes" and "Task II success 100% of 3 -> yes" in v.line()
+    assert verdict_of(rows(GOOD_OPT, success=0.5), 5).verdict == "no"
+    assert verdict_of(rows(([150.0, 151.0, 152.0], GOOD_OPT[1])), 5).verdict == "no"  # disjoint, 25 % below
+    wide = ([150.0, 200.0, 175.0], GOOD_OPT[1])  # 12.5 % below with an interval reaching 200
+    assert verdict_of(rows(wide), 5).verdict == "inconclusive"
+    v = verdict_of(rows(GOOD_OPT)[:3], 5)
+    assert v.verdict == "not judged" and v.evidence == [
+        "no evaluated run of MAGAIL, optimal demos on Task III"
+    ]
+
+
+@pytest.mark.usefixtures("percentile_intervals")
+def test_contributions_help_hurt_or_make_no_difference() -> None:
+    """The probability of improvement of (with over without) per agent and measure decides each effect."""
+    base = synthetic(SIL, [160.0, 162.0, 164.0], [150.0, 152.0, 154.0])
+    better = synthetic(BC_ASSIST, [190.0, 192.0, 194.0], [170.0, 172.0, 174.0])
+    worse = synthetic(NOISE[1], [120.0, 122.0, 124.0], [110.0, 112.0, 114.0])
+    same = synthetic(NOISE[0], [150.0, 175.0, 162.0], [140.0, 165.0, 152.0])
+    mixed = synthetic(NOISE[2], [190.0, 192.0, 194.0], [120.0, 122.0, 124.0])
+    single = synthetic(FILTERED_BC, [100.0], [100.0])
+    found = {v.title.split(":")[0]: v for v in contributions([base, better, worse, same, mixed, single])}
+    assert found["BC assist (warm start + refresh after swaps)"].verdict == "helps"
+    line = found["BC assist (warm start + refresh after swaps)"].line()
+    assert "leader_0 greedy P(improvement) 1.00 [1.00, 1.00], mean difference 30.0 [" in line
+    assert "Rule: probability of improvement" in line
+    assert found["Trainer mistakes, epsilon 0.25 (vs the rational trainer)"].verdict == "hurts"
+    assert (
+        found["Trainer mistakes, epsilon 0.1 (vs the rational trainer)"].verdict == "no measurable difference"
+    )
+    assert found["Stochastic trainer (vs the rational trainer)"].verdict.startswith("mixed")
+    assert found["BC warm start alone"].verdict == "not judged"  # the row may be absent
+    assert "MAGAISIL + BC warm start on Task I" in found["BC warm start alone"].line()
+    gail = found["GAIL + PPO over filtered BC"]
+    assert gail.verdict == "not judged" and "an interval needs 2 each" in gail.line()
+
+
+@pytest.mark.usefixtures("percentile_intervals")
+def test_claims_1_to_3_with_another_sub_optimal_expert() -> None:
+    """Issue 14, point 5: the same rules with the rows and the level of the safe expert's demonstrations."""
+    from magaisil.report.experts import experts_in
+    from magaisil.report.verdicts import expert_claims
+
+    levels = {**LEVELS, "suboptimal_safe": {"leader": 160.0, "follower": 150.0}}
+    rows = [
+        synthetic("magaisil-suboptimal_safe", [170.0, 171.0, 172.0], [155.0, 156.0, 157.0]),
+        synthetic("magail-suboptimal_safe", [158.0, 160.0, 162.0], [148.0, 150.0, 152.0]),
+        synthetic(SIL_OPT, *GOOD_OPT),
+        synthetic(SIL, [155.0, 156.0, 157.0], [145.0, 146.0, 147.0]),  # the other expert's row is not read
+    ]
+    one, two, three = expert_claims(rows, levels, "suboptimal_safe")
+    assert one.title.startswith("Claim 1: MAGAISIL from safe sub-optimal demos") and one.verdict == "yes"
+    assert "vs the safe sub-optimal demos' 160.0" in one.line()
+    assert two.verdict == "no"  # 171 < 0.95 x 200
+    assert three.verdict == "yes" and "MAGAIL, safe sub-optimal demos 3" in three.line()
+    assert expert_claims(rows[1:], levels, "suboptimal_safe")[0].verdict == "not judged"
+    # The section appears only when the sweep has rows of two sub-optimal experts.
+    assert experts_in([r.label for r in rows]) == ["suboptimal", "suboptimal_safe"]
+    assert experts_in([SIL, SIL_SUB, SIL_OPT]) == []
