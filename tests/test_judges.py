@@ -452,7 +452,7 @@ def test_decision_log_truncate_keeps_earlier_offers_atomically(tmp_path, monkeyp
     def crash(src, dst):
         raise OSError("power cut")
 
-    monkeypatch.setattr("magaisil.judges.base.os.replace", crash)
+    monkeypatch.setattr("magaisil.judges.records.os.replace", crash)
     with pytest.raises(OSError, match="power cut"):
         log.truncate(keep_below_offer_id=1)
     assert log.path.read_bytes() == before  # a crash mid-truncation leaves the old log whole

@@ -5,16 +5,14 @@ trainer and later polls for :class:`Decision` objects; accepted trajectories go 
 Training never waits for a person: :meth:`Judge.poll` never blocks, and an asynchronous judge
 (:class:`QueuedJudge`) keeps at most ``max_pending`` offers waiting, dropping the oldest or blocking
 ``offer`` when full. Every offer gets exactly one decision, possibly ``accepted=None`` (no answer).
+:class:`Decision` and :class:`DecisionLog` live in :mod:`magaisil.judges.records` (imported from here too).
 """
 
 from __future__ import annotations
 
-import json
-import os
 import threading
-import warnings
 from collections import deque
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -23,7 +21,10 @@ import numpy as np
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.pace import Pace
+from magaisil.judges.records import Decision, DecisionLog
 from magaisil.training import interrupt
+
+__all__ = ["Decision", "DecisionLog", "Judge", "Offer", "QueuedJudge", "make_offers"]
 
 ON_FULL = ("drop_oldest", "wait")
 WAIT_POLL_S = 0.2  # how often a judge waiting for room (on_full="wait") looks for a stop request
@@ -50,39 +51,9 @@ class Offer:
     demo_return: float  # mean evaluation return of the group's current demonstrations
     demo_eval_rewards: list[np.ndarray]  # per-step evaluation rewards of those demonstrations
     plot_path: str | None = None
-
-
-@dataclass
-class Decision:
-    """The trainer's answer to one offer; ``accepted=None`` means no answer (skip, timeout, dropped)."""
-
-    offer_id: int
-    episode: int
-    agent: str
-    group: str
-    accepted: bool | None
-    # Who answered: "simulated", "console", "browser"; or why there is no answer: "timeout", "eof",
-    # "dropped" (queue full), "closed" (training ended first), "error" (the judge's worker failed); or what
-    # the offer desk decided without asking (magaisil.judges.asking): "unseen" (a failed episode, rejected
-    # without being shown), "not_asked" (left out by the query budget's selector).
-    source: str
-    # Wall-clock times (Unix seconds) at which a person was shown the offer and answered it; None where
-    # nobody looked (simulated trainer, desk decisions, drops). Logs written before these existed lack them.
-    shown_at: float | None = None
-    answered_at: float | None = None
-
-    @classmethod
-    def for_offer(
-        cls,
-        offer: Offer,
-        accepted: bool | None,
-        source: str,
-        shown_at: float | None = None,
-        answered_at: float | None = None,
-    ) -> Decision:
-        return cls(
-            offer.offer_id, offer.episode, offer.agent, offer.group, accepted, source, shown_at, answered_at
-        )
+    # An audited offer (magaisil.judges.learned): the learned judge's P(accept), which the trainer's answer
+    # is compared with. Never shown to the trainer (it would lead the answer); None on every other offer.
+    audit: float | None = None
 
 
 def make_offers(
@@ -106,98 +77,6 @@ def make_offers(
     ]
 
 
-_DECISION_FIELDS = [f.name for f in fields(Decision)]
-_OPTIONAL_FIELDS = {"shown_at", "answered_at"}  # absent from logs written before they existed
-_REQUIRED_FIELDS = [f for f in _DECISION_FIELDS if f not in _OPTIONAL_FIELDS]
-
-
-class DecisionLog:
-    """Append-only JSON-lines record of decisions, durable before training acts on them.
-
-    A crash in the middle of a write can leave a torn last line (no trailing newline, not valid JSON): it is
-    ignored with a warning on :meth:`read`, and cut off when the log is reopened so appends stay valid. Any
-    other unreadable line means the file was edited or damaged, and raises naming the file and line.
-    """
-
-    def __init__(self, path: str | Path) -> None:
-        self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._repair()
-
-    def _repair(self) -> None:
-        if not self.path.is_file():
-            return
-        data = self.path.read_bytes()
-        if not data or data.endswith(b"\n"):
-            return
-        cut = data.rfind(b"\n") + 1
-        try:
-            json.loads(data[cut:])
-        except ValueError:
-            warnings.warn(
-                f"{self.path}: removing a torn last line left by an interrupted write", stacklevel=3
-            )
-            with self.path.open("r+b") as f:
-                f.truncate(cut)
-            return
-        with self.path.open("ab") as f:
-            f.write(b"\n")
-
-    def append(self, decisions: list[Decision]) -> None:
-        """Write, flush and fsync ``decisions``."""
-        if not decisions:
-            return
-        with self.path.open("a", encoding="utf-8") as f:
-            for decision in decisions:
-                f.write(json.dumps(asdict(decision)) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-
-    def truncate(self, keep_below_offer_id: int) -> None:
-        """Keep only the decisions on offers ``< keep_below_offer_id`` (atomically: temp file + rename).
-
-        A resumed run regenerates the offers made after its checkpoint; a judge that re-decides them
-        (:attr:`Judge.replays_log_on_resume` false) must not find its old answers still in the log.
-        """
-        kept = [d for d in self.read() if d.offer_id < keep_below_offer_id]
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        with tmp.open("w", encoding="utf-8") as f:
-            f.write("".join(json.dumps(asdict(d)) + "\n" for d in kept))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, self.path)
-
-    def read(self) -> list[Decision]:
-        """All decisions in the file, in write order."""
-        if not self.path.is_file():
-            return []
-        text = self.path.read_text(encoding="utf-8")
-        lines = text.split("\n")
-        torn = lines.pop()  # "" when the file ends with a newline
-        decisions = [self._parse(line, number) for number, line in enumerate(lines, start=1)]
-        if torn:
-            try:
-                decisions.append(self._parse(torn, len(lines) + 1))
-            except ValueError:
-                warnings.warn(f"{self.path}: ignoring a torn last line {len(lines) + 1}", stacklevel=2)
-        return decisions
-
-    def _parse(self, line: str, number: int) -> Decision:
-        try:
-            obj = json.loads(line)
-        except ValueError as err:
-            raise ValueError(f"{self.path} line {number}: not valid JSON ({err})") from err
-        if (
-            not isinstance(obj, dict)
-            or not set(_REQUIRED_FIELDS) <= set(obj)
-            or not set(obj) <= set(_DECISION_FIELDS)
-        ):
-            raise ValueError(f"{self.path} line {number}: expected an object with keys {_DECISION_FIELDS}")
-        if obj["accepted"] not in (True, False, None):
-            raise ValueError(f"{self.path} line {number}: accepted must be true, false or null")
-        return Decision(**obj)
-
-
 class Judge:
     """A trainer: takes offers, hands back decisions when ready; never blocks in :meth:`poll`."""
 
@@ -213,6 +92,9 @@ class Judge:
     # (trajectories, time series) unless they ask for them (trainer.show_returns=true); the simulated trainer
     # reads returns directly and sees no plot.
     show_returns: bool = False
+    # Whether asking this judge costs nobody's time (the simulated trainer): the learned judge's audits then
+    # lie outside the query budget; a person's audits are questions like any other and spend it.
+    audits_free: ClassVar[bool] = False
 
     def __init__(self, *, decision_log: str | Path | None = None) -> None:
         self.decision_log = DecisionLog(decision_log) if decision_log is not None else None
@@ -243,6 +125,10 @@ class Judge:
     def notice(self, text: str) -> None:
         """One line for the person judging (above the progress bar); nobody reads it by default (the
         simulated trainer)."""
+
+    def observe(self, decisions: list[Decision]) -> None:
+        """Decisions the offer desk made on its own (the learned judge's), for judges that list them beside
+        the person's (the review page); ignored by default."""
 
     def report_progress(self, status: dict[str, Any]) -> None:
         """Training's progress after each batch (episodes, pool fill, swaps, learning curve) for judges
