@@ -32,10 +32,11 @@ from typing import Any
 import numpy as np
 
 from magaisil.data.episode import AgentTrajectory
+from magaisil.judges.learned import LearnedConfig
 
 SELECTORS = ("all", "random", "discriminator")
 # Keys of the trainer config that belong to the offer desk, not to the judge's constructor.
-ASK_KEYS = ("offer_failed", "budget", "budget_every", "selector")
+ASK_KEYS = ("offer_failed", "budget", "budget_every", "selector", "learned")
 
 # score(trajectory) -> how expert-like the agent group's discriminator finds it (higher: more)
 Score = Callable[[AgentTrajectory], float]
@@ -44,14 +45,18 @@ Score = Callable[[AgentTrajectory], float]
 @dataclass(frozen=True)
 class AskPolicy:
     """What the offer desk asks about (``conf/trainer/*.yaml``: offer_failed, budget, budget_every,
-    selector)."""
+    selector, learned). ``learned`` (a mapping, :class:`~magaisil.judges.learned.LearnedConfig`) lets a
+    learned judge decide the offers it is sure about and send the budget's questions to the others."""
 
     offer_failed: bool = False
     budget: int | None = None
     budget_every: int | None = None
     selector: str = "all"
+    learned: LearnedConfig | dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.learned, LearnedConfig):
+            object.__setattr__(self, "learned", LearnedConfig.from_config(self.learned))
         if not isinstance(self.offer_failed, bool):
             raise ValueError(f"trainer.offer_failed must be true or false, got {self.offer_failed!r}")
         for name in ("budget", "budget_every"):

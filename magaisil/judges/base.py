@@ -92,8 +92,9 @@ class Judge:
     # (trajectories, time series) unless they ask for them (trainer.show_returns=true); the simulated trainer
     # reads returns directly and sees no plot.
     show_returns: bool = False
-    # Whether asking this judge costs nobody's time (the simulated trainer): the learned judge's audits then
-    # lie outside the query budget; a person's audits are questions like any other and spend it.
+    # Whether asking this judge costs nobody's time (the simulated trainer): the learned judge's audits are
+    # then compared with :meth:`answer_now` outside the query budget, and its decision stands; a person's
+    # audits are questions like any other, spend the budget, and their answer is the one applied.
     audits_free: ClassVar[bool] = False
 
     def __init__(self, *, decision_log: str | Path | None = None) -> None:
@@ -105,6 +106,11 @@ class Judge:
     def offer(self, offers: list[Offer]) -> None:
         """Hand over the trajectories of one finished episode."""
         raise NotImplementedError
+
+    def answer_now(self, offer: Offer) -> Decision:
+        """The answer to ``offer`` at once, neither logged nor returned by :meth:`poll` (an audit's
+        reference); only judges with :attr:`audits_free` give one."""
+        raise NotImplementedError(f"{type(self).__name__} cannot answer at once (audits_free is false)")
 
     def poll(self) -> list[Decision]:
         """Decisions made since the last poll, already written to the decision log."""

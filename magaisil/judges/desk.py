@@ -11,11 +11,18 @@ No decided offer is offered twice.
 What is asked at all is the desk's :class:`~magaisil.judges.asking.AskPolicy`: failed episodes are rejected
 unseen, and a query budget's selector picks from a shortlist (:mod:`magaisil.judges.asking`). Those
 decisions of the desk's own are logged like the judge's, so the log holds one line per trajectory.
+
+With a learned judge (``trainer.learned``, :mod:`magaisil.judges.learned`) the desk also decides the offers
+that judge is sure about (source ``"learned"``, with its probability), sends the budget's questions to the
+ones it is least sure about, teaches it every answer the trainer gives, and audits a share of its decisions:
+with a person the audited offer is asked (and the person's answer applied), with the simulated trainer its
+answer is drawn at once and compared, outside the budget.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import logging
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -23,10 +30,13 @@ from typing import Any
 import numpy as np
 
 from magaisil.data.demos import DemoStore
-from magaisil.data.episode import Episode
+from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.asking import AskPolicy, Score, allowance, choose
 from magaisil.judges.base import Decision, Judge, Offer, make_offers
-from magaisil.judges.pace import Pace
+from magaisil.judges.learned import LearnedJudge
+from magaisil.judges.pace import ANSWERED, Pace
+
+log = logging.getLogger(__name__)
 
 # receive(offer, agent_index) -> metrics: takes one accepted trajectory (agent_index: its agent's position
 # in the episode, which the pool's trajectory ids are built from).
@@ -64,6 +74,8 @@ class OfferDesk:
         self.accepted = self.decided = self.asked = self.episodes_seen = 0
         self.pace = Pace()
         self.told_all_failing = False  # the one line saying why a person has been asked nothing yet
+        learned = self.policy.learned
+        self.learned = LearnedJudge(learned, seed) if learned is not None else None
 
     def exchange(self, episodes: list[Episode], receive: Receiver) -> dict[str, float]:
         """Offer ``episodes`` (as the policy allows), then take the judge's decisions so far; each
@@ -76,6 +88,7 @@ class OfferDesk:
         metrics: dict[str, float] = {}
         own: list[Decision] = []  # decided here, without asking
         ask: list[tuple[Offer, int, Episode]] = []
+        learned_accepts: list[tuple[Offer, int]] = []  # the learned judge's accepts, received below
         for ep in episodes:
             self.episodes_seen += 1
             offers = make_offers(ep, self.store, self.next_offer_id)
@@ -83,15 +96,20 @@ class OfferDesk:
             for index, o in enumerate(offers):  # make_offers keeps the episode's agent order
                 if not (ep.success or self.policy.offer_failed):
                     own.append(Decision.for_offer(o, False, "unseen"))
+                elif self._learned_decides(o, index, ep, own, ask, learned_accepts):
+                    pass
                 elif self.policy.unlimited:
                     ask.append((o, index, ep))
                 else:
                     self.shortlist.append((o, index, ep))
         if not self.policy.unlimited:
-            ask += self._select(own)
+            ask += self._select(own, already=len(ask))
         self._ask(ask)
         self._record_own(own)
         self._tell_if_all_failing()
+        for offer, index in learned_accepts:  # counted as decided by _record_own
+            self.accepted += 1
+            metrics |= receive(offer, index)
         for offer_id in [i for i in self.logged if i in self.pending]:  # log order
             metrics |= self._settle(self.logged.pop(offer_id), receive)
         for decision in self.judge.poll():
@@ -114,13 +132,69 @@ class OfferDesk:
             f"asked yet (trainer.offer_failed=true shows them too)"
         )
 
-    def _select(self, own: list[Decision]) -> list[tuple[Offer, int, Episode]]:
-        """The shortlist's chosen offers once the budget allows one; the rest go to ``own`` as not asked."""
-        k = allowance(self.policy, self.run_episodes, self.episodes_seen, self.asked)
+    def _learned_decides(
+        self,
+        offer: Offer,
+        index: int,
+        ep: Episode,
+        own: list[Decision],
+        ask: list[tuple[Offer, int, Episode]],
+        accepts: list[tuple[Offer, int]],
+    ) -> bool:
+        """Whether the learned judge takes ``offer`` off the trainer's hands: it decides it (into ``own``,
+        its accepts into ``accepts``) or, audited with a person, asks it (into ``ask``, marked)."""
+        lj = self.learned
+        if lj is None:
+            return False
+        prior = self.logged.get(offer.offer_id)  # a resumed person's run: the log before the crash wins
+        if prior is not None:
+            if prior.source != "learned":
+                return False  # the trainer's answer, settled from the log; never re-decided
+            own.append(Decision.for_offer(offer, prior.accepted, "learned", probability=prior.probability))
+            lj.count_decision(bool(prior.accepted))
+            if prior.accepted:
+                accepts.append((offer, index))
+            return True
+        if not lj.decides(offer.group):
+            return False
+        view = lj.assess(offer.trajectory)
+        if view.verdict is None:
+            return False
+        if lj.draw_audit():
+            if self.judge.audits_free:  # compared at once, outside the budget; its decision stands
+                answer = self.judge.answer_now(offer).accepted
+                if answer is not None:
+                    self._audited(view.probability, answer)
+            elif self._may_ask(len(ask)):  # a person's audit is a question: asked, answer applied
+                ask.append((dataclasses.replace(offer, audit=view.probability), index, ep))
+                return True
+        own.append(Decision.for_offer(offer, view.verdict, "learned", probability=view.probability))
+        lj.count_decision(view.verdict)
+        if view.verdict:
+            accepts.append((offer, index))
+        return True
+
+    def _may_ask(self, queued: int) -> bool:
+        """Whether the budget allows one more question now, ``queued`` already waiting to be asked."""
+        k = allowance(self.policy, self.run_episodes, self.episodes_seen, self.asked + queued)
+        return k is None or k > 0
+
+    def _audited(self, probability: float, answer: bool) -> None:
+        """Count an audit; the one line that the learned judge stops, said to the person and the log."""
+        assert self.learned is not None
+        line = self.learned.record_audit(probability, answer)
+        if line is not None:
+            log.warning(line)
+            self.judge.notice(line)
+
+    def _select(self, own: list[Decision], already: int = 0) -> list[tuple[Offer, int, Episode]]:
+        """The shortlist's chosen offers once the budget allows one (``already`` of it taken by audits);
+        the rest go to ``own`` as not asked."""
+        k = allowance(self.policy, self.run_episodes, self.episodes_seen, self.asked + already)
         if not k or not self.shortlist:
             return []
         trajectories = [o.trajectory for o, _, _ in self.shortlist]
-        chosen = set(choose(trajectories, k, self.policy.selector, self.rng, self.score))
+        chosen = set(self._choose(trajectories, k))
         picked = [item for i, item in enumerate(self.shortlist) if i in chosen]
         own += [
             Decision.for_offer(o, None, "not_asked")
@@ -129,6 +203,15 @@ class OfferDesk:
         ]
         self.shortlist = []
         return picked
+
+    def _choose(self, trajectories: list[AgentTrajectory], k: int) -> list[int]:
+        """The configured selector's picks, or, once the learned judge's models of every group on the
+        shortlist are ready, the ``k`` offers its ensemble disagrees on most (PEBBLE)."""
+        lj = self.learned
+        if lj is None or k >= len(trajectories) or not lj.steers({t.group for t in trajectories}):
+            return choose(trajectories, k, self.policy.selector, self.rng, self.score)
+        spread = np.array([lj.assess(t).disagreement for t in trajectories])
+        return sorted(int(i) for i in np.argsort(-spread, kind="stable")[:k])
 
     def _ask(self, items: list[tuple[Offer, int, Episode]]) -> None:
         """Hand ``items`` to the judge, one call per episode, each with the demonstrations as they are now
@@ -162,12 +245,18 @@ class OfferDesk:
             self.judge.decision_log.append(new)
         self.pace.add(decisions)
         self.decided += sum(d.accepted is not None for d in decisions)
+        if self.learned is not None:
+            self.judge.observe([d for d in new if d.source == "learned"])
 
     def _settle(self, decision: Decision, receive: Receiver) -> dict[str, float]:
         offer, agent_index = self.pending.pop(decision.offer_id)
         self.pace.add([decision])
         if decision.accepted is None:
             return {}
+        if self.learned is not None and decision.source in ANSWERED:  # a trainer's answer: a label
+            if offer.audit is not None:
+                self._audited(offer.audit, decision.accepted)
+            self.learned.learn(offer.trajectory, decision.accepted)
         self.decided += 1
         if not decision.accepted:
             return {}
@@ -176,27 +265,31 @@ class OfferDesk:
 
     def counts(self) -> dict[str, int]:
         """What the trainer has been asked and answered so far (progress bar, review page, MLflow)."""
-        return self.pace.counts(len(self.pending)) | {
+        counts = self.pace.counts(len(self.pending)) | {
             "asked": self.asked,
             "rejected_unseen": self.pace.by_source["unseen"],
             "not_asked": self.pace.by_source["not_asked"],
         }
+        return counts | (self.learned.counts() if self.learned is not None else {})
 
     def metrics(self) -> dict[str, float]:
-        return {
+        out = {
             "judge/accepted": float(self.accepted),
             "judge/acceptance_rate": self.accepted / self.decided if self.decided else 0.0,
         } | {f"judge/{k}": float(v) for k, v in self.counts().items()}
+        return out | (self.learned.metrics() if self.learned is not None else {})
 
     def postfix(self) -> dict[str, str]:
-        """The pacing counts for the progress bar: answered, pending, dropped, timed out."""
+        """The pacing counts for the progress bar: answered, pending, dropped, timed out (and the learned
+        judge's decisions and agreement)."""
         c = self.counts()
-        return {
+        out = {
             "ans": str(c["answered"]),
             "pend": str(c["pending"]),
             "drop": str(c["dropped"]),
             "tout": str(c["timeout"]),
         }
+        return out | (self.learned.postfix() if self.learned is not None else {})
 
     def resume(self) -> None:
         """Right after :meth:`load_state_dict`: reconcile the checkpoint with the judge's decision log.
@@ -231,6 +324,7 @@ class OfferDesk:
             "episodes_seen": self.episodes_seen,
             "by_source": dict(self.pace.by_source),
             "rng": self.rng.bit_generator.state,
+            "learned": self.learned.state_dict() if self.learned is not None else None,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -249,3 +343,5 @@ class OfferDesk:
         self.pace.by_source.update(state.get("by_source", {}))
         if "rng" in state:
             self.rng.bit_generator.state = state["rng"]
+        if self.learned is not None and state.get("learned") is not None:
+            self.learned.load_state_dict(state["learned"])

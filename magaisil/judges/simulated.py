@@ -54,6 +54,9 @@ class SimulatedJudge(Judge):
     # offers exactly as before. Replaying them from the log instead would leave the generator behind an
     # uninterrupted run's, and every later noisy (beta, epsilon) decision would differ.
     replays_log_on_resume: ClassVar[bool] = False
+    # Its answer to an audited offer costs nobody's time (magaisil.judges.learned): drawn at once from the
+    # same checkpointed generator, so a resumed run draws the same.
+    audits_free: ClassVar[bool] = True
 
     def __init__(
         self,
@@ -107,6 +110,9 @@ class SimulatedJudge(Judge):
         if self.epsilon > 0 and self._rng.random() < self.epsilon:
             accepted = not accepted
         return Decision.for_offer(offer, accepted, self.source)
+
+    def answer_now(self, offer: Offer) -> Decision:
+        return self.decide(offer)
 
     def offer(self, offers: list[Offer]) -> None:
         decisions = [self.decide(o) for o in offers]

@@ -387,6 +387,12 @@
       ["not_asked", judging.not_asked, "not asked (budget)"],
       ["rejected_unseen", judging.rejected_unseen, "failed, rejected unseen"],
     ];
+    if (judging.learned_decisions !== undefined) {
+      // the learned judge (trainer.learned): what it decided itself, and how often it agreed with you on
+      // the audited ones (marked "audit" in the list below)
+      items.push(["learned_decisions", judging.learned_decisions, "decided by the learned judge"]);
+      items.push(["learned_agreed", judging.learned_agreed, `of ${judging.learned_audited || 0} audits agreed`]);
+    }
     for (const [key, value, text] of items) {
       const item = el("span", `pace-item ${key}`);
       item.dataset.count = key;
@@ -398,6 +404,11 @@
     for (const d of state.decisions.recent) {
       const item = el("li", `history-item ${d.outcome}`);
       item.append(el("span", "muted", `episode ${d.episode}`), ` ${d.agent} `, el("b", "", OUTCOME_TEXT[d.outcome] || d.outcome));
+      if (d.probability !== null && d.probability !== undefined) {
+        // an audit: the learned judge decided this offer too; its guess is shown only after your answer
+        item.dataset.audit = "1";
+        item.append(" ", el("span", "muted", `audit (learned judge: ${d.probability >= 0.5 ? "accept" : "reject"})`));
+      }
       list.append(item);
     }
     if (!state.decisions.recent.length) list.append(el("li", "muted", "nothing yet"));
