@@ -1,8 +1,8 @@
 # @package _global_
 # A person's judging session with the learned judge (issue 26): as magaisil_suboptimal_person (faithful
-# MAGAISIL from sub-optimal demos, the review page, four episodes on screen, training waiting for the
-# person), with conf/variant/learned_judge.yaml deciding the offers it is sure about and a budget of 100
-# questions per run (about 7 minutes of a person at 4 s an answer); its audits are among those 100.
+# MAGAISIL from sub-optimal demos, the review page, four episodes on screen, training waiting for the person),
+# with conf/variant/learned_judge.yaml deciding the offers it is sure about and a budget of 100 questions per
+# run (about 7 minutes of a person at 4 s an answer); its audits are among those 100.
 defaults:
   - /variant: learned_judge   # (before the overrides, as Hydra requires)
   - override /algo: magaisil

@@ -7,8 +7,17 @@
 # magaisil/judges/features.py); it never reads an evaluation reward. Its decisions are logged with source
 # "learned" and its probability; a person's answers are never overridden. The paper's setting (no learned
 # judge) stays the default: without this variant trainer.learned is absent and nothing changes.
-# The numbers below are measured by benchmarks/learned_judge.py (Task I scripted-expert offers labelled by
-# the rational simulated trainer; held-out accuracy after 20 / 50 / 100 answers per group).
+# Measured by benchmarks/learned_judge.py --episodes 160 --repeats 5 (201 s on this 2-core machine under
+# load): 276 offers of completed Task I episodes of the scripted experts, labelled by the rational simulated
+# trainer (accept rates leader 0.66, follower 0.70); held-out, mean of 5 shuffles x 2 groups, threshold 0.9:
+#   model                      answers    accuracy     decides      right where it decides
+#   logistic x5 (this one)       20/50/100  .85/.87/.91  .45/.57/.62  .967/.970/.974
+#   logistic x1                  20/50/100  .81/.84/.88  .52/.60/.64  .940/.969/.981
+#   MLP x5 (16 tanh, Adam)       20/50/100  .84/.87/.90  .65/.72/.81  .947/.951/.950
+#   logistic x5, wall+gap only   20/50/100  .83/.87/.87  .42/.54/.61  .976/.983/.987
+# The MLP decides more but is wrong on 5 % of its own decisions at every size (a pool filled with one
+# wrong trajectory in twenty); the single model is the least accurate at 20 answers, where the study's small
+# budgets live; dropping the heading and action features costs 4 points of accuracy at 100 answers.
 trainer:
   learned:
     enabled: true
@@ -17,14 +26,15 @@ trainer:
                               # Lee et al. 2021); selector: the desk's selector (the "pseudo-labels only" one)
     ensemble: 5               # members, online bagging (Poisson(1) weights): 5 is the top of the issue's
                               # 3-5 range, and its disagreement is what the questions are sent by; a refit
-                              # of all 5 costs about a millisecond (benchmark), nothing beside a PPO batch
+                              # of all 5 costs 10 ms median (benchmark), once per answer: nothing beside PPO
     threshold: 0.9            # mean P(accept) >= 0.9 accepts, <= 0.1 rejects, and every member on that side:
-                              # on the benchmark its own decisions are more accurate than its plain accuracy
+                              # its own decisions are right .97 of the time against a plain .85-.91 (above)
     min_labels: 20            # answers of a group before it decides any of that group's offers: the smallest
-                              # benchmarked size, a fifth of a 100-answer budget split over two groups
+                              # benchmarked size, 20 of the 50 per group of a 100-answer budget
     min_each: 3               # ... of which at least 3 accepts and 3 rejects: a one-class model decides nothing
     window: 200               # it learns from the latest 200 answers: the bar rises as the pool swaps, so old
-                              # answers (against weaker demonstrations) go stale
+                              # answers (against weaker demonstrations) go stale; not measured (the benchmark's
+                              # labels are against fixed demonstrations, so it keeps every answer)
     l2: 1.0                   # ridge on the standardised weights: 13 features from 20 answers need it
     audit_fraction: 0.1       # a tenth of its decisions is audited: with the simulated trainer compared at
                               # once, outside the budget; with a person asked (within the budget), the

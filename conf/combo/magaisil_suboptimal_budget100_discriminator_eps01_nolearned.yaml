@@ -1,0 +1,13 @@
+# @package _global_
+# A control noise row of the learned-judge workload study (conf/experiment/workload_learned.yaml, issue 26):
+# the 100-answer discriminator-selected budget with a B-Pref mistake model (Lee et al. 2021): each answer
+# flipped with probability 0.1, WITHOUT the learned judge (the twin of
+# magaisil_suboptimal_budget100_discriminator_eps01_learned; "nolearned" only in the file name).
+defaults:
+  - override /algo: magaisil
+  - override /demos: suboptimal
+trainer:
+  budget: 100
+  selector: discriminator
+  epsilon: 0.1
+label: magaisil-suboptimal-budget100-discriminator-eps0.1

@@ -1,0 +1,34 @@
+# @package _global_
+# Whether a learned judge cuts the answers the method needs (issue 26): faithful MAGAISIL from sub-optimal
+# demos on Task I with the simulated trainer, 1000 episodes, 10 seeds per row, as conf/experiment/workload.yaml
+# (whose rows, the same budgets without the learned judge and the unlimited one, it sits beside):
+#   python -m magaisil.train +experiment=workload_learned && python -m magaisil.report outputs/sweeps/workload
+# Rows (12, each ONE job training its 10 seeds as a seed batch, two jobs at a time):
+#   - budgets 25, 50, 100, 150 with the learned judge (conf/variant/learned_judge.yaml), discriminator
+#     selector until its models are ready; and 25, 100 without it (the committed sweep has 50, 150, 500);
+#   - trainer noise at 100 answers, with and without it: B-Pref mistake epsilon 0.1, stochastic beta 0.1;
+#   - ablations at 100: pseudo-labels only (it decides, the questions stay the selector's) and uncertainty
+#     queries only (it decides nothing, the questions go where its ensemble disagrees).
+# The same sweep dir as conf/experiment/workload.yaml, so the report's workload section reads both sweeps'
+# rows together; mlflow experiment workload-task1 as well. Rows with the learned judge log judge/learned_*
+# (decisions, agreement with the trainer on the audited tenth, precision of its accepts).
+defaults:
+  - override /task: task1
+  - override /hydra/launcher: parallel   # joblib, 2 jobs at once (conf/hydra/launcher/parallel.yaml)
+
+episodes: 1000        # as conf/experiment/workload.yaml
+torch_threads: 1      # one core per job
+progress: false       # parallel jobs' progress bars would overwrite each other
+run_dir: ${hydra:runtime.output_dir}   # a batch's seeds write <job dir>/seed<k>
+seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]  # ten per row (Agarwal et al. 2021), trained together in one process
+mlflow:
+  experiment: workload-task1
+
+hydra:
+  mode: MULTIRUN
+  sweep:
+    dir: outputs/sweeps/workload
+    subdir: ${task.name}/${label}   # one job per row
+  sweeper:
+    params:
+      +combo: magaisil_suboptimal_budget25_discriminator_learned,magaisil_suboptimal_budget50_discriminator_learned,magaisil_suboptimal_budget100_discriminator_learned,magaisil_suboptimal_budget150_discriminator_learned,magaisil_suboptimal_budget25_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_eps01_learned,magaisil_suboptimal_budget100_discriminator_eps01_nolearned,magaisil_suboptimal_budget100_discriminator_stochastic_learned,magaisil_suboptimal_budget100_discriminator_stochastic_nolearned,magaisil_suboptimal_budget100_discriminator_learned_pseudolabels,magaisil_suboptimal_budget100_discriminator_learned_queries
