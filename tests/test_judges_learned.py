@@ -1,5 +1,8 @@
-"""The learned judge's model (magaisil/judges/learned.py, features.py): it learns a separable set, reads no
-evaluation reward, restores exactly, stops below its agreement floor, and its config fails in one line."""
+"""The learned judge (magaisil/judges/learned.py) and the offer desk with it (desk.py): it learns a separable
+set, reads no evaluation reward, logs its decisions as "learned" with their probability, resumes exactly,
+stops below its agreement floor and says so once, leaves a person's answers alone; its config fails in one
+line, and the variant, the person combo and the workload_learned preset compose (features:
+tests/test_judges_features.py)."""
 
 import copy
 import logging
@@ -15,7 +18,6 @@ from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.asking import AskPolicy, split_trainer_config
 from magaisil.judges.base import Judge, Offer
 from magaisil.judges.desk import OfferDesk
-from magaisil.judges.features import FEATURES, summarize
 from magaisil.judges.learned import LearnedConfig, LearnedJudge
 from magaisil.judges.records import Decision, DecisionLog
 from magaisil.judges.simulated import SimulatedJudge
@@ -57,18 +59,6 @@ def trained(n: int = 40, cfg: LearnedConfig = CFG, seed: int = 0) -> LearnedJudg
     for traj, y in labelled(n, seed=100 + seed):
         judge.learn(traj, y)
     return judge
-
-
-def test_features_are_the_plotted_series_summaries():
-    traj = synthetic(np.random.default_rng(0), good=True)
-    x = summarize(traj)
-    assert x.shape == (len(FEATURES),)
-    named = dict(zip(FEATURES, x))
-    assert named["steps_per_100"] == pytest.approx(0.4)
-    assert named["wall_mean"] == pytest.approx(float(traj.wall_distance.mean()), rel=1e-6)
-    assert named["gap_max"] == pytest.approx(float(traj.leader_distance.max()), rel=1e-6)
-    leader = summarize(synthetic(np.random.default_rng(0), good=True, group="leader"))
-    assert leader[FEATURES.index("gap_mean")] == 0.0 and leader[FEATURES.index("heading_abs_max")] == 0.0
 
 
 def test_it_learns_a_separable_set_from_forty_answers():
