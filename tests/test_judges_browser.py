@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import logging
 import os
@@ -31,7 +32,7 @@ from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.config import env_config
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.judges import DecisionLog, OfferDesk, make_judge, make_offers
+from magaisil.judges import Decision, DecisionLog, OfferDesk, make_judge, make_offers
 from magaisil.judges.browser import TOKEN_HEADER, BrowserJudge
 from magaisil.train import CONF_DIR
 from magaisil.training.checkpoint import load_checkpoint
@@ -152,6 +153,24 @@ def test_decision_is_logged_before_training_sees_it(judge, tmp_path):
     assert [(d.offer_id, d.accepted) for d in decisions] == [(1, False), (0, True)]
     assert len(log_lines(tmp_path / "decisions.jsonl")) == 2  # poll does not write them again
     assert judge.poll() == [] and judge.pending() == 0
+
+
+def test_the_learned_judges_decisions_are_listed_beside_the_persons(judge, tmp_path):
+    """Issue 26: the desk shows the page what the learned judge decided; an audited offer the person answers
+    carries its guess; neither enters the person's counts, and neither is logged by the page."""
+    (ep0,) = offers_of(0)
+    ep0[1] = dataclasses.replace(ep0[1], audit=0.8)  # an audit: the person answers it
+    judge.offer(ep0)
+    judge.observe([Decision(7, 3, "leader_0", "leader", True, "learned", probability=0.96)])
+    client = judge.app.test_client()
+    assert post(client, 1, "reject").status_code == 200
+    recent = state(client)["decisions"]["recent"]  # newest first
+    assert [(d["offer_id"], d["source"], d["outcome"], d["probability"]) for d in recent] == [
+        (1, "browser", "rejected", 0.8),
+        (7, "learned", "accepted", 0.96),
+    ]
+    assert state(client)["decisions"]["counts"] == {"rejected": 1}
+    assert [d["offer_id"] for d in log_lines(tmp_path / "decisions.jsonl")] == [1]
 
 
 def test_double_press_and_reload_apply_once(judge, tmp_path):

@@ -212,6 +212,12 @@ class BrowserJudge(Judge):
         """A line on the console training runs in (above its progress bar)."""
         tqdm.write(text)
 
+    def observe(self, decisions: list[Decision]) -> None:
+        """The learned judge's decisions, listed beside the person's (not in the person's counts)."""
+        with self._lock:
+            self._history.extend(decisions)
+            self._changed()
+
     def report_progress(self, status: dict[str, Any]) -> None:
         """Keep a copy of training's progress for the status panel (and, with ``show_returns``, the
         demonstrations' returns and the learning curve; without, they are not even kept)."""

@@ -404,7 +404,11 @@
     for (const d of state.decisions.recent) {
       const item = el("li", `history-item ${d.outcome}`);
       item.append(el("span", "muted", `episode ${d.episode}`), ` ${d.agent} `, el("b", "", OUTCOME_TEXT[d.outcome] || d.outcome));
-      if (d.probability !== null && d.probability !== undefined) {
+      if (d.source === "learned") {
+        // decided by the learned judge, not by you (its probability that you would accept)
+        item.dataset.learned = "1";
+        item.append(" ", el("span", "muted", `by the learned judge (p ${d.probability.toFixed(2)})`));
+      } else if (d.probability !== null && d.probability !== undefined) {
         // an audit: the learned judge decided this offer too; its guess is shown only after your answer
         item.dataset.audit = "1";
         item.append(" ", el("span", "muted", `audit (learned judge: ${d.probability >= 0.5 ? "accept" : "reject"})`));
