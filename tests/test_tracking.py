@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import os
 import shutil
+import sqlite3
 from pathlib import Path
 
 from mlflow.tracking import MlflowClient
@@ -134,3 +135,122 @@ def test_software_environment_names_the_stack_and_the_cpu_capability() -> None:
     assert env["env.torch"] == torch.__version__  # the installed distribution's version, local label kept
     assert env["env.cpu_capability"] == torch.backends.cpu.get_cpu_capability()
     assert {"env.torchrl", "env.tensordict", "env.numpy", "env.python", "env.machine"} <= set(env)
+
+
+def _store(tmp_path: Path, empty_db: Path) -> str:
+    shutil.copy(empty_db, tmp_path / "mlflow.db")
+    return f"sqlite:///{tmp_path}/mlflow.db"
+
+
+def _rows(n_batches: int) -> list[list[tuple[int, dict[str, float]]]]:
+    """Per call, rows as the loop writes them: episode rows and a batch row, steps not monotonic."""
+    calls = []
+    for b in range(n_batches):
+        rows = [
+            (3 * b + e, {"episode/length": 10.0 * b + e, "eval_return/leader_0": -0.5 * e}) for e in range(3)
+        ]
+        rows.append((256 * (b + 1), {f"ppo/m{j}": b + j / 7 for j in range(1200)}))  # 1207 a call: 2 chunks
+        rows.append((0, {"budget/episodes": 1000.0 + b}))  # a step written again later
+        calls.append(rows)
+    return calls
+
+
+def _history(uri: str, run_id: str, name: str) -> list[tuple[int, float]]:
+    points = MlflowClient(uri).get_metric_history(run_id, name)
+    return sorted((m.step, m.value) for m in points)
+
+
+def test_queued_metrics_are_all_written_by_the_end_with_the_synchronous_values_and_steps(
+    tmp_path: Path, empty_db: Path
+) -> None:
+    uri = _store(tmp_path, empty_db)
+    runs = {}
+    for asynchronous in (False, True):
+        t = Tracker(uri, "exp", f"async={asynchronous}", asynchronous=asynchronous)
+        for rows in _rows(4):
+            t.log_metrics(rows)
+        t.end()
+        runs[asynchronous] = t.run_id
+    query = "SELECT key, step, value, timestamp FROM metrics WHERE run_uuid = ? ORDER BY key, step, value"
+    with sqlite3.connect(tmp_path / "mlflow.db") as db:  # every queued value is a row of the store
+        sync, queued = (db.execute(query, (runs[a],)).fetchall() for a in (False, True))
+    assert len(queued) == 4 * 1207 and len({r[0] for r in queued}) == 1203
+    assert [r[:3] for r in queued] == [r[:3] for r in sync]  # the synchronous run's keys, steps, values
+    assert len({r[3] for r in queued if r[0] == "ppo.m7"}) <= 4  # each call's time, not the write's
+    assert _history(uri, runs[True], "ppo.m7") == [(256 * (b + 1), b + 1.0) for b in range(4)]
+    assert _history(uri, runs[True], "budget.episodes") == [(0, 1000.0 + b) for b in range(4)]
+    assert MlflowClient(uri).get_run(runs[True]).info.status == "FINISHED"
+
+
+def test_reads_wait_for_the_queued_metrics_so_a_resume_sees_every_point(
+    tmp_path: Path, empty_db: Path
+) -> None:
+    uri = _store(tmp_path, empty_db)
+    t = Tracker(uri, "exp", "run")
+    t.log_metrics([(e, {"episode/length": float(e)}) for e in range(50)])
+    assert t.last_step("episode/length") == 49  # the tracker's own read waits for its queue
+    t.log_metrics([(50 + e, {"episode/length": 1.0}) for e in range(7)])
+    assert t.points("episode/length") == 57
+    t.log_metrics([(57, {"episode/length": 2.0})])
+    t.end("KILLED")  # a crash path ends the run: its queue is written first
+    resumed = Tracker(uri, "exp", "run", run_id=t.run_id)
+    assert resumed.last_step("episode/length") == 57 and resumed.history("episode/length")[-1] == (57, 2.0)
+
+
+def test_a_failed_queued_write_is_raised_in_one_line_from_then_on_and_ends_the_run_failed(
+    tmp_path: Path, empty_db: Path
+) -> None:
+    import pytest
+
+    from magaisil.training.tracking import MetricsNotWritten
+
+    uri = _store(tmp_path, empty_db)
+    t = Tracker(uri, "exp", "run")
+    t.log_metrics([(0, {"a": 1.0})])
+    t.flush()
+    real = t.client.log_batch
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full")
+
+    t.client.log_batch = broken  # type: ignore[method-assign]
+    t.log_metrics([(1, {"a": 2.0})])  # queued: the failure comes later, in the writer thread
+    with pytest.raises(MetricsNotWritten) as caught:
+        t.flush()
+    message = str(caught.value)
+    assert "\n" not in message and t.run_id in message and "step 1" in message and "disk full" in message
+    t.client.log_batch = real  # type: ignore[method-assign]
+    with pytest.raises(MetricsNotWritten):  # sticky: the next call says it again, and writes nothing
+        t.log_metrics([(2, {"a": 3.0})])
+    t.end("FINISHED")  # already seen by a caller: ends FAILED without raising over the cause
+    assert _history(uri, t.run_id, "a") == [(0, 1.0)]
+    assert MlflowClient(uri).get_run(t.run_id).info.status == "FAILED"
+
+
+def test_an_unseen_failed_write_is_raised_by_the_end(tmp_path: Path, empty_db: Path) -> None:
+    import pytest
+
+    from magaisil.training.tracking import MetricsNotWritten
+
+    uri = _store(tmp_path, empty_db)
+    t = Tracker(uri, "exp", "run")
+    t.client.log_batch = lambda *a, **k: (_ for _ in ()).throw(OSError("gone"))  # type: ignore[method-assign]
+    t.log_metrics([(5, {"a": 1.0})])
+    with pytest.raises(MetricsNotWritten, match="step 5 on not written: OSError"):
+        t.end()
+    assert MlflowClient(uri).get_run(t.run_id).info.status == "FAILED"
+
+
+def test_the_interpreter_exit_writes_what_is_still_queued(tmp_path: Path, empty_db: Path) -> None:
+    import subprocess
+    import sys
+
+    uri = _store(tmp_path, empty_db)
+    t = Tracker(uri, "exp", "run")  # the run exists before the child writes to it
+    script = (
+        "from magaisil.training.tracking import Tracker\n"
+        f"t = Tracker({uri!r}, 'exp', '', run_id={t.run_id!r}, reopen=False)\n"
+        "t.log_metrics([(s, {'x': s / 2}) for s in range(3000)])\n"  # no flush, no end: exit
+    )
+    subprocess.run([sys.executable, "-c", script], check=True, cwd=Path(__file__).resolve().parents[1])
+    assert _history(uri, t.run_id, "x") == [(s, s / 2) for s in range(3000)]
