@@ -1,0 +1,128 @@
+"""The training run's periodic figures, drawn off the training thread by one background worker (issue 25).
+
+A run saves an episode panel every ``plot_every`` episodes; drawn inline, each costs the loop a second or
+more of matplotlib. :class:`PlotWorker` hands such a drawing to one worker and returns at once; the loop
+waits for it only where it needs the files (before it logs the run's plots as artifacts) and at its end.
+One worker, so the figures are drawn one at a time: matplotlib's Agg state (fonts, caches, pyplot) is not
+safe for figures drawn in parallel, and a queue keeps the files' order and content the same as inline.
+
+``kind``: ``"process"`` (the default: a spawned process, out of the training process's GIL; the drawing's
+inputs are plain dataclasses of numpy arrays, pickled across), ``"thread"`` (shares the GIL with training,
+no start-up or pickling) or ``"inline"`` (draws in the caller, as before; for tests and debugging). A
+drawing's failure is raised, in one line naming the file, by the next :meth:`submit` or :meth:`wait`.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from pathlib import Path
+from typing import Any
+
+KINDS = ("process", "thread", "inline")
+
+
+class PlotFailed(RuntimeError):
+    """A figure the worker was asked for was not drawn."""
+
+
+def draw_episode_panel(
+    path: str | Path,
+    task: Any,
+    episode: Any,
+    *,
+    reference: Any = None,
+    show_returns: bool = True,
+    dpi: int | None = None,
+) -> Path:
+    """The episode panel of :func:`~magaisil.plotting.plot_episode_panel`, saved to ``path`` (the job a
+    worker runs: a module-level function, so a process worker can be sent it by name)."""
+    from magaisil.plotting import DEFAULT_DPI, plot_episode_panel, save_figure
+
+    panel = plot_episode_panel(task, episode, reference=reference, show_returns=show_returns)
+    return save_figure(panel, path, dpi=dpi or DEFAULT_DPI)
+
+
+def _warm() -> None:
+    """A process worker's start: its imports, while the training run sets up. A terminal's Ctrl-C and a
+    cluster's SIGTERM reach the whole process group; the training process stops gracefully on them
+    (:mod:`magaisil.training.interrupt`) and ends the worker itself, so the worker ignores them."""
+    import signal
+
+    for name in ("SIGINT", "SIGTERM"):
+        signal.signal(getattr(signal, name), signal.SIG_IGN)
+    import magaisil.plotting  # noqa: F401
+
+
+class PlotWorker:
+    """One background worker that draws figures in the order they were submitted."""
+
+    def __init__(self, kind: str = "process") -> None:
+        if kind not in KINDS:
+            raise ValueError(f"plot worker kind must be one of {', '.join(KINDS)}, got {kind!r}")
+        self.kind = kind
+        self._executor: Executor | None = None
+        self._pending: list[tuple[str, Future[Path]]] = []
+
+    def _start(self) -> Executor:
+        if self._executor is None:
+            if (
+                self.kind == "process"
+            ):  # spawned: no fork of a process that holds torch's and MLflow's threads
+                context = multiprocessing.get_context("spawn")
+                self._executor = ProcessPoolExecutor(1, mp_context=context, initializer=_warm)
+            else:
+                self._executor = ThreadPoolExecutor(1, thread_name_prefix="plot-worker")
+        return self._executor
+
+    def start(self) -> None:
+        """Start the worker now (a process's imports then overlap the caller's set-up); else on first use."""
+        if self.kind != "inline":
+            self._start()
+
+    def submit(self, fn: Callable[..., Path], path: str | Path, /, *args: Any, **kwargs: Any) -> None:
+        """Draw ``fn(path, *args, **kwargs)`` (a module-level function that writes the figure to ``path``)
+        in the worker; raises an earlier drawing's failure."""
+        self._raise_failed(block=False)
+        if self.kind == "inline":
+            try:
+                fn(path, *args, **kwargs)
+            except Exception as err:
+                raise PlotFailed(f"plot {path} not drawn: {err!r}") from err
+            return
+        self._pending.append((str(path), self._start().submit(fn, path, *args, **kwargs)))
+
+    def wait(self) -> None:
+        """Block until every submitted figure is written; raise the first failure."""
+        self._raise_failed(block=True)
+
+    def _raise_failed(self, block: bool) -> None:
+        still: list[tuple[str, Future[Path]]] = []
+        failure: PlotFailed | None = None
+        for what, future in self._pending:
+            if not block and not future.done():
+                still.append((what, future))
+                continue
+            err = future.exception()
+            if err is not None and failure is None:
+                failure = PlotFailed(f"plot {what} not drawn: {err!r}")
+                failure.__cause__ = err
+        self._pending = still
+        if failure is not None:
+            raise failure
+
+    def close(self) -> None:
+        """Wait for what is queued, then stop the worker (a later submit starts a new one)."""
+        try:
+            self.wait()
+        finally:
+            if self._executor is not None:
+                self._executor.shutdown(wait=True)
+                self._executor = None
+
+    def __enter__(self) -> PlotWorker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,94 @@
+"""The plotting worker: figures drawn off the caller's thread, the same files as inline, failures raised."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.envs.geometry import load_task
+from magaisil.plotting.worker import PlotFailed, PlotWorker, draw_episode_panel
+
+
+def _episode(number: int, steps: int = 40) -> Episode:
+    """A leader 18 m ahead of its follower, both going +x along task1's first straight."""
+    t = np.arange(steps + 1, dtype=np.float32)
+    agents = {}
+    for name, group, x0 in (("leader_0", "leader", 18.0), ("follower_0", "follower", 0.0)):
+        follower = group == "follower"
+        agents[name] = AgentTrajectory(
+            agent=name,
+            group=group,
+            observations=np.zeros((steps, 8 if follower else 6), np.float32),
+            actions=np.full(steps, 2, np.int64),
+            eval_rewards=np.full(steps, 0.9 if follower else 1.0, np.float32),
+            positions=np.stack([x0 + 0.5 * t, np.full_like(t, 0.1 * number)], axis=1),
+            headings=np.zeros(steps + 1, np.float32),
+            wall_distance=np.full(steps, 17.0, np.float32),
+            leader_distance=np.full(steps, 18.0, np.float32) if follower else None,
+            heading_deviation=np.full(steps, 0.05, np.float32) if follower else None,
+        )
+    return Episode(number, "task1", "success", True, agents)
+
+
+def _draw_all(kind: str, root: Path) -> dict[str, bytes]:
+    task = load_task("task1")
+    with PlotWorker(kind) as worker:
+        for number in (99, 199, 299):
+            path = root / kind / "plots" / f"episode_{number:06d}.png"
+            worker.submit(draw_episode_panel, path, task, _episode(number), reference=_episode(0), dpi=40)
+    return {p.name: p.read_bytes() for p in sorted((root / kind).rglob("*")) if p.is_file()}
+
+
+def test_every_kind_writes_the_inline_files_and_only_them(tmp_path: Path) -> None:
+    inline = _draw_all("inline", tmp_path)
+    assert list(inline) == ["episode_000099.png", "episode_000199.png", "episode_000299.png"]
+    threaded, spawned = _draw_all("thread", tmp_path), _draw_all("process", tmp_path)
+    assert list(threaded) == list(spawned) == list(inline)  # the same names, no temporary file left behind
+    assert threaded == inline  # drawn in this process: the same bytes
+    for name in inline:  # drawn in a fresh process (its own rc defaults): the same figure size at 40 dpi
+        image, reference = (imread(tmp_path / k / "plots" / name) for k in ("process", "inline"))
+        assert image.shape == reference.shape and image.shape[0] > 100
+
+
+def _blocked(path: Path, gate: threading.Event) -> Path:
+    assert gate.wait(30)
+    path.write_text("drawn")
+    return path
+
+
+def test_submit_returns_before_the_figure_is_drawn_and_wait_waits_for_it(tmp_path: Path) -> None:
+    gate = threading.Event()
+    worker = PlotWorker("thread")
+    worker.submit(_blocked, tmp_path / "a.png", gate)
+    worker.submit(_blocked, tmp_path / "b.png", gate)
+    assert not (tmp_path / "a.png").exists()  # the caller goes on while the worker draws
+    gate.set()
+    worker.wait()
+    assert (tmp_path / "a.png").read_text() == (tmp_path / "b.png").read_text() == "drawn"
+    worker.close()
+
+
+@pytest.mark.parametrize("kind", ["thread", "process"])
+def test_a_failed_drawing_is_raised_in_one_line_naming_its_file(tmp_path: Path, kind: str) -> None:
+    worker = PlotWorker(kind)
+    bad = tmp_path / "plots" / "episode_000099.png"
+    worker.submit(draw_episode_panel, bad, load_task("task1"), None)  # no episode: the drawing fails
+    with pytest.raises(PlotFailed) as caught:
+        worker.wait()
+    message = str(caught.value)
+    assert "\n" not in message and str(bad) in message and "not drawn" in message
+    assert not bad.exists()
+    good = tmp_path / "plots" / "episode_000199.png"
+    worker.submit(draw_episode_panel, good, load_task("task1"), _episode(199), dpi=30)  # the worker goes on
+    worker.close()
+    assert good.is_file()
+
+
+def test_an_unknown_kind_fails_fast_naming_the_allowed_ones() -> None:
+    with pytest.raises(ValueError, match="process, thread, inline.*'fork'"):
+        PlotWorker("fork")
