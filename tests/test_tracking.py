@@ -225,6 +225,8 @@ def test_a_failed_queued_write_is_raised_in_one_line_from_then_on_and_ends_the_r
     t.end("FINISHED")  # already seen by a caller: ends FAILED without raising over the cause
     assert _history(uri, t.run_id, "a") == [(0, 1.0)]
     assert MlflowClient(uri).get_run(t.run_id).info.status == "FAILED"
+    Tracker(uri, "exp", "run", run_id=t.run_id)  # its resume writes the batch the journal kept
+    assert _history(uri, t.run_id, "a") == [(0, 1.0), (1, 2.0)]
 
 
 def test_an_unseen_failed_write_is_raised_by_the_end(tmp_path: Path, empty_db: Path) -> None:
@@ -254,3 +256,33 @@ def test_the_interpreter_exit_writes_what_is_still_queued(tmp_path: Path, empty_
     )
     subprocess.run([sys.executable, "-c", script], check=True, cwd=Path(__file__).resolve().parents[1])
     assert _history(uri, t.run_id, "x") == [(s, s / 2) for s in range(3000)]
+
+
+def test_a_killed_job_loses_no_queued_metric_its_resume_writes_them_before_it_reads(
+    tmp_path: Path, empty_db: Path
+) -> None:
+    import subprocess
+    import sys
+
+    uri = _store(tmp_path, empty_db)
+    t = Tracker(uri, "exp", "run")
+    t.log_metrics([(0, {"x": -1.0})])
+    t.end("FINISHED")
+    script = (  # the writer never gets to the batches, then the process dies without its exit handlers
+        "import os\n"
+        "from magaisil.training import metricqueue\n"
+        "from magaisil.training.tracking import Tracker\n"
+        f"t = Tracker({uri!r}, 'exp', '', run_id={t.run_id!r})\n"
+        "metricqueue._WRITER.submit = lambda job: None\n"
+        "t.log_metrics([(s, {'x': s / 2, 'y': 1.0}) for s in range(1, 1500)])\n"
+        "os._exit(9)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 9
+    assert _history(uri, t.run_id, "x") == [(0, -1.0)]  # nothing reached the store
+    journal = tmp_path / "mlflow.db.queued" / t.run_id
+    assert len(list(journal.glob("*.json"))) == 3  # 2998 metrics: three batches of up to 1000
+    resumed = Tracker(uri, "exp", "run", run_id=t.run_id)
+    assert resumed.last_step("x") == 1499 and not list(journal.iterdir())
+    assert _history(uri, t.run_id, "x") == [(s, s / 2 if s else -1.0) for s in range(1500)]
+    assert len(_history(uri, t.run_id, "y")) == 1499

@@ -14,32 +14,27 @@ lock each other; every write here takes an exclusive file lock beside the databa
 transient "database is locked", so a sweep neither loses nor corrupts a run. Artifacts go next to the store
 (``sqlite:///X/mlflow.db`` -> ``X/mlartifacts``), wherever the job was started from.
 
-Metrics are written off the training thread (issue 25): :meth:`Tracker.log_metrics` queues them for the
-process's one writer thread, which writes every tracker's batches in the order they were queued, with the
-steps and timestamps they had when queued, under the same lock and retries. Not MLflow's own asynchronous
-logging: its queue writes without that lock, so parallel jobs of a sweep would meet "database is locked".
-Everything else a tracker does waits for its queued metrics first (:meth:`Tracker.flush`): its reads see
-every point, its artifacts, tags and end come after its metrics, as when they were synchronous; the run's
-end, a crash's (the loop ends the run in its ``finally``) and the interpreter's exit flush the queue.
+Metrics are written off the training thread (issue 25, :mod:`magaisil.training.metricqueue`): a sqlite
+store's runs queue them for the process's one writer thread, under the same lock and retries, journaled
+until written. Everything else a tracker does waits for its queued metrics first (:meth:`Tracker.flush`):
+its reads see every point, its artifacts, tags and end come after its metrics, as when they were
+synchronous; the run's end (the loop ends the run in its ``finally``, a Ctrl-C's and a crash's too) and the
+interpreter's exit flush the queue, and a killed job's reopen (its resume) writes what the journal holds.
 """
 
 from __future__ import annotations
 
-import atexit
 import fcntl
-import os
-import queue
-import sys
-import threading
 import time
-import weakref
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
+
+from magaisil.training.metricqueue import MetricQueue, MetricsNotWritten
 
 
 def _sqlite_path(uri: str) -> Path | None:
@@ -152,56 +147,6 @@ class StateSeries:
         return sorted(rows.items())
 
 
-class MetricsNotWritten(RuntimeError):
-    """A queued metric write failed: one line naming the run, the first step lost and the cause."""
-
-
-class _Writer:
-    """The process's one metric-writing thread: jobs run one at a time, in the order they were queued."""
-
-    def __init__(self) -> None:
-        self._queue: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
-        self._thread: threading.Thread | None = None
-        self._start = threading.Lock()
-
-    def submit(self, job: Callable[[], None]) -> None:
-        with self._start:  # started on first use
-            if self._thread is None or not self._thread.is_alive():
-                self._thread = threading.Thread(target=self._drain, name="mlflow-writer", daemon=True)
-                self._thread.start()
-        self._queue.put(job)
-
-    def _drain(self) -> None:
-        while True:
-            self._queue.get()()  # a job records its own failure: nothing escapes it
-
-
-_WRITER = _Writer()
-_TRACKERS: weakref.WeakSet[Tracker] = weakref.WeakSet()  # the live ones, flushed at interpreter exit
-
-
-def _reset_after_fork() -> None:
-    """A forked child starts with no writer and nothing queued: the parent writes what it had queued."""
-    global _WRITER
-    _WRITER = _Writer()
-    for tracker in list(_TRACKERS):
-        tracker._pending, tracker._done = 0, threading.Condition()
-
-
-def _flush_all() -> None:
-    for tracker in list(_TRACKERS):
-        seen = tracker._reported
-        try:
-            tracker.flush()
-        except MetricsNotWritten as err:  # at exit there is no caller left to raise to: say it in one line
-            if not seen:
-                print(f"magaisil: {err}", file=sys.stderr)
-
-
-os.register_at_fork(after_in_child=_reset_after_fork)
-atexit.register(_flush_all)
-
-
 class Tracker:
     """One MLflow run: created fresh, or reopened by id when a job resumes."""
 
@@ -217,12 +162,8 @@ class Tracker:
     ) -> None:
         """``artifact_root`` (default: next to a sqlite store) holds a new experiment's artifacts;
         ``reopen=False`` adds to an existing run without marking it RUNNING (an evaluation of it);
-        ``asynchronous=False`` writes metrics before :meth:`log_metrics` returns."""
-        self.asynchronous = asynchronous
-        self._pending = 0  # metric batches queued and not yet written
-        self._done = threading.Condition()
-        self._error: MetricsNotWritten | None = None  # a queued write's failure: raised from then on
-        self._reported = False  # whether a caller has seen it (the run's end then marks it FAILED quietly)
+        ``asynchronous=False`` (and a store other than sqlite) writes metrics before :meth:`log_metrics`
+        returns."""
         artifact_root = artifact_root if artifact_root is not None else artifact_root_of(tracking_uri)
         db = _sqlite_path(tracking_uri)
         if db is not None:
@@ -246,7 +187,10 @@ class Tracker:
             elif reopen:
                 self.client.update_run(run_id, status="RUNNING")
         self.run_id, self.experiment_id = run_id, exp_id
-        _TRACKERS.add(self)
+        journal = db.parent / (db.name + ".queued") if db else None
+        self._metrics = MetricQueue(self._log_batch, run_id, journal, asynchronous)
+        if reopen:
+            self._metrics.replay()  # what a killed job of this run queued and never wrote
 
     @contextmanager
     def _locked(self) -> Iterator[None]:
@@ -271,33 +215,13 @@ class Tracker:
                 time.sleep(0.2 * 2**attempt)
         return None
 
+    def _log_batch(self, metrics: list[Metric]) -> None:
+        self._write(self.client.log_batch, self.run_id, metrics=metrics)
+
     def flush(self) -> None:
         """Wait until this run's queued metrics are written; a queued write's failure is raised here and at
-        every later call (the run's record has a hole from there on: nothing after it is written)."""
-        with self._done:
-            while self._pending:
-                self._done.wait()
-        if self._error is not None:
-            self._reported = True
-            raise self._error
-
-    def _queued(self, metrics: list[Metric]) -> Callable[[], None]:
-        def job() -> None:
-            try:
-                if self._error is None:
-                    self._write(self.client.log_batch, self.run_id, metrics=metrics)
-            except BaseException as err:
-                first = f"step {metrics[0].step}" if metrics else "an empty batch"
-                self._error = MetricsNotWritten(
-                    f"MLflow metrics of run {self.run_id} from {first} on not written: {err!r}"
-                )
-                self._error.__cause__ = err
-            finally:
-                with self._done:
-                    self._pending -= 1
-                    self._done.notify_all()
-
-        return job
+        every later call."""
+        self._metrics.flush()
 
     def log_params(self, params: Mapping[str, str]) -> None:
         self.flush()
@@ -309,18 +233,10 @@ class Tracker:
     def log_metrics(self, rows: list[tuple[int, Mapping[str, float]]]) -> None:
         """rows: (step, {name: value}); written in batches of up to 1000 metrics, by the writer thread
         unless the tracker is synchronous. An earlier queued write's failure is raised here."""
-        if self._error is not None:
-            self.flush()  # raises it
         now = int(time.time() * 1000)
         metrics = [Metric(k.replace("/", "."), float(v), now, step) for step, m in rows for k, v in m.items()]
         for i in range(0, len(metrics), 1000):
-            chunk = metrics[i : i + 1000]
-            if not self.asynchronous:
-                self._write(self.client.log_batch, self.run_id, metrics=chunk)
-                continue
-            with self._done:
-                self._pending += 1
-            _WRITER.submit(self._queued(chunk))
+            self._metrics.put(metrics[i : i + 1000])
 
     def history(self, metric: str) -> list[tuple[int, float]]:
         """(step, value) of every point of ``metric``, in step order."""
@@ -357,7 +273,7 @@ class Tracker:
     def end(self, status: str = "FINISHED") -> None:
         """End the run once its queued metrics are written. A failed write ends it FAILED, and is raised
         unless a caller has already seen it (a loop's ``finally`` then ends it without hiding the cause)."""
-        seen = self._reported
+        seen = self._metrics.reported
         try:
             self.flush()
         except MetricsNotWritten:
