@@ -92,3 +92,24 @@ def test_a_failed_drawing_is_raised_in_one_line_naming_its_file(tmp_path: Path, 
 def test_an_unknown_kind_fails_fast_naming_the_allowed_ones() -> None:
     with pytest.raises(ValueError, match="process, thread, inline.*'fork'"):
         PlotWorker("fork")
+
+
+def test_a_full_queue_makes_the_submit_wait_for_the_oldest_figure(tmp_path: Path) -> None:
+    gate, returned = threading.Event(), threading.Event()
+    worker = PlotWorker("thread", max_pending=1)
+    worker.submit(_blocked, tmp_path / "a.png", gate)
+
+    def second() -> None:
+        worker.submit(_blocked, tmp_path / "b.png", gate)
+        returned.set()
+
+    caller = threading.Thread(target=second)
+    caller.start()
+    assert not returned.wait(0.5)  # one figure queued: the second submit waits for it
+    gate.set()
+    assert returned.wait(30) and (tmp_path / "a.png").read_text() == "drawn"
+    caller.join()
+    worker.close()
+    assert (tmp_path / "b.png").is_file()
+    with pytest.raises(ValueError, match="max_pending must be at least 1, got 0"):
+        PlotWorker("thread", max_pending=0)

@@ -58,18 +58,21 @@ def _warm() -> None:
 class PlotWorker:
     """One background worker that draws figures in the order they were submitted."""
 
-    def __init__(self, kind: str = "process") -> None:
+    def __init__(self, kind: str = "process", max_pending: int = 32) -> None:
+        """``max_pending``: figures queued at most; a submit past it waits for the oldest (a worker slower
+        than training holds a bounded backlog of episodes, not the whole run's)."""
         if kind not in KINDS:
             raise ValueError(f"plot worker kind must be one of {', '.join(KINDS)}, got {kind!r}")
-        self.kind = kind
+        if max_pending < 1:
+            raise ValueError(f"plot worker max_pending must be at least 1, got {max_pending}")
+        self.kind, self.max_pending = kind, max_pending
         self._executor: Executor | None = None
         self._pending: list[tuple[str, Future[Path]]] = []
 
     def _start(self) -> Executor:
         if self._executor is None:
-            if (
-                self.kind == "process"
-            ):  # spawned: no fork of a process that holds torch's and MLflow's threads
+            if self.kind == "process":
+                # spawned: no fork of a process that holds torch's and MLflow's threads
                 context = multiprocessing.get_context("spawn")
                 self._executor = ProcessPoolExecutor(1, mp_context=context, initializer=_warm)
             else:
@@ -91,6 +94,9 @@ class PlotWorker:
             except Exception as err:
                 raise PlotFailed(f"plot {path} not drawn: {err!r}") from err
             return
+        while len(self._pending) >= self.max_pending:  # back-pressure: wait for the oldest figure
+            self._pending[0][1].exception()
+            self._raise_failed(block=False)
         self._pending.append((str(path), self._start().submit(fn, path, *args, **kwargs)))
 
     def wait(self) -> None:

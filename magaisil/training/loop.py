@@ -40,6 +40,7 @@ from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS, group_of
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.judges import OfferDesk, make_judge, score_for, split_trainer_config
+from magaisil.plotting.worker import PlotWorker, draw_episode_panel
 from magaisil.rundir import seed_configs
 from magaisil.training import interrupt
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
@@ -73,6 +74,7 @@ class TrainingLoop:
         s = len(cfgs)
         torch.set_num_threads(first.torch_threads)
         self.device = torch.device(first.device)
+        self.plots = PlotWorker()  # the periodic figures, drawn off the training thread (issue 25)
 
         self.task = task_from_dict(
             OmegaConf.to_container(first.task, resolve=True), f"task {first.task.name}"
@@ -253,6 +255,7 @@ class TrainingLoop:
                 if run.status is None:  # not closed: stopped, crashed or failed
                     run.status = status
                     run.tracker.end("KILLED" if status == "INTERRUPTED" else status)
+            self.plots.close()  # the periodic figures still being drawn
         return [run.summary(run.status) for run in self.runs]
 
     def _iteration(self, batch) -> list[dict[str, float]]:
@@ -291,7 +294,10 @@ class TrainingLoop:
             eps = finished[k]
             if eps and every and (run.episodes - len(eps)) // every != run.episodes // every:
                 path = run.run_dir / "plots" / f"episode_{eps[-1].episode:06d}.png"
-                self._plot_episode(run, eps[-1], path, dpi=self.cfg.plot_dpi)
+                reference = self.algorithm.reference_episode(run.reference, run.index)
+                self.plots.submit(
+                    draw_episode_panel, path, self.task, eps[-1], reference=reference, dpi=self.cfg.plot_dpi
+                )
         laps.append(time.perf_counter())
         phases = ("discriminator", "relabel", "ppo", "episodes", "judge_pool", "plots")
         times = {f"time/{p}_s": t1 - t0 for p, t0, t1 in zip(phases, laps[:-1], laps[1:])}
@@ -343,19 +349,14 @@ class TrainingLoop:
         return out
 
     # --- plots ---------------------------------------------------------------------------------------
-    def _plot_episode(
-        self, run: SeedRun, ep: Episode, path: Path, show_returns: bool = True, dpi: int | None = None
-    ) -> Path:
-        from magaisil.plotting import DEFAULT_DPI, plot_episode_panel, save_figure
-
-        reference = self.algorithm.reference_episode(run.reference, run.index)  # the demonstrations now
-        panel = plot_episode_panel(self.task, ep, reference=reference, show_returns=show_returns)
-        return save_figure(panel, path, dpi=dpi or DEFAULT_DPI)
-
     def _plot_offer(self, run: SeedRun, ep: Episode) -> Path:
-        """What the trainer is shown: the evaluation returns only where the judge asks for them."""
+        """What the trainer is shown (drawn now: the judge waits for it), against the demonstrations now;
+        the evaluation returns only where the judge asks for them."""
         path = run.run_dir / "offers" / f"episode_{ep.episode:06d}.png"
-        return self._plot_episode(run, ep, path, show_returns=run.judge.show_returns)
+        reference = self.algorithm.reference_episode(run.reference, run.index)
+        return draw_episode_panel(
+            path, self.task, ep, reference=reference, show_returns=run.judge.show_returns
+        )
 
     def _finish(self, run: SeedRun) -> None:
         from magaisil.plotting import plot_learning_curves, save_figure
@@ -378,6 +379,7 @@ class TrainingLoop:
                 swaps=[e.episode for e in swaps if e.group == group],
             )
             save_figure(fig, plots / f"learning_curve_{agent}.png")
+        self.plots.wait()  # the periodic figures, before they are logged
         for p in sorted(plots.glob("*.png")):
             run.tracker.log_artifact(p, "plots")
         run.tracker.log_artifact(run.run_dir / CHECKPOINT_NAME, "checkpoint")
