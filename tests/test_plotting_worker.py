@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import threading
 from pathlib import Path
 
@@ -47,12 +48,10 @@ def _draw_all(kind: str, root: Path) -> dict[str, bytes]:
 def test_every_kind_writes_the_inline_files_and_only_them(tmp_path: Path) -> None:
     inline = _draw_all("inline", tmp_path)
     assert list(inline) == ["episode_000099.png", "episode_000199.png", "episode_000299.png"]
-    threaded, spawned = _draw_all("thread", tmp_path), _draw_all("process", tmp_path)
-    assert list(threaded) == list(spawned) == list(inline)  # the same names, no temporary file left behind
-    assert threaded == inline  # drawn in this process: the same bytes
-    for name in inline:  # drawn in a fresh process (its own rc defaults): the same figure size at 40 dpi
-        image, reference = (imread(tmp_path / k / "plots" / name) for k in ("process", "inline"))
-        assert image.shape == reference.shape and image.shape[0] > 100
+    threaded, child = _draw_all("thread", tmp_path), _draw_all("process", tmp_path)
+    assert list(threaded) == list(child) == list(inline)  # the same names, no temporary file left behind
+    assert threaded == child == inline  # the same bytes, drawn in this process or in the child
+    assert all(imread(tmp_path / "process" / "plots" / n).shape[0] > 100 for n in child)  # valid PNGs
 
 
 def _blocked(path: Path, gate: threading.Event) -> Path:
@@ -113,3 +112,26 @@ def test_a_full_queue_makes_the_submit_wait_for_the_oldest_figure(tmp_path: Path
     assert (tmp_path / "b.png").is_file()
     with pytest.raises(ValueError, match="max_pending must be at least 1, got 0"):
         PlotWorker("thread", max_pending=0)
+
+
+def test_the_process_worker_serves_a_script_without_a_main_guard_and_reports_its_death(
+    tmp_path: Path,
+) -> None:
+    import subprocess
+    import sys
+
+    script = tmp_path / "train_like.py"  # module level, as a quick script or notebook export trains
+    script.write_text(
+        "from pathlib import Path\n"
+        "from magaisil.plotting.worker import PlotWorker\n"
+        "with PlotWorker('process') as worker:\n"
+        f"    worker.submit(Path.write_text, Path({str(tmp_path / 'a.txt')!r}), 'drawn')\n"
+    )
+    repo = str(Path(__file__).resolve().parents[1])  # this checkout's package, as the tests import it
+    subprocess.run([sys.executable, str(script)], check=True, env=os.environ | {"PYTHONPATH": repo})
+    assert (tmp_path / "a.txt").read_text() == "drawn"
+    worker = PlotWorker("process")
+    worker.submit(os._exit, 3)  # the child dies mid-drawing
+    with pytest.raises(PlotFailed, match="plot 3 not drawn: .*process exited \\(code 3\\)"):
+        worker.wait()
+    worker.close()

@@ -6,17 +6,27 @@ waits for it only where it needs the files (before it logs the run's plots as ar
 One worker, so the figures are drawn one at a time: matplotlib's Agg state (fonts, caches, pyplot) is not
 safe for figures drawn in parallel, and a queue keeps the files' order and content the same as inline.
 
-``kind``: ``"process"`` (the default: a spawned process, out of the training process's GIL; the drawing's
-inputs are plain dataclasses of numpy arrays, pickled across), ``"thread"`` (shares the GIL with training,
-no start-up or pickling) or ``"inline"`` (draws in the caller, as before; for tests and debugging). A
-drawing's failure is raised, in one line naming the file, by the next :meth:`submit` or :meth:`wait`.
+``kind``: ``"process"`` (the default: a child Python, out of the training process's GIL; the drawing's
+inputs are plain dataclasses of numpy arrays, pickled across its stdin), ``"thread"`` (shares the GIL
+with training, no start-up or pickling) or ``"inline"`` (draws in the caller, as before; for tests and
+debugging). A drawing's failure is raised, in one line naming the file, by the next :meth:`submit` or
+:meth:`wait`.
+
+The child is a plain ``python -c`` running :func:`_serve`, not a ``multiprocessing`` spawn: a spawned child
+re-runs the parent's main script, which breaks a script that trains without an ``if __name__`` guard and
+loads torch into a process that only draws; a fork would copy a process that holds torch's and MLflow's
+threads.
 """
 
 from __future__ import annotations
 
-import multiprocessing
+import os
+import pickle
+import signal
+import subprocess
+import sys
 from collections.abc import Callable
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -44,15 +54,69 @@ def draw_episode_panel(
     return save_figure(panel, path, dpi=dpi or DEFAULT_DPI)
 
 
-def _warm() -> None:
-    """A process worker's start: its imports, while the training run sets up. A terminal's Ctrl-C and a
-    cluster's SIGTERM reach the whole process group; the training process stops gracefully on them
+def _serve() -> None:
+    """The process worker: draws each ``(fn, path, args, kwargs)`` read from stdin, answers None or the
+    error on stdout, until stdin closes (the parent closed it, or died). A terminal's Ctrl-C and a cluster's
+    SIGTERM reach the whole process group; the training process stops gracefully on them
     (:mod:`magaisil.training.interrupt`) and ends the worker itself, so the worker ignores them."""
-    import signal
-
     for name in ("SIGINT", "SIGTERM"):
         signal.signal(getattr(signal, name), signal.SIG_IGN)
-    import magaisil.plotting  # noqa: F401
+    import magaisil.plotting  # noqa: F401  (its imports while the parent sets up)
+
+    jobs, answers = sys.stdin.buffer, sys.stdout.buffer
+    sys.stdout = sys.stderr  # a drawing's prints must not land among the answers
+    while True:
+        try:
+            fn, path, args, kwargs = pickle.load(jobs)
+        except EOFError:
+            return
+        try:
+            fn(path, *args, **kwargs)
+            answer: Exception | None = None
+        except Exception as err:
+            answer = err
+        try:
+            data = pickle.dumps(answer)
+        except Exception:  # an error that does not pickle: its text
+            data = pickle.dumps(RuntimeError(repr(answer)))
+        answers.write(data)
+        answers.flush()
+
+
+class _Child:
+    """The process worker seen from the parent: one drawing at a time, sent and answered over pipes."""
+
+    def __init__(self) -> None:
+        root = str(Path(__file__).resolve().parents[2])  # where this package is imported from
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
+        code = "from magaisil.plotting.worker import _serve; _serve()"
+        self._proc = subprocess.Popen(
+            [sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env
+        )
+
+    def draw(self, fn: Callable[..., Path], path: str | Path, args: tuple, kwargs: dict) -> Path:
+        stdin, stdout = self._proc.stdin, self._proc.stdout
+        assert stdin is not None and stdout is not None
+        try:
+            pickle.dump((fn, path, args, kwargs), stdin)
+            stdin.flush()
+            answer = pickle.load(stdout)
+        except (EOFError, BrokenPipeError) as err:
+            code = self._proc.wait(timeout=30)
+            raise RuntimeError(f"the plot worker process exited (code {code})") from err
+        if answer is not None:
+            raise answer
+        return Path(path)
+
+    def close(self) -> None:
+        if self._proc.stdin is not None:
+            self._proc.stdin.close()
+        try:
+            self._proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
 
 
 class PlotWorker:
@@ -66,17 +130,16 @@ class PlotWorker:
         if max_pending < 1:
             raise ValueError(f"plot worker max_pending must be at least 1, got {max_pending}")
         self.kind, self.max_pending = kind, max_pending
-        self._executor: Executor | None = None
+        self._executor: ThreadPoolExecutor | None = None
+        self._child: _Child | None = None
         self._pending: list[tuple[str, Future[Path]]] = []
 
-    def _start(self) -> Executor:
+    def _start(self) -> ThreadPoolExecutor:
+        """The queue: one thread that draws (``thread``) or hands each drawing to the child (``process``)."""
         if self._executor is None:
+            self._executor = ThreadPoolExecutor(1, thread_name_prefix="plot-worker")
             if self.kind == "process":
-                # spawned: no fork of a process that holds torch's and MLflow's threads
-                context = multiprocessing.get_context("spawn")
-                self._executor = ProcessPoolExecutor(1, mp_context=context, initializer=_warm)
-            else:
-                self._executor = ThreadPoolExecutor(1, thread_name_prefix="plot-worker")
+                self._child = _Child()
         return self._executor
 
     def start(self) -> None:
@@ -97,7 +160,12 @@ class PlotWorker:
         while len(self._pending) >= self.max_pending:  # back-pressure: wait for the oldest figure
             self._pending[0][1].exception()
             self._raise_failed(block=False)
-        self._pending.append((str(path), self._start().submit(fn, path, *args, **kwargs)))
+        executor = self._start()
+        if self._child is not None:
+            future = executor.submit(self._child.draw, fn, path, args, kwargs)
+        else:
+            future = executor.submit(fn, path, *args, **kwargs)
+        self._pending.append((str(path), future))
 
     def wait(self) -> None:
         """Block until every submitted figure is written; raise the first failure."""
@@ -126,6 +194,9 @@ class PlotWorker:
             if self._executor is not None:
                 self._executor.shutdown(wait=True)
                 self._executor = None
+            if self._child is not None:
+                self._child.close()
+                self._child = None
 
     def __enter__(self) -> PlotWorker:
         return self
