@@ -122,9 +122,10 @@ class _Child:
 class PlotWorker:
     """One background worker that draws figures in the order they were submitted."""
 
-    def __init__(self, kind: str = "process", max_pending: int = 32) -> None:
+    def __init__(self, kind: str = "process", max_pending: int = 32, start: bool = False) -> None:
         """``max_pending``: figures queued at most; a submit past it waits for the oldest (a worker slower
-        than training holds a bounded backlog of episodes, not the whole run's)."""
+        than training holds a bounded backlog of episodes, not the whole run's). ``start``: start the
+        worker now (:meth:`start`), else at the first submit."""
         if kind not in KINDS:
             raise ValueError(f"plot worker kind must be one of {', '.join(KINDS)}, got {kind!r}")
         if max_pending < 1:
@@ -133,6 +134,8 @@ class PlotWorker:
         self._executor: ThreadPoolExecutor | None = None
         self._child: _Child | None = None
         self._pending: list[tuple[str, Future[Path]]] = []
+        if start:
+            self.start()
 
     def _start(self) -> ThreadPoolExecutor:
         """The queue: one thread that draws (``thread``) or hands each drawing to the child (``process``)."""

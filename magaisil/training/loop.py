@@ -74,7 +74,8 @@ class TrainingLoop:
         s = len(cfgs)
         torch.set_num_threads(first.torch_threads)
         self.device = torch.device(first.device)
-        self.plots = PlotWorker()  # the periodic figures, drawn off the training thread (issue 25)
+        # The periodic figures, drawn off the training thread (issue 25); its imports overlap the set-up.
+        self.plots = PlotWorker(start=bool(first.plot_every))
 
         self.task = task_from_dict(
             OmegaConf.to_container(first.task, resolve=True), f"task {first.task.name}"
