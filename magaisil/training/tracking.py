@@ -13,6 +13,13 @@ Parallel jobs of a sweep share one local sqlite store, whose writers would race 
 lock each other; every write here takes an exclusive file lock beside the database and retries on a
 transient "database is locked", so a sweep neither loses nor corrupts a run. Artifacts go next to the store
 (``sqlite:///X/mlflow.db`` -> ``X/mlartifacts``), wherever the job was started from.
+
+Metrics are written off the training thread (issue 25, :mod:`magaisil.training.metricqueue`): a sqlite
+store's runs queue them for the process's one writer thread, under the same lock and retries, journaled
+until written. Everything else a tracker does waits for its queued metrics first (:meth:`Tracker.flush`):
+its reads see every point, its artifacts, tags and end come after its metrics, as when they were
+synchronous; the run's end (the loop ends the run in its ``finally``, a Ctrl-C's and a crash's too) and the
+interpreter's exit flush the queue, and a killed job's reopen (its resume) writes what the journal holds.
 """
 
 from __future__ import annotations
@@ -26,6 +33,8 @@ from typing import Any
 
 from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
+
+from magaisil.training.metricqueue import MetricQueue, MetricsNotWritten
 
 
 def _sqlite_path(uri: str) -> Path | None:
@@ -149,9 +158,12 @@ class Tracker:
         run_id: str | None = None,
         artifact_root: str | Path | None = None,
         reopen: bool = True,
+        asynchronous: bool = True,
     ) -> None:
         """``artifact_root`` (default: next to a sqlite store) holds a new experiment's artifacts;
-        ``reopen=False`` adds to an existing run without marking it RUNNING (an evaluation of it)."""
+        ``reopen=False`` adds to an existing run without marking it RUNNING (an evaluation of it);
+        ``asynchronous=False`` (and a store other than sqlite) writes metrics before :meth:`log_metrics`
+        returns."""
         artifact_root = artifact_root if artifact_root is not None else artifact_root_of(tracking_uri)
         db = _sqlite_path(tracking_uri)
         if db is not None:
@@ -175,6 +187,10 @@ class Tracker:
             elif reopen:
                 self.client.update_run(run_id, status="RUNNING")
         self.run_id, self.experiment_id = run_id, exp_id
+        journal = db.parent / (db.name + ".queued") if db else None
+        self._metrics = MetricQueue(self._log_batch, run_id, journal, asynchronous)
+        if reopen:
+            self._metrics.replay()  # what a killed job of this run queued and never wrote
 
     @contextmanager
     def _locked(self) -> Iterator[None]:
@@ -199,31 +215,44 @@ class Tracker:
                 time.sleep(0.2 * 2**attempt)
         return None
 
+    def _log_batch(self, metrics: list[Metric]) -> None:
+        self._write(self.client.log_batch, self.run_id, metrics=metrics)
+
+    def flush(self) -> None:
+        """Wait until this run's queued metrics are written; a queued write's failure is raised here and at
+        every later call."""
+        self._metrics.flush()
+
     def log_params(self, params: Mapping[str, str]) -> None:
+        self.flush()
         existing = self.client.get_run(self.run_id).data.params
         items = [Param(k, v) for k, v in params.items() if k not in existing]
         for i in range(0, len(items), 100):
             self._write(self.client.log_batch, self.run_id, params=items[i : i + 100])
 
     def log_metrics(self, rows: list[tuple[int, Mapping[str, float]]]) -> None:
-        """rows: (step, {name: value}); written in batches of up to 1000 metrics."""
+        """rows: (step, {name: value}); written in batches of up to 1000 metrics, by the writer thread
+        unless the tracker is synchronous. An earlier queued write's failure is raised here."""
         now = int(time.time() * 1000)
         metrics = [Metric(k.replace("/", "."), float(v), now, step) for step, m in rows for k, v in m.items()]
         for i in range(0, len(metrics), 1000):
-            self._write(self.client.log_batch, self.run_id, metrics=metrics[i : i + 1000])
+            self._metrics.put(metrics[i : i + 1000])
 
     def history(self, metric: str) -> list[tuple[int, float]]:
         """(step, value) of every point of ``metric``, in step order."""
+        self.flush()
         points = self.client.get_metric_history(self.run_id, metric.replace("/", "."))
         return [(m.step, m.value) for m in sorted(points, key=lambda m: (m.step, m.timestamp))]
 
     def last_step(self, metric: str) -> int:
         """Last step logged for ``metric`` (-1 if none): a resumed job skips what was already logged."""
+        self.flush()
         history = self.client.get_metric_history(self.run_id, metric.replace("/", "."))
         return max((m.step for m in history), default=-1)
 
     def points(self, metric: str) -> int:
         """How many points ``metric`` has (a resumed job skips the batches already logged)."""
+        self.flush()
         return len(self.client.get_metric_history(self.run_id, metric.replace("/", ".")))
 
     @staticmethod
@@ -233,11 +262,23 @@ class Tracker:
         return db is None or db.is_file()
 
     def log_artifact(self, path: str | Path, artifact_path: str | None = None) -> None:
+        self.flush()
         if Path(path).exists():
             self._write(self.client.log_artifact, self.run_id, str(path), artifact_path)
 
     def set_tag(self, key: str, value: str) -> None:
+        self.flush()
         self._write(self.client.set_tag, self.run_id, key, value)
 
     def end(self, status: str = "FINISHED") -> None:
+        """End the run once its queued metrics are written. A failed write ends it FAILED, and is raised
+        unless a caller has already seen it (a loop's ``finally`` then ends it without hiding the cause)."""
+        seen = self._metrics.reported
+        try:
+            self.flush()
+        except MetricsNotWritten:
+            self._write(self.client.set_terminated, self.run_id, "FAILED")
+            if not seen:
+                raise
+            return
         self._write(self.client.set_terminated, self.run_id, status)
