@@ -375,6 +375,7 @@ def test_the_training_package_names_no_concrete_algorithm_or_judge() -> None:
         "checkpoint.py",
         "interrupt.py",
         "loop.py",
+        "metricqueue.py",
         "seedrun.py",
         "tracking.py",
     ]
