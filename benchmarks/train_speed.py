@@ -66,6 +66,7 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
     import torch
 
     from magaisil.algorithms.base import Algorithm
+    from magaisil.rundir import seed_configs
     from magaisil.train import CONF_DIR
     from magaisil.training.loop import TrainingLoop
     from magaisil.training.tracking import Tracker
@@ -107,7 +108,7 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
                 ],
             )
         t0 = time.perf_counter()
-        loop = TrainingLoop(cfg)
+        loop = TrainingLoop(seed_configs(cfg))
         setup_s = time.perf_counter() - t0
         counted(loop.algorithm.disc_optimizer, "step", counts, "disc_steps")
         counted(loop.algorithm.bc_optimizer, "step", counts, "bc_steps")  # after the warm start
@@ -177,7 +178,8 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
         f"(~{frames / max(ppo_mb / 9, 1):.0f} frames per minibatch)"
     )
     print(f"  discriminator: {disc} steps, {1000 * phase_sums['discriminator'] / max(disc, 1):.1f} ms each")
-    swaps = sum(len(s) for s in getattr(loop.algorithm, "swaps", []))
+    algo = loop.algorithm
+    swaps = sum(len(slot.pool.swap_episodes(g)) for slot in algo.slots for g in algo.groups)
     print(
         f"  judge + pool: {swaps} pool swaps, each followed by {cfg.algo.bc_on_swap_steps} BC steps: "
         f"{counts['bc_steps']} BC steps in all"

@@ -14,7 +14,9 @@ from omegaconf import DictConfig, OmegaConf
 from tensordict import TensorDict, TensorDictBase
 
 from magaisil.algorithms import ALGORITHMS, Algorithm, algorithm_class
-from magaisil.algorithms.gail import GASIL, MAGAIL, OWN_EPISODE_OFFSET
+from magaisil.algorithms.gail import GASIL, MAGAIL
+from magaisil.algorithms.pool import OWN_EPISODE_OFFSET
+from magaisil.algorithms.seed import SeedSlot
 from magaisil.data.demos import DemoStore, demo_paths, trajectory_id
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.config import env_config
@@ -39,7 +41,13 @@ def make_algo(algo: str = "magail", followers: int = 1, *overrides: str) -> tupl
     task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), "task1")
     env = FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=B, seed=0)
     store = DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu")
-    return algorithm_class(algo)(cfg, env, store, torch.device("cpu")), env
+    return algorithm_class(algo)([cfg], env, [store], torch.device("cpu")), env
+
+
+def solo(algo: Algorithm) -> SeedSlot:
+    """A solo run's only seed: its store, streams and pool."""
+    (slot,) = algo.slots
+    return slot
 
 
 def rollout(algo: Algorithm, env: FormationEnv, steps: int = T) -> TensorDictBase:
@@ -227,11 +235,12 @@ def test_ppo_metrics_are_the_minibatch_means_of_the_losses() -> None:
 def test_only_the_pool_algorithms_take_judged_trajectories() -> None:
     assert sorted(n for n, cls in ALGORITHMS.items() if cls.uses_judge) == ["filtered_bc", "magaisil"]
     algo, _ = make_algo("ippo")
-    offer = make_offers(episode(0, 1.0, 1.0), algo.store, 0)[0]
-    with pytest.raises(NotImplementedError, match="'ippo' takes no judged trajectories"):
-        algo.accept(offer, 0)
+    offer = make_offers(episode(0, 1.0, 1.0), solo(algo).store, 0)[0]
+    with pytest.raises(NotImplementedError, match="takes no judged trajectories"):
+        solo(algo).pool.accept(offer, 0)
     shipped = episode(99, 10.0, 10.0)
-    assert algo.reference_episode(shipped) is shipped
+    assert solo(algo).pool.reference_episode(shipped) is shipped
+    assert solo(algo).pool.state_dict() == {} and algo.on_episodes([episode(1, 1.0, 1.0)], solo(algo)) == {}
 
 
 def demo_cross_entropy(algo: Algorithm, n: int = 2048) -> dict[str, float]:
@@ -240,7 +249,7 @@ def demo_cross_entropy(algo: Algorithm, n: int = 2048) -> dict[str, float]:
     out = {}
     with torch.no_grad():
         for g in algo.groups:
-            demo = algo.store.sample(g, n, gen)
+            demo = solo(algo).store.sample(g, n, gen)
             k = algo.n_agents[g]
             obs = demo.get("observation")[:, None].expand(-1, k, -1)
             td = TensorDict({g: TensorDict({"observation": obs}, batch_size=[n, k])}, batch_size=[n])
@@ -264,12 +273,12 @@ def test_bc_loss_is_the_actors_categorical_nll_on_the_drawn_sample() -> None:
     """BC goes straight through the logits network; its loss must be the actor's own -log pi(a|o)."""
     algo, _ = make_algo("magail", 2)
     actors_before = copy.deepcopy(algo.actors)
-    state = algo.sample_generator.get_state()
+    state = solo(algo).sample_generator.get_state()
     metrics = algo.behaviour_cloning(1)[0]
     gen = torch.Generator()
     gen.set_state(state)
     for g in algo.groups:  # the same draws, in the same order, as behaviour_cloning made them
-        demo = algo.store.sample(g, algo.algo.bc_batch_size, gen)
+        demo = solo(algo).store.sample(g, algo.algo.bc_batch_size, gen)
         k = algo.n_agents[g]
         obs = demo.get("observation")[:, None].expand(-1, k, -1)
         inner = TensorDict({"observation": obs}, batch_size=[len(demo), k])
@@ -325,48 +334,50 @@ def episode(number: int, leader_return: float, follower_return: float, length: i
 def test_gasil_keeps_the_top_k_by_return_and_replaces_the_store() -> None:
     algo, _ = make_algo("gasil", 1, "algo.top_k=3", "algo.bc_on_swap_steps=2")
     assert isinstance(algo, GASIL)
-    demo = {g: sorted(algo.store.episode_returns(g).items(), key=lambda kv: -kv[1]) for g in algo.groups}
+    slot = solo(algo)
+    store, top = slot.store, slot.pool.top
+    demo = {g: sorted(store.episode_returns(g).items(), key=lambda kv: -kv[1]) for g in algo.groups}
     assert all(len(d) >= 3 for d in demo.values())
     for g in algo.groups:  # seeded with the 3 best demonstrations
-        assert [e[0] for e in algo.top[g]] == pytest.approx([r for _, r in demo[g][:3]])
+        assert [e[0] for e in top[g]] == pytest.approx([r for _, r in demo[g][:3]])
 
-    metrics = algo.on_episodes([episode(0, 1e4, -1e4), episode(1, 5e3, 2e4, length=6)])
+    metrics = algo.on_episodes([episode(0, 1e4, -1e4), episode(1, 5e3, 2e4, length=6)], slot)
     assert metrics["gasil/refreshes"] == 2
     assert {"bc_on_swap/loss_leader", "bc_on_swap/loss_follower"} <= set(metrics)  # imitation refresh
     tid = {(ep, i): trajectory_id(OWN_EPISODE_OFFSET + ep, i) for ep in (0, 1, 2) for i in (0, 1)}
-    leader = algo.store.episode_returns("leader")
-    follower = algo.store.episode_returns("follower")
+    leader = store.episode_returns("leader")
+    follower = store.episode_returns("follower")
     assert leader == pytest.approx({tid[0, 0]: 1e4, tid[1, 0]: 5e3, **dict(demo["leader"][:1])})
     assert follower == pytest.approx({tid[1, 1]: 2e4, **dict(demo["follower"][:2])})
-    assert algo.store.mean_episode_return("leader") == pytest.approx((1e4 + 5e3 + demo["leader"][0][1]) / 3)
-    assert metrics["demos/mean_return_leader"] == pytest.approx(algo.store.mean_episode_return("leader"))
+    assert store.mean_episode_return("leader") == pytest.approx((1e4 + 5e3 + demo["leader"][0][1]) / 3)
+    assert metrics["demos/mean_return_leader"] == pytest.approx(store.mean_episode_return("leader"))
     # The store holds exactly the kept trajectories, own ones with their own observations.
-    data = algo.store.data("leader")
+    data = store.data("leader")
     own = data[data.get("episode") == tid[0, 0]]
     assert own.shape[0] == 4 and torch.equal(own.get("observation"), torch.zeros(4, LEADER_OBS))
     assert torch.equal(own.get("step"), torch.arange(4))
-    assert algo.store.size("leader") == 4 + 6 + int((data.get("episode") == demo["leader"][0][0]).sum())
+    assert store.size("leader") == 4 + 6 + int((data.get("episode") == demo["leader"][0][0]).sum())
 
-    snapshot = {g: algo.store.data(g).clone() for g in algo.groups}
-    metrics = algo.on_episodes([episode(2, -1e5, -1e5)])  # worse than everything kept: no refresh
+    snapshot = {g: store.data(g).clone() for g in algo.groups}
+    metrics = algo.on_episodes([episode(2, -1e5, -1e5)], slot)  # worse than everything kept: no refresh
     assert metrics["gasil/refreshes"] == 2 and "bc_on_swap/loss_leader" not in metrics
     assert all(
-        torch.equal(algo.store.data(g).get("observation"), snapshot[g].get("observation"))
-        for g in algo.groups
+        torch.equal(store.data(g).get("observation"), snapshot[g].get("observation")) for g in algo.groups
     )
 
 
 def test_gasil_state_round_trips() -> None:
     algo, _ = make_algo("gasil", 1, "algo.top_k=2", "algo.bc_on_swap_steps=0")
-    algo.on_episodes([episode(0, 1e4, 1e4)])
-    state = algo.state_dict()
+    algo.on_episodes([episode(0, 1e4, 1e4)], solo(algo))
+    state = algo.seed_state_dict(0)
     fresh, _ = make_algo("gasil", 1, "algo.top_k=2", "algo.bc_on_swap_steps=0")
-    fresh.load_state_dict(state)
+    fresh.load_seed_state_dict(0, state)
+    ours, theirs = solo(algo).pool.top, solo(fresh).pool.top
     for g in algo.groups:
-        assert [(r, i) for r, i, _ in fresh.top[g]] == [(r, i) for r, i, _ in algo.top[g]]
+        assert [(r, i) for r, i, _ in theirs[g]] == [(r, i) for r, i, _ in ours[g]]
         assert all(
             torch.equal(a.get("observation"), b.get("observation"))
-            for (_, _, a), (_, _, b) in zip(fresh.top[g], algo.top[g])
+            for (_, _, a), (_, _, b) in zip(theirs[g], ours[g])
         )
 
 
@@ -385,28 +396,29 @@ def test_magaisil_plots_against_the_best_trajectory_of_the_current_demonstration
     """Capacity 8, 4-step trajectories: every second accepted trajectory of a group swaps the store."""
     overrides = ("algo.pool_capacity=8", "algo.bc_on_swap_steps=0")
     algo, _ = make_algo("magaisil", 1, *overrides)
-    desk = OfferDesk(AcceptAll(), algo.store)
+    pool = solo(algo).pool
+    desk = OfferDesk(AcceptAll(), solo(algo).store)
 
     def judged(episodes: list[Episode]) -> None:  # as the training loop: the desk, then the algorithm
-        desk.exchange(episodes, algo.accept)
-        algo.on_episodes(episodes)
+        desk.exchange(episodes, pool.accept)
+        algo.on_episodes(episodes, solo(algo))
 
     shipped = episode(99, 10.0, 10.0)
-    assert algo.reference_episode(shipped) is shipped and algo.reference_episode(None) is None
+    assert pool.reference_episode(shipped) is shipped and pool.reference_episode(None) is None
     judged([episode(1, 80.0, 20.0), episode(2, 40.0, 30.0)])  # one swap per group
-    assert len(algo.swaps[0]) == 2
+    assert len(pool.swaps) == 2 and pool.swap_episodes("leader") == [2]
     judged([episode(3, 500.0, 500.0)])  # in the next pool, not in the store: not the reference
-    ref = algo.reference_episode(shipped)
+    ref = pool.reference_episode(shipped)
     assert list(ref.agents) == ["leader_0", "follower_0"]
     assert ref.agents["leader_0"].eval_return == pytest.approx(80.0)  # episode 1's leader
     assert ref.agents["follower_0"].eval_return == pytest.approx(30.0)  # episode 2's follower
     assert ref.agents["follower_0"].agent == "follower_0" and ref.agents["leader_0"].group == "leader"
     judged([episode(4, 60.0, 60.0)])  # fills the pool again: episode 3's trajectories win
-    ref = algo.reference_episode(shipped)
+    ref = pool.reference_episode(shipped)
     assert [ref.agents[a].eval_return for a in ("leader_0", "follower_0")] == pytest.approx([500.0, 500.0])
     fresh, _ = make_algo("magaisil", 1, *overrides)
-    fresh.load_state_dict(algo.state_dict())
-    again = fresh.reference_episode(shipped)
+    fresh.load_seed_state_dict(0, algo.seed_state_dict(0))
+    again = solo(fresh).pool.reference_episode(shipped)
     assert [again.agents[a].eval_return for a in ("leader_0", "follower_0")] == pytest.approx([500.0, 500.0])
 
 
@@ -478,11 +490,12 @@ def one_swap(algo: Algorithm) -> dict[str, float]:
     """Accept enough leader trajectories that the pool swaps into the store, then let the batch end."""
     metrics: dict[str, float] = {}
     n = 0
-    while not algo.swaps[0]:
-        offer = make_offers(episode(1000 + n, 400.0, 400.0, length=50), algo.store, 2 * n)[0]
-        metrics |= algo.accept(offer, 0)
+    slot = solo(algo)
+    while not slot.pool.swaps:
+        offer = make_offers(episode(1000 + n, 400.0, 400.0, length=50), slot.store, 2 * n)[0]
+        metrics |= slot.pool.accept(offer, 0)
         n += 1
-    return metrics | algo.on_episodes([])
+    return metrics | algo.on_episodes([], slot)
 
 
 @pytest.mark.parametrize("name", ["magail", "magaisil", "gasil"])
@@ -497,7 +510,7 @@ def test_the_faithful_configuration_runs_no_behaviour_cloning(name: str) -> None
     if name == "magaisil":
         one_swap(algo)
     else:
-        algo.on_episodes([episode(5000, 400.0, 400.0)])
+        algo.on_episodes([episode(5000, 400.0, 400.0)], solo(algo))
     assert bc_steps[0] == 0
 
 
@@ -516,7 +529,7 @@ def test_the_bc_assist_variant_does_clone_on_warm_start_and_swap() -> None:
     one_swap(algo)
     assert bc_steps[0] == 7 + 3
     for _ in range(2):  # the later batches without a swap: no refresh (once per swap, issue 16)
-        assert not any(k.startswith("bc_on_swap") for k in algo.on_episodes([]))
+        assert not any(k.startswith("bc_on_swap") for k in algo.on_episodes([], solo(algo)))
     assert bc_steps[0] == 7 + 3
 
 
@@ -561,6 +574,6 @@ def test_filtered_bc_never_calls_ppo_or_a_discriminator(monkeypatch: pytest.Monk
     assert bc_steps[0] == 2 * algo.algo.updates_per_episode == 18
     assert set(metrics) == {"bc/loss_leader", "bc/loss_follower"}
     swap = one_swap(algo)
-    assert swap["pool/swaps"] == 1.0 and algo.store.mean_episode_return("leader") > 300
-    state = algo.state_dict()
+    assert swap["pool/swaps"] == 1.0 and solo(algo).store.mean_episode_return("leader") > 300
+    state = algo.seed_state_dict(0)
     assert "discriminators" not in state and state["policy_optimizer"] is None

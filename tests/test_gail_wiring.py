@@ -42,7 +42,7 @@ def trained(one_thread) -> tuple[MAGAIL, TensorDictBase, dict[str, float]]:
         task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=NUM_ENVS, seed=0
     )
     store = DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu")
-    algo = MAGAIL(cfg, env, store, torch.device("cpu"))
+    algo = MAGAIL([cfg], env, [store], torch.device("cpu"))
     with torch.no_grad():
         train = env.rollout(STEPS, policy=algo.policy, auto_reset=True, break_when_any_done=False)
         held_out = env.rollout(STEPS, policy=algo.policy, auto_reset=True, break_when_any_done=False)
@@ -54,7 +54,7 @@ def trained(one_thread) -> tuple[MAGAIL, TensorDictBase, dict[str, float]]:
 
 def demo_batch(algo: MAGAIL, g: str) -> TensorDict:
     """The group's demonstration pairs laid out like a rollout (every agent of the group sees the pair)."""
-    data, n = algo.store.data(g), algo.n_agents[g]
+    data, n = algo.slots[0].store.data(g), algo.n_agents[g]
     inner = TensorDict(
         {
             "observation": data.get("observation")[:, None].expand(-1, n, -1),
@@ -67,7 +67,7 @@ def demo_batch(algo: MAGAIL, g: str) -> TensorDict:
 
 def scores(algo: MAGAIL, g: str, rollout: TensorDictBase) -> TensorDictBase:
     """The discriminator loss's diagnostics with all demonstration pairs against the rollout's pairs."""
-    data = algo.store.data(g)
+    data = algo.slots[0].store.data(g)
     td = TensorDict(
         {
             "expert": {g: {"observation": data.get("observation"), "action": data.get("action")}},

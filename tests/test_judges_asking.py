@@ -320,7 +320,7 @@ def test_real_discriminator_score_reads_observations_and_actions_only():
         load_task("task1"), env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=2
     )
     store = DemoStore.load(DEMOS, device="cpu")
-    algo = MAGAISIL(cfg, env, store, torch.device("cpu"))
+    algo = MAGAISIL([cfg], env, [store], torch.device("cpu"))
     rng = np.random.default_rng(0)
     traj = agent("follower_0", 0.0, steps=12)
     traj.observations = rng.normal(size=(12, 8)).astype(np.float32)
@@ -334,9 +334,9 @@ def test_real_discriminator_score_reads_observations_and_actions_only():
         batch_size=[12],
     )
     expected = float(disc(td).get(("follower", "logit")).mean())
-    assert algo.expert_likeness(traj) == pytest.approx(expected, abs=1e-6)
-    before = algo.expert_likeness(traj)
+    assert algo.expert_likeness(traj, 0) == pytest.approx(expected, abs=1e-6)
+    before = algo.expert_likeness(traj, 0)
     traj.eval_rewards = rng.normal(0, 1e6, 12).astype(np.float32)
-    assert algo.expert_likeness(traj) == before
+    assert algo.expert_likeness(traj, 0) == before
     score = score_for(AskPolicy(budget=3, selector="discriminator"), algo)
     assert score(traj) == before  # the first seed's discriminator (a solo run's only one)

@@ -26,6 +26,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from magaisil.algorithms.gail import MAGAISIL
+from magaisil.algorithms.pool import JudgedPool
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.config import env_config
@@ -80,9 +81,14 @@ class Wired:
     algo: MAGAISIL
     desk: OfferDesk
 
+    @property
+    def pool(self) -> JudgedPool:
+        """The solo run's pool (its only seed's)."""
+        return self.algo.slots[0].pool
+
     def on_episodes(self, episodes: list[Episode]) -> None:
-        self.desk.exchange(episodes, self.algo.accept)
-        self.algo.on_episodes(episodes)
+        self.desk.exchange(episodes, self.pool.accept)
+        self.algo.on_episodes(episodes, self.algo.slots[0])
 
 
 def make_magaisil(judge: BrowserJudge, plot_offer=None) -> Wired:
@@ -92,7 +98,7 @@ def make_magaisil(judge: BrowserJudge, plot_offer=None) -> Wired:
     task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), "task1")
     env = FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=2, seed=0)
     demos = DemoStore.load(DEMOS, device="cpu")
-    algo = MAGAISIL(cfg, env, demos, torch.device("cpu"))
+    algo = MAGAISIL([cfg], env, [demos], torch.device("cpu"))
     return Wired(algo, OfferDesk(judge, demos, plot=plot_offer))
 
 
@@ -167,14 +173,14 @@ def test_double_press_and_reload_apply_once(judge, tmp_path):
     assert body["decision"]["accepted"] is True
     assert post(client, 0, "reject").status_code == 409  # a changed mind on a stale page changes nothing
     wired.on_episodes([])
-    assert wired.algo.pool.fill("leader") == 5 and wired.desk.accepted == 1
+    assert wired.pool.fill("leader") == 5 and wired.desk.accepted == 1
     # a reload: the page is served again and shows the offer as decided, and a press is refused
     assert client.get(f"/?token={TOKEN}").status_code == 200
     head = state(client)["head"]
     assert [(a["offer_id"], a["outcome"]) for a in head["agents"]] == [(0, "accepted"), (1, "pending")]
     assert post(client, 0, "accept").status_code == 409
     wired.on_episodes([])
-    assert wired.algo.pool.fill("leader") == 5 and wired.desk.accepted == 1
+    assert wired.pool.fill("leader") == 5 and wired.desk.accepted == 1
     assert [d["offer_id"] for d in log_lines(tmp_path / "decisions.jsonl")] == [0]
 
 
@@ -664,9 +670,9 @@ def test_resume_loses_no_label_and_replays_none(tmp_path):
     wired.on_episodes([episode(0), episode(1)])  # offers 0-3
     checkpoint = copy.deepcopy(
         {
-            "algorithm": wired.algo.state_dict(),
+            "algorithm": wired.algo.seed_state_dict(0),
             "desk": wired.desk.state_dict(),
-            "store": wired.algo.store.state_dict(),
+            "store": wired.algo.slots[0].store.state_dict(),
         }
     )
     client = first.app.test_client()
@@ -675,19 +681,19 @@ def test_resume_loses_no_label_and_replays_none(tmp_path):
     assert post(client, 1, "reject").status_code == 200
     assert post(client, 4, "accept").status_code == 200
     wired.on_episodes([])
-    assert wired.algo.pool.fill("leader") == 10  # applied before the crash, then lost with it
+    assert wired.pool.fill("leader") == 10  # applied before the crash, then lost with it
     first.close()  # the crash: nothing after the checkpoint survives but the decision log
 
     second = BrowserJudge(token=TOKEN, decision_log=log_path, show_at_once=1)
     try:
         resumed = make_magaisil(second)  # as TrainingLoop._load: store, algorithm, desk, then the log
-        resumed.algo.store.load_state_dict(checkpoint["store"])
-        resumed.algo.load_state_dict(checkpoint["algorithm"])
+        resumed.algo.slots[0].store.load_state_dict(checkpoint["store"])
+        resumed.algo.load_seed_state_dict(0, checkpoint["algorithm"])
         resumed.desk.load_state_dict(checkpoint["desk"])
         resumed.desk.resume()
-        assert resumed.algo.pool.fill("leader") == 0  # the log's decisions wait for the poll, as live ones
+        assert resumed.pool.fill("leader") == 0  # the log's decisions wait for the poll, as live ones
         resumed.on_episodes([episode(2)])  # regenerates episode 2: offers 0 and 4 settled from the log
-        assert resumed.algo.pool.fill("leader") == 10
+        assert resumed.pool.fill("leader") == 10
         client = second.app.test_client()
         s = state(client)
         assert s["head"]["episode"] == 1 and s["queue"]["waiting_episodes"] == [2]  # offers 2, 3 and 5
@@ -696,7 +702,7 @@ def test_resume_loses_no_label_and_replays_none(tmp_path):
             assert post(client, offer_id, "accept").get_json()["error"] == "not_pending"
         assert post(client, 2, "accept").status_code == 200
         resumed.on_episodes([])
-        assert resumed.algo.pool.fill("leader") == 15
+        assert resumed.pool.fill("leader") == 15
         assert resumed.desk.accepted == 3 and resumed.desk.decided == 4
         assert [d.offer_id for d in DecisionLog(log_path).read()] == [0, 1, 4, 2]
     finally:

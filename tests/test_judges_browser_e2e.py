@@ -20,6 +20,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from magaisil.algorithms.gail import MAGAISIL
+from magaisil.algorithms.pool import JudgedPool
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.config import env_config
@@ -82,9 +83,14 @@ class Wired:
     algo: MAGAISIL
     desk: OfferDesk
 
+    @property
+    def pool(self) -> JudgedPool:
+        """The solo run's pool (its only seed's)."""
+        return self.algo.slots[0].pool
+
     def on_episodes(self, episodes: list[Episode]) -> None:
-        self.desk.exchange(episodes, self.algo.accept)
-        self.algo.on_episodes(episodes)
+        self.desk.exchange(episodes, self.pool.accept)
+        self.algo.on_episodes(episodes, self.algo.slots[0])
 
 
 def report(wired: Wired) -> None:
@@ -94,11 +100,9 @@ def report(wired: Wired) -> None:
         {
             "episodes": 2,
             "budget": 10,
-            "pool_capacity": algo.pool.capacity,
-            "pool_fill": {g: float(algo.pool.fill(g)) for g in algo.groups},
-            "swaps": float(len(algo.swaps)),
+            **wired.pool.status(),  # capacity, fill, swaps
             "accepted": float(wired.desk.accepted),
-            "demo_returns": {g: algo.store.mean_episode_return(g) for g in algo.groups},
+            "demo_returns": {g: wired.pool.store.mean_episode_return(g) for g in algo.groups},
             "learning_curve": {"leader_0": [20.0, 27.0], "follower_0": [19.0, 27.0]},
         }
     )
@@ -136,7 +140,7 @@ def run(tmp_path, show_at_once):
         cfg = compose("train", overrides=["num_envs=2", "algo=magaisil"])
     env = FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=2, seed=0)
     store = DemoStore.load(DEMOS, device="cpu")
-    algo = MAGAISIL(cfg, env, store, torch.device("cpu"))
+    algo = MAGAISIL([cfg], env, [store], torch.device("cpu"))
     judge = BrowserJudge(decision_log=tmp_path / "decisions.jsonl", show_at_once=show_at_once)
     desk = OfferDesk(judge, store, plot=plot_offer, policy=AskPolicy(offer_failed=True))
     yield Wired(algo, desk), tmp_path / "decisions.jsonl"
@@ -206,7 +210,7 @@ def test_review_page_in_chromium(driver, run):
 
     wired.on_episodes([])  # the next batch polls and fills the pool
     report(wired)
-    assert wired.algo.pool.fill("leader") == STEPS and wired.algo.pool.fill("follower") == 0
+    assert wired.pool.fill("leader") == STEPS and wired.pool.fill("follower") == 0
     wait(driver, lambda d: attr(d, '.pool[data-group="leader"]', "data-fill") == str(STEPS))
     assert attr(driver, '.pool[data-group="follower"]', "data-fill") == "0"
     # by default the person judges by eye: no returns, no learning curve (trainer.show_returns=false)
@@ -243,7 +247,7 @@ def test_review_page_in_chromium(driver, run):
 
     wired.on_episodes([])
     assert log_entries(log_path) == [(0, True), (1, False), (2, True), (3, None)]
-    assert wired.algo.pool.fill("leader") == 2 * STEPS and wired.algo.pool.fill("follower") == 0
+    assert wired.pool.fill("leader") == 2 * STEPS and wired.pool.fill("follower") == 0
     assert wired.desk.accepted == 2 and wired.desk.decided == 3 and not wired.desk.pending
     errors = [e for e in driver.get_log("browser") if e["level"] == "SEVERE" and "409" not in e["message"]]
     assert errors == []

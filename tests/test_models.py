@@ -131,7 +131,7 @@ def test_evaluation_rebuilds_exactly_the_trained_actors() -> None:
     cfg = make_cfg("algo=ippo", "env.num_followers=2", "model.hidden=[32]", "model.share_followers=false")
     env = make_env(followers=2)
     store = DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu")
-    algo = algorithm_class("ippo")(cfg, env, store, torch.device("cpu"))
+    algo = algorithm_class("ippo")([cfg], env, [store], torch.device("cpu"))
     state = {
         "config": OmegaConf.to_container(cfg, resolve=True),
         "algorithm": {"actors": algo.actors.state_dict()},

@@ -3,9 +3,10 @@
 An algorithm differs from another in a few small hooks, which the training loop calls per batch in this
 order: :meth:`Algorithm.update_reward_model`, :meth:`relabel` (the learning reward written into the
 batch), :meth:`update_policy` (PPO here) and :meth:`on_episodes` (the batch's finished episodes);
-:meth:`warm_start` once before the first rollout. An algorithm that declares :attr:`uses_judge` also
-receives the trajectories its judge accepts (:meth:`accept`, from the offer desk, just before
-:meth:`on_episodes`), and :meth:`reference_episode` tells the plots what its demonstrations are now.
+:meth:`warm_start` once before the first rollout. An algorithm may have a pool (``pool_class``,
+:mod:`magaisil.algorithms.pool`): each seed's replaces its demonstrations with the seed's own trajectories
+(the judge's accepted ones where it :attr:`uses_judge`, from the offer desk just before
+:meth:`on_episodes`); a refresh of the demonstrations may be followed by behaviour cloning on them.
 
 Update counts follow the paper per *finished episode* (3 discriminator and 9 generator updates). With B
 parallel environments a batch holds ``E = frames / mean episode length`` episodes' worth of data, so a
@@ -14,10 +15,11 @@ about one episode): each episode's worth of data still gets 3 and 9 gradient ste
 
 Seed batching (:mod:`magaisil.seeding`): an algorithm trains S seeds at once. Its networks are stacked per
 seed, its environments are seed-major (seed ``k`` owns environments ``[k B, (k + 1) B)``), and everything
-else that belongs to a run is kept per seed: demonstration store, random streams, pool. ``E`` is per seed
+else that belongs to a run is one :class:`~magaisil.algorithms.seed.SeedSlot` per seed (demonstration store,
+random streams, pool; :attr:`Algorithm.slots`). ``E`` is per seed
 (its own mean episode length), so seeds take different numbers of steps in a batch: the steps run in lock
 step, and a seed with fewer steps (or one past its budget, :meth:`Algorithm.freeze`) sits the rest out,
-unchanged. Hooks that return metrics return one dict per seed; per-episode hooks take the seed's index.
+unchanged. Hooks that return metrics return one dict per seed; per-episode hooks take the seed's slot.
 
 ``seed_batch_exact`` (the default) makes seed ``k`` of a batch the run ``seed=k`` makes alone, bitwise on
 one machine: networks per seed (:class:`~magaisil.models.SeedMLP`), GAE per seed, and each PPO step's
@@ -35,15 +37,15 @@ from tensordict import TensorDictBase
 from torch import nn
 from torchrl.objectives.value import GAE
 
+from magaisil.algorithms.pool import NoPool, Pool
+from magaisil.algorithms.seed import SeedSlot
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import Episode
-from magaisil.judges.base import Offer
 from magaisil.models import ActorCriticFactory, ObservationNormalizer, make_seeded_policy
 from magaisil.objectives import SeedPPOLoss
 from magaisil.seeding import (
     SeedAdam,
     clip_grad_norm_per_seed,
-    generators,
     load_slice,
     only_seeds,
     slice_state,
@@ -74,30 +76,36 @@ class Algorithm:
     name: ClassVar[str] = "base"
     config_class: ClassVar[type] = object  # its schema in magaisil.config.ALGO_SCHEMAS
     # Capabilities the loop and the shared code ask about (never the concrete class):
-    uses_judge: ClassVar[bool] = False  # True: a judge's accepted trajectories reach :meth:`accept`
+    uses_judge: ClassVar[bool] = False  # True: a judge's accepted trajectories reach the seeds' pools
     uses_ppo: ClassVar[bool] = True  # clipped-PPO updates of the actor-critic from a learning reward
     clones_behaviour: ClassVar[bool] = True  # has BC settings (warm start, BC steps on the store)
     PPO_METRICS: ClassVar[tuple[str, ...]] = ("loss_objective", "loss_critic", "entropy")
 
-    def __init__(
-        self,
-        cfg: Any,
-        env,
-        store: DemoStore | Sequence[DemoStore],
-        device: torch.device,
-        seeds: Sequence[int] | None = None,
-    ) -> None:
+    # The pool each seed has (MAGAISIL and filtered BC: the trainer's; GASIL: its top-K; else none).
+    pool_class: ClassVar[type[Pool]] = NoPool
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        cls.uses_judge = cls.pool_class.uses_judge  # the judge's trajectories go where the pool takes them
+
+    def __init__(self, cfgs: Sequence[Any], env, stores: Sequence[DemoStore], device: torch.device) -> None:
+        """``cfgs`` and ``stores``: one per seed (a solo run: one of each); the seeds share ``algo`` and
+        ``model`` (the training loop checks it), read from the first."""
+        cfg = cfgs[0]
         self.cfg, self.algo, self.device = cfg, cfg.algo, device
-        self.stores: list[DemoStore] = [store] if isinstance(store, DemoStore) else list(store)
-        self.seeds = [int(s) for s in seeds] if seeds is not None else [int(cfg.seed)]
-        s = self.n_seeds = len(self.seeds)
-        if len(self.stores) != s:
-            raise ValueError(f"{len(self.stores)} demonstration stores for {s} seeds")
+        if len(stores) != len(cfgs):
+            raise ValueError(f"{len(stores)} demonstration stores for {len(cfgs)} seeds")
+        s = self.n_seeds = len(cfgs)
         if env.batch_size[0] % s:
             raise ValueError(f"env batch {env.batch_size[0]} is not a multiple of the {s} seeds")
+        self.groups = list(env.group_map)
+        self.slots = [
+            SeedSlot(c, k, st, device, self.pool_class(st, self.algo, self.groups))
+            for k, (c, st) in enumerate(zip(cfgs, stores))
+        ]
+        seeds = [slot.seed for slot in self.slots]
         self.active = torch.ones(s, dtype=torch.bool)  # seeds still training (see freeze)
         self.exact = bool(cfg.get("seed_batch_exact", True))  # configs saved before the field: exact
-        self.groups = list(env.group_map)
         self.n_agents = {g: len(a) for g, a in env.group_map.items()}
         self.obs_dim = {g: env.observation_spec[g, "observation"].shape[-1] for g in self.groups}
         self.n_actions = env.n_actions
@@ -105,15 +113,12 @@ class Algorithm:
             {g: ObservationNormalizer(self.obs_dim[g], s).to(device) for g in self.groups}
         )
         for g in self.groups:
-            for k, st in enumerate(self.stores):
-                self.normalizers[g].fit(st.data(g).get("observation").to(device), k)
-        factory = ActorCriticFactory.from_config(cfg.model, device, self.seeds, self.exact)
+            for slot in self.slots:
+                self.normalizers[g].fit(slot.store.data(g).get("observation").to(device), slot.index)
+        factory = ActorCriticFactory.from_config(cfg.model, device, seeds, self.exact)
         self.actors = nn.ModuleDict({g: factory.actor(env, g, self.normalizers[g]) for g in self.groups})
         self.critics = nn.ModuleDict({g: factory.critic(env, g, self.normalizers[g]) for g in self.groups})
-        # Random streams per seed: rollout actions, and the updates' minibatches and demonstration draws.
-        self.action_generators = generators(self.seeds, "actions", device)
-        self.sample_generators = [torch.Generator().manual_seed(sd) for sd in self.seeds]
-        self.policy = make_seeded_policy(dict(self.actors), self.action_generators)
+        self.policy = make_seeded_policy(dict(self.actors), [slot.action_generator for slot in self.slots])
         # The logits networks (normalizer + stacked MLPs) under the actors, for behaviour cloning.
         self.logits_nets = {g: self.actors[g][0].module for g in self.groups}
         self.ppo_losses: dict[str, SeedPPOLoss] = {}
@@ -123,19 +128,9 @@ class Algorithm:
             actor_params = [p for g in self.groups for p in self.actors[g].parameters()]
             self.bc_optimizer = adam(actor_params, s, self.algo.bc_lr)
 
-    @property
-    def store(self) -> DemoStore:
-        """The first seed's demonstration store (the only one in a solo run)."""
-        return self.stores[0]
-
-    @property
-    def sample_generator(self) -> torch.Generator:
-        """The first seed's update stream (the only one in a solo run)."""
-        return self.sample_generators[0]
-
-    def freeze(self, seed_index: int) -> None:
-        """Seed ``seed_index`` reached its budget: from now on no update changes it."""
-        self.active[seed_index] = False
+    def freeze(self, k: int) -> None:
+        """Seed ``k`` (its place in the stack) reached its budget: from now on no update changes it."""
+        self.active[k] = False
 
     def _per_seed(self, value: float | Sequence[float]) -> list[float]:
         values = (
@@ -197,18 +192,15 @@ class Algorithm:
     def update_reward_model(self, batch: TensorDictBase, episodes_worth: float | Sequence[float]) -> Metrics:
         return [{} for _ in range(self.n_seeds)]
 
-    def on_episodes(self, episodes: list[Episode], seed_index: int = 0) -> dict[str, float]:
-        """React to the episodes of seed ``seed_index`` that finished in the last batch (pool, top-K...)."""
-        return {}
-
-    def accept(self, offer: Offer, agent_index: int, seed_index: int = 0) -> dict[str, float]:
-        """Take one trajectory the judge accepted (only called when :attr:`uses_judge` is true)."""
-        raise NotImplementedError(f"algorithm {self.name!r} takes no judged trajectories (uses_judge false)")
-
-    def reference_episode(self, initial: Episode | None, seed_index: int = 0) -> Episode | None:
-        """The demonstration episode plots compare against: the shipped one unless the algorithm has
-        replaced its demonstrations."""
-        return initial
+    def on_episodes(self, episodes: list[Episode], slot: SeedSlot) -> dict[str, float]:
+        """The seed's episodes that finished in the last batch (after the judge's accepted trajectories
+        reached its pool): its pool's reaction and metrics, and behaviour cloning on the demonstrations the
+        pool refreshed (the one bc-on-swap path; off in the paper's configuration, issue 16)."""
+        metrics: dict[str, float] = {}
+        if slot.pool.on_episodes(episodes) and self.algo.bc_on_swap_steps:
+            only = [s is slot for s in self.slots]
+            metrics |= self.behaviour_cloning(self.algo.bc_on_swap_steps, "bc_on_swap", only)[slot.index]
+        return metrics | slot.pool.metrics()
 
     def warm_start(self) -> Metrics:
         """Optional behaviour cloning on the demonstrations before any rollout."""
@@ -222,10 +214,10 @@ class Algorithm:
         stream; a seed that does not ``take`` this step draws nothing (zeros stand in)."""
         obs = torch.zeros(self.n_seeds, n, self.obs_dim[group])
         act = torch.zeros(self.n_seeds, n, dtype=torch.int64)
-        for k, t in enumerate(take):
+        for slot, t in zip(self.slots, take):
             if t:
-                demo_obs, demo_act = self.stores[k].sample_pairs(group, n, self.sample_generators[k])
-                obs[k], act[k] = demo_obs, demo_act.reshape(n)
+                demo_obs, demo_act = slot.store.sample_pairs(group, n, slot.sample_generator)
+                obs[slot.index], act[slot.index] = demo_obs, demo_act.reshape(n)
         return obs.to(self.device), act.to(self.device)
 
     def behaviour_cloning(
@@ -271,12 +263,12 @@ class Algorithm:
         seed's stream) split into ``round(E)`` minibatches. Frozen seeds take none."""
         epochs = self.algo.ppo.updates_per_episode
         plan: list[list[torch.Tensor]] = []
-        for k, e in enumerate(episodes_worth):
+        for slot, e in zip(self.slots, episodes_worth):
             chunks: list[torch.Tensor] = []
-            if bool(self.active[k]):
+            if bool(self.active[slot.index]):
                 n_mb = max(1, round(e))
                 for _ in range(epochs):
-                    perm = torch.randperm(frames, generator=self.sample_generators[k])
+                    perm = torch.randperm(frames, generator=slot.sample_generator)
                     chunks += list(perm.tensor_split(n_mb))  # exactly n_mb (chunk() may give fewer)
             plan.append(chunks)
         return plan
@@ -312,7 +304,7 @@ class Algorithm:
                     loss_total = (
                         loss_total + (out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]).sum()
                     )
-                row[:, group] = torch.stack([out[k].detach() for out in outs for k in self.PPO_METRICS])
+                row[:, group] = torch.stack([out[m].detach() for out in outs for m in self.PPO_METRICS])
             rows.append(row)
             taken.append(take)
             self.policy_optimizer.zero_grad()
@@ -365,7 +357,8 @@ class Algorithm:
 
     # --- checkpoints ---------------------------------------------------------------------------------
     def seed_state_dict(self, k: int) -> dict[str, Any]:
-        """Seed ``k``'s state, exactly as a solo run of that seed holds it."""
+        """Seed ``k``'s state, exactly as a solo run of that seed holds it: its slices of the stacked
+        networks and optimisers, and its slot's (streams, pool)."""
         s = self.n_seeds
         return {
             "normalizers": slice_state(self.normalizers.state_dict(), k, s),
@@ -373,9 +366,7 @@ class Algorithm:
             "critics": slice_state(self.critics.state_dict(), k, s),
             "policy_optimizer": self.policy_optimizer.seed_state_dict(k) if self.uses_ppo else None,
             "bc_optimizer": self.bc_optimizer.seed_state_dict(k) if self.clones_behaviour else None,
-            "sample_generator": self.sample_generators[k].get_state(),
-            "action_generator": self.action_generators[k].get_state(),
-        }
+        } | self.slots[k].state_dict()
 
     def load_seed_state_dict(self, k: int, state: dict[str, Any]) -> None:
         s = self.n_seeds
@@ -385,18 +376,4 @@ class Algorithm:
             self.policy_optimizer.load_seed_state_dict(k, state["policy_optimizer"])
         if self.clones_behaviour:
             self.bc_optimizer.load_seed_state_dict(k, state["bc_optimizer"])
-        self.sample_generators[k].set_state(state["sample_generator"])
-        self.action_generators[k].set_state(state["action_generator"])
-
-    def state_dict(self) -> dict[str, Any]:
-        """A solo run's state (S = 1): :meth:`seed_state_dict` of its only seed."""
-        self._solo("state_dict")
-        return self.seed_state_dict(0)
-
-    def load_state_dict(self, state: dict[str, Any]) -> None:
-        self._solo("load_state_dict")
-        self.load_seed_state_dict(0, state)
-
-    def _solo(self, what: str) -> None:
-        if self.n_seeds != 1:
-            raise ValueError(f"{what}() is a solo run's; with {self.n_seeds} seeds use seed_{what}(k)")
+        self.slots[k].load_state_dict(state)

@@ -27,7 +27,7 @@ class BC(Algorithm):
         done = 0
         for n in sorted(set(steps)):  # lock step: every seed that still has steps takes the next n - done
             take = [m >= n for m in steps]
-            for k, m in enumerate(self.behaviour_cloning(n - done, seeds=take)):
-                out[k] |= m
+            for seed_out, m in zip(out, self.behaviour_cloning(n - done, seeds=take)):
+                seed_out |= m
             done = n
         return out

@@ -14,6 +14,9 @@ from magaisil.algorithms.pool import JudgedPool
 from magaisil.config import FilteredBcConfig
 
 
-class FilteredBC(JudgedPool, BC):
+class FilteredBC(BC):
+    """BC plus the trainer's pool."""
+
     name: ClassVar[str] = "filtered_bc"
     config_class: ClassVar[type] = FilteredBcConfig
+    pool_class: ClassVar[type] = JudgedPool

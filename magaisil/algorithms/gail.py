@@ -16,10 +16,11 @@ from tensordict import TensorDict, TensorDictBase
 from torch import nn
 
 from magaisil.algorithms.base import Algorithm, Metrics, adam, per_seed_means
-from magaisil.algorithms.pool import OWN_EPISODE_OFFSET, JudgedPool
+from magaisil.algorithms.pool import JudgedPool
+from magaisil.algorithms.topk import TopKPool
 from magaisil.config import GasilConfig, MagailConfig, MagaisilConfig
-from magaisil.data.demos import agent_trajectory_td, trajectory_id
-from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.data.demos import DemoStore
+from magaisil.data.episode import AgentTrajectory
 from magaisil.models import make_discriminator
 from magaisil.objectives import GAILDiscriminatorLoss
 from magaisil.seeding import load_slice, slice_state
@@ -29,8 +30,8 @@ class MAGAIL(Algorithm):
     name: ClassVar[str] = "magail"
     config_class: ClassVar[type] = MagailConfig
 
-    def __init__(self, cfg: Any, env, store, device: torch.device, seeds=None) -> None:
-        super().__init__(cfg, env, store, device, seeds)
+    def __init__(self, cfgs: Sequence[Any], env, stores: Sequence[DemoStore], device: torch.device) -> None:
+        super().__init__(cfgs, env, stores, device)
         d = self.algo.discriminator
         self.discriminators = nn.ModuleDict(
             {
@@ -41,7 +42,7 @@ class MAGAIL(Algorithm):
                     normalizer=self.normalizers[g],
                     hidden=tuple(d.hidden),
                     spectral_norm=d.spectral_norm,
-                    seeds=self.seeds,
+                    seeds=[slot.seed for slot in self.slots],
                     device=device,
                     exact=self.exact,
                 )
@@ -60,7 +61,7 @@ class MAGAIL(Algorithm):
                 action=(g, "action"),
                 reward=("next", g, "reward"),
             )
-            loss.generators = self.sample_generators  # the penalty's random pairs, per seed
+            loss.generators = [slot.sample_generator for slot in self.slots]  # the penalty's pairs, per seed
             self.gail_losses[g] = loss
         # The normalizers hold buffers only: these are the discriminators' MLP bodies.
         params = [p for disc in self.discriminators.values() for p in disc.parameters()]
@@ -100,10 +101,10 @@ class MAGAIL(Algorithm):
                 obs, act = flat[g]
                 idx = torch.stack(
                     [
-                        torch.randint(obs.shape[1], (d.batch_size,), generator=self.sample_generators[k])
+                        torch.randint(obs.shape[1], (d.batch_size,), generator=slot.sample_generator)
                         if t
                         else torch.zeros(d.batch_size, dtype=torch.int64)
-                        for k, t in enumerate(take)
+                        for slot, t in zip(self.slots, take)
                     ]
                 ).to(obs.device)
                 expert_obs, expert_act = self._demo_samples(g, d.batch_size, take)
@@ -117,7 +118,7 @@ class MAGAIL(Algorithm):
                 )
                 out = self.gail_losses[g](td)
                 loss = loss + ((out["loss_discriminator"] + out["loss_gradient_penalty"]) * weight).sum()
-                row.extend(out[k].detach() for k in self._DISC_METRICS)
+                row.extend(out[m].detach() for m in self._DISC_METRICS)
             self.disc_optimizer.zero_grad()
             loss.backward()
             self.disc_optimizer.step(take)
@@ -133,7 +134,7 @@ class MAGAIL(Algorithm):
 
     # --- issue 15: the query budget's discriminator selector (magaisil.judges.asking) ---
     @torch.no_grad()
-    def expert_likeness(self, traj: AgentTrajectory, seed_index: int = 0) -> float:
+    def expert_likeness(self, traj: AgentTrajectory, seed_index: int) -> float:
         """Mean logit of the agent group's own discriminator (seed ``seed_index``'s) on the trajectory's
         (o, a) pairs: how expert-like it finds them. Reads observations and actions only, never the
         evaluation reward. The pairs go to every seed's network (the stacked call) and seed
@@ -162,80 +163,22 @@ class MAGAIL(Algorithm):
         self.disc_optimizer.load_seed_state_dict(k, state["disc_optimizer"])
 
 
-class MAGAISIL(JudgedPool, MAGAIL):
-    """MAGAIL whose demonstrations are gradually replaced by trajectories the trainer accepts (paper Fig. 1).
+class MAGAISIL(MAGAIL):
+    """MAGAIL plus the trainer's pool (paper Fig. 1): the trajectories the trainer accepts fill each seed's
+    pool, and a full pool replaces its group's demonstrations (:class:`~magaisil.algorithms.pool.JudgedPool`).
 
     The offers themselves (pending, decided, the decision log after a resume) are the offer desk's
-    (:mod:`magaisil.judges.desk`); the pool (:class:`~magaisil.algorithms.pool.JudgedPool`) receives the
-    accepted trajectories and swaps them into the demonstration store.
+    (:mod:`magaisil.judges.desk`).
     """
 
     name: ClassVar[str] = "magaisil"
     config_class: ClassVar[type] = MagaisilConfig
+    pool_class: ClassVar[type] = JudgedPool
 
 
 class GASIL(MAGAIL):
-    """Self-imitation of the top-K own episodes by evaluation return (Guo et al. 2018), per group.
-
-    The buffer starts as the demonstrations and keeps the K best agent-trajectories seen so far; it
-    replaces the discriminator's store whenever it changes.
-    """
+    """MAGAIL imitating its own top-K episodes by evaluation return (Guo et al. 2018; the top-K pool)."""
 
     name: ClassVar[str] = "gasil"
     config_class: ClassVar[type] = GasilConfig
-
-    def __init__(self, cfg: Any, env, store, device: torch.device, seeds=None) -> None:
-        super().__init__(cfg, env, store, device, seeds)
-        # Per seed and group, the K best (return, trajectory id, transitions), best first.
-        self.tops: list[dict[str, list[tuple[float, int, TensorDictBase]]]] = []
-        for st in self.stores:
-            top = {}
-            for g in self.groups:
-                data, returns = st.data(g), st.episode_returns(g)
-                ids = data.get("episode")
-                entries = [(returns[i], i, data[ids == i].clone()) for i in ids.unique().tolist()]
-                top[g] = sorted(entries, key=lambda e: -e[0])[: self.algo.top_k]
-            self.tops.append(top)
-        self.refreshes = [0] * self.n_seeds
-
-    @property
-    def top(self) -> dict[str, list[tuple[float, int, TensorDictBase]]]:
-        """The first seed's top-K lists (the only ones in a solo run)."""
-        return self.tops[0]
-
-    def on_episodes(self, episodes: list[Episode], seed_index: int = 0) -> dict[str, float]:
-        k = seed_index
-        tops, store = self.tops[k], self.stores[k]
-        changed = set()
-        for ep in episodes:
-            for agent_index, traj in enumerate(ep.agents.values()):
-                top = tops[traj.group]
-                if len(top) >= self.algo.top_k and traj.eval_return <= top[-1][0]:
-                    continue
-                tid = trajectory_id(OWN_EPISODE_OFFSET + ep.episode, agent_index)
-                top.append((traj.eval_return, tid, agent_trajectory_td(traj, tid)))
-                top.sort(key=lambda e: -e[0])
-                del top[self.algo.top_k :]
-                changed.add(traj.group)
-        for g in changed:
-            store.replace(g, torch.cat([e[2] for e in tops[g]]), {e[1]: e[0] for e in tops[g]})
-            self.refreshes[k] += 1
-        metrics = {f"demos/mean_return_{g}": store.mean_episode_return(g) for g in self.groups}
-        if changed and self.algo.bc_on_swap_steps:  # the same imitation refresh MAGAISIL gets on a swap
-            only = [i == k for i in range(self.n_seeds)]
-            metrics |= self.behaviour_cloning(self.algo.bc_on_swap_steps, "bc_on_swap", only)[k]
-        return metrics | {"gasil/refreshes": float(self.refreshes[k])}
-
-    def seed_state_dict(self, k: int) -> dict[str, Any]:
-        return super().seed_state_dict(k) | {
-            "top": {g: [(r, i, td.to_dict()) for r, i, td in t] for g, t in self.tops[k].items()},
-            "refreshes": self.refreshes[k],
-        }
-
-    def load_seed_state_dict(self, k: int, state: dict[str, Any]) -> None:
-        super().load_seed_state_dict(k, state)
-        self.tops[k] = {
-            g: [(r, i, TensorDict(td, batch_size=[len(td["step"])])) for r, i, td in t]
-            for g, t in state["top"].items()
-        }
-        self.refreshes[k] = state["refreshes"]
+    pool_class: ClassVar[type] = TopKPool

@@ -39,8 +39,6 @@ from magaisil.envs.config import env_config
 from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS, group_of
 from magaisil.envs.geometry import task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.judges import OfferDesk, make_judge, score_for, split_trainer_config
-from magaisil.rundir import seed_configs
 from magaisil.training import interrupt
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
 from magaisil.training.seedrun import SeedRun
@@ -53,12 +51,11 @@ SHARED_KEYS = ("task", "env", "algo", "demos", "trainer", "model", "episodes", "
 class TrainingLoop:
     """Builds everything a job needs from its config, then :meth:`run` trains every seed to its budget.
 
-    ``cfg`` is a job config (``seed`` or ``seeds``), or a list of per-seed configs (a resumed batch, each
-    from its own checkpoint, ``resume`` set to its run directory).
+    ``cfgs``: one config per seed (:func:`magaisil.rundir.seed_configs` of a job's; a resumed batch's each
+    from its own checkpoint, ``resume`` set to its run directory). A solo run is a list of one.
     """
 
-    def __init__(self, cfg: DictConfig | list[DictConfig]) -> None:
-        cfgs = list(cfg) if isinstance(cfg, list) else seed_configs(cfg)
+    def __init__(self, cfgs: list[DictConfig]) -> None:
         for c in cfgs:
             validate_train(OmegaConf.to_object(c))  # type: ignore[arg-type]
         first = cfgs[0]
@@ -85,7 +82,6 @@ class TrainingLoop:
         )
         self.env.core.seed(self.seeds)
         self.agents = [a for names in self.env.group_map.values() for a in names]
-        self.runs = [SeedRun(c, k, self.agents) for k, c in enumerate(cfgs)]
         demos_dyn = demo_dynamics(self.env.cfg.dynamics.model, first.demos.get("dynamics"))  # issue 17
         store_path, ref_path = demo_paths(self.task.name, first.demos.name, first.demos.path, demos_dyn)
         obs_dims = {"leader": LEADER_OBS, "follower": FOLLOWER_OBS}
@@ -96,38 +92,16 @@ class TrainingLoop:
             "dynamics": demos_dyn,
         }
         reference = load_episodes(ref_path)[0] if ref_path.exists() else None
-        for run in self.runs:  # each seed its own store: its pool swaps only its demonstrations
-            run.store = DemoStore.load(store_path, expect=expect, device="cpu")
-            run.reference = reference
-            run.initial_demo_returns = {g: run.store.mean_episode_return(g) for g in run.store.groups}
-            run.demo_length = float(run.store.size("leader")) / max(
-                1, len(run.store.episode_returns("leader"))
-            )
-
-        self.algorithm = algorithm_class(first.algo.name)(
-            first, self.env, [r.store for r in self.runs], self.device, seeds=self.seeds
-        )
+        # Each seed its own store: its pool swaps only its demonstrations.
+        stores = [DemoStore.load(store_path, expect=expect, device="cpu") for _ in cfgs]
+        self.algorithm = algorithm_class(first.algo.name)(cfgs, self.env, stores, self.device)
+        self.runs = [SeedRun(slot, self.agents, reference) for slot in self.algorithm.slots]
         if self.algorithm.uses_judge:
             for run in self.runs:
-                trainer_cfg = OmegaConf.to_container(run.cfg.trainer, resolve=True)
-                trainer_cfg["decision_log"] = str(run.run_dir / "decisions.jsonl")
-                if "seed" in trainer_cfg:
-                    trainer_cfg["seed"] = run.seed
-                policy, trainer_cfg = split_trainer_config(trainer_cfg)  # issue 15: what is asked
-                score = score_for(policy, self.algorithm, run.index)  # one line for an algorithm without D
-                run.judge = make_judge(**trainer_cfg)
-                run.desk = OfferDesk(
-                    run.judge,
-                    run.store,
-                    plot=lambda ep, r=run: self._plot_offer(r, ep),
-                    policy=policy,
-                    score=score,
-                    run_episodes=run.budget,
-                    seed=run.seed,
-                )
+                run.open_desk(self.algorithm, plot=lambda ep, r=run: self._plot_offer(r, ep))
 
-        for k, run in enumerate(self.runs):  # the first reset draws from it: a start checkpoint keeps it
-            run.env_generator = self.env.core.generators[k].get_state()
+        for run in self.runs:  # the first reset draws from it: a start checkpoint keeps it
+            run.env_generator = self.env.core.generators[run.index].get_state()
         self.collector = Collector(
             self.env,
             self.algorithm.policy,
@@ -142,7 +116,7 @@ class TrainingLoop:
             )
 
         warm = self.algorithm.warm_start() if not any(c.resume for c in cfgs) else [{}] * s
-        for k, run in enumerate(self.runs):
+        for run, warmed in zip(self.runs, warm):
             state = (
                 load_checkpoint(Path(run.cfg.resume) / CHECKPOINT_NAME, self.device)
                 if run.cfg.resume
@@ -166,14 +140,14 @@ class TrainingLoop:
                     run.tracker.set_tag(key, value)
                 (run.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(c, resolve=True))
                 run.tracker.log_artifact(run.run_dir / "config.yaml")
-                run.tracker.log_metrics([(0, {BUDGET: float(run.budget), **warm[k]})])  # frame 0
+                run.tracker.log_metrics([(0, {BUDGET: float(run.budget), **warmed})])  # frame 0
             # What a crash between the metrics write and the checkpoint left in MLflow: the last episode and
             # the number of batches logged (one time/wall_s point each), skipped when the resumed run redoes.
             run.logged_upto = run.tracker.last_step("episode/length")
             run.batches_logged = run.tracker.points(BATCH_MARKER)
             if run.episodes >= run.budget:  # resumed from its final checkpoint: only its closing is left
                 run.training = False
-                self.algorithm.freeze(k)
+                self.algorithm.freeze(run.index)
             elif state is None:  # a checkpoint from the start: however early the run stops, it resumes
                 self.checkpoint(run)
         if any(c.resume for c in cfgs):
@@ -218,12 +192,12 @@ class TrainingLoop:
                 bar.set_postfix(self._postfix(per_seed), refresh=False)
                 periodic = any(r.training and r.batches % cfg.checkpoint_every == 0 for r in self.runs)
                 stop = interrupt.requested() is not None  # Ctrl-C / SIGTERM: stop here, with a checkpoint
-                for k, run in enumerate(self.runs):
+                for run in self.runs:
                     if run.training and run.episodes >= run.budget:  # its final state: freeze and close it
                         self.checkpoint(run)
                         run.training = False
-                        run.env_generator = self.env.core.generators[k].get_state()
-                        self.algorithm.freeze(k)
+                        run.env_generator = self.env.core.generators[run.index].get_state()
+                        self.algorithm.freeze(run.index)
                         self._close(run)
                 if not any(r.training for r in self.runs):
                     break
@@ -268,27 +242,25 @@ class TrainingLoop:
             m |= ppo
         laps.append(time.perf_counter())
         finished: list[list[Episode]] = []
-        for k, run in enumerate(self.runs):
-            if not run.training:
-                finished.append([])
-                continue
-            eps = run.episode_tracker.process(batch[k * b : (k + 1) * b])  # numbered from its own counter
+        for run in self.runs:  # each seed's episodes, numbered from its own counter
+            eps = []
+            if run.training:
+                eps = run.episode_tracker.process(batch[run.index * b : (run.index + 1) * b])
             for ep in eps:
                 run.record_episode(ep)
             finished.append(eps)
         laps.append(time.perf_counter())
-        for k, run in enumerate(self.runs):
+        for run, eps, m in zip(self.runs, finished, metrics):
             if not run.training:
                 continue
             if run.desk is not None:
-                metrics[k] |= run.desk.exchange(finished[k], lambda o, i, k=k: algo.accept(o, i, k))
-            metrics[k] |= algo.on_episodes(finished[k], k)
+                m |= run.desk.exchange(eps, run.slot.pool.accept)
+            m |= algo.on_episodes(eps, run.slot)
             if run.desk is not None:
-                metrics[k] |= run.desk.metrics()
+                m |= run.desk.metrics()
         laps.append(time.perf_counter())
         every = self.cfg.plot_every
-        for k, run in enumerate(self.runs):
-            eps = finished[k]
+        for run, eps in zip(self.runs, finished):
             if eps and every and (run.episodes - len(eps)) // every != run.episodes // every:
                 path = run.run_dir / "plots" / f"episode_{eps[-1].episode:06d}.png"
                 self._plot_episode(run, eps[-1], path, dpi=self.cfg.plot_dpi)
@@ -303,9 +275,7 @@ class TrainingLoop:
         return {
             "episodes": run.episodes,
             "budget": run.budget,
-            "pool_capacity": self.cfg.algo.pool_capacity,
-            "pool_fill": {g: metrics.get(f"pool/fill_{g}", 0.0) for g in self.env.group_map},
-            "swaps": metrics.get("pool/swaps", 0.0),
+            **run.slot.pool.status(),  # capacity, fill, swaps
             "accepted": metrics.get("judge/accepted", 0.0),
             "judging": run.desk.counts() if run.desk is not None else {},  # issue 15: pacing
             "demo_returns": {g: run.store.mean_episode_return(g) for g in self.env.group_map},
@@ -329,12 +299,8 @@ class TrainingLoop:
         success = recent("episode/success")
         if success is not None:
             out["succ"] = f"{success:.2f}"
+        out |= live[0][0].slot.pool.postfix()
         metrics = live[0][1]
-        if "pool/swaps" in metrics:
-            out["pool"] = (
-                f"{int(metrics.get('pool/fill_leader', 0))}/{int(metrics.get('pool/fill_follower', 0))}"
-            )
-            out["swaps"] = str(int(metrics["pool/swaps"]))
         if len(self.runs) == 1 and self.runs[0].desk is not None:
             out |= self.runs[0].desk.postfix()  # issue 15: answered / pending / dropped / timed out
         if len(self.runs) > 1:
@@ -348,7 +314,7 @@ class TrainingLoop:
     ) -> Path:
         from magaisil.plotting import DEFAULT_DPI, plot_episode_panel, save_figure
 
-        reference = self.algorithm.reference_episode(run.reference, run.index)  # the demonstrations now
+        reference = run.slot.pool.reference_episode(run.reference)  # the demonstrations now
         panel = plot_episode_panel(self.task, ep, reference=reference, show_returns=show_returns)
         return save_figure(panel, path, dpi=dpi or DEFAULT_DPI)
 
@@ -361,8 +327,6 @@ class TrainingLoop:
         from magaisil.plotting import plot_learning_curves, save_figure
 
         plots = run.run_dir / "plots"
-        pool_swaps = getattr(self.algorithm, "swaps", None)  # per seed, where the algorithm has a pool
-        swaps = pool_swaps[run.index] if pool_swaps is not None else []
         for agent in self.agents:
             group = group_of(agent)
             levels = {
@@ -375,7 +339,7 @@ class TrainingLoop:
                 agent_label=agent,
                 levels=levels,
                 smooth=10,
-                swaps=[e.episode for e in swaps if e.group == group],
+                swaps=run.slot.pool.swap_episodes(group),
             )
             save_figure(fig, plots / f"learning_curve_{agent}.png")
         for p in sorted(plots.glob("*.png")):

@@ -9,25 +9,31 @@ the per-seed configs of a batch (in :mod:`magaisil.rundir`, which Hydra's callba
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import OmegaConf
 
+from magaisil.algorithms.seed import SeedSlot
+from magaisil.data.demos import DemoStore
 from magaisil.data.episode import Episode
 from magaisil.envs.core import END_REASONS
+from magaisil.judges import OfferDesk, make_judge, score_for, split_trainer_config
 from magaisil.training.tracking import EPISODES_AT, StateSeries, Tracker
 
 
 class SeedRun:
     """Per-seed state of a training job (everything but the networks, which are stacked in the algorithm)."""
 
-    def __init__(self, cfg: DictConfig, index: int, agents: list[str]) -> None:
-        self.cfg, self.index, self.seed = cfg, index, int(cfg.seed)
-        self.run_dir = Path(cfg.run_dir)
+    def __init__(self, slot: SeedSlot, agents: list[str], reference: Episode | None = None) -> None:
+        """``slot``: the seed's part of the algorithm (config, store, streams, pool); ``reference``: the
+        shipped demonstration episode the plots compare against."""
+        self.slot, self.cfg, self.index, self.seed = slot, slot.cfg, slot.index, slot.seed
+        self.run_dir = Path(self.cfg.run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
-        self.agents = agents
+        self.agents, self.reference = agents, reference
         self.batches = self.episodes = self.frames = 0
         self.wall_time = 0.0
         self.history: dict[str, list[float]] = {f"eval_return/{a}": [] for a in agents}
@@ -41,15 +47,42 @@ class SeedRun:
         self.training = True  # false once the seed reached its budget (its final checkpoint is written)
         self.status: str | None = None  # FINISHED once closed; else the job's status when it ends
         self.env_generator = None  # the seed's env stream when it last stopped drawing from the live one
-        self.store = self.reference = self.desk = self.judge = None
+        self.desk: OfferDesk | None = None
+        self.judge: Any = None
         self.tracker: Tracker | None = None
         self.logged_upto, self.batches_logged = -1, 0
-        self.initial_demo_returns: dict[str, float] = {}
-        self.demo_length = 1.0
+        store = self.store
+        self.initial_demo_returns = {g: store.mean_episode_return(g) for g in store.groups}
+        self.demo_length = float(store.size("leader")) / max(1, len(store.episode_returns("leader")))
+
+    @property
+    def store(self) -> DemoStore:
+        """The seed's demonstration store (its slot's: the pool swaps into it)."""
+        return self.slot.store
 
     @property
     def budget(self) -> int:
         return int(self.cfg.episodes)
+
+    def open_desk(self, algorithm: Any, plot: Callable[[Episode], Path]) -> None:
+        """The seed's judge and offer desk (an algorithm that uses a judge): its decision log in its run
+        directory, its seed, and the score of its own slice of ``algorithm`` (issue 15: what is asked)."""
+        trainer_cfg = OmegaConf.to_container(self.cfg.trainer, resolve=True)
+        trainer_cfg["decision_log"] = str(self.run_dir / "decisions.jsonl")
+        if "seed" in trainer_cfg:
+            trainer_cfg["seed"] = self.seed
+        policy, trainer_cfg = split_trainer_config(trainer_cfg)
+        score = score_for(policy, algorithm, self.index)  # one line for an algorithm without D
+        self.judge = make_judge(**trainer_cfg)
+        self.desk = OfferDesk(
+            self.judge,
+            self.store,
+            plot=plot,
+            policy=policy,
+            score=score,
+            run_episodes=self.budget,
+            seed=self.seed,
+        )
 
     def episodes_worth(self, frames: int) -> float:
         """Episodes' worth of ``frames`` at this seed's recent mean episode length (the demonstrations'
