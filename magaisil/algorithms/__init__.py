@@ -14,6 +14,7 @@ from magaisil.algorithms.bc import BC
 from magaisil.algorithms.filtered_bc import FilteredBC
 from magaisil.algorithms.gail import GASIL, MAGAIL, MAGAISIL
 from magaisil.algorithms.ippo import IPPO
+from magaisil.algorithms.seed import SeedSlot
 from magaisil.config import ALGO_SCHEMAS
 
 ALGORITHMS: dict[str, type[Algorithm]] = {
@@ -44,4 +45,4 @@ def register_algorithm(cls: type[Algorithm]) -> type[Algorithm]:
     return cls
 
 
-__all__ = ["ALGORITHMS", "Algorithm", "algorithm_class", "register_algorithm"]
+__all__ = ["ALGORITHMS", "Algorithm", "SeedSlot", "algorithm_class", "register_algorithm"]

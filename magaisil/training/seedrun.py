@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from omegaconf import OmegaConf
 
-from magaisil.algorithms.seed import SeedSlot
+from magaisil.algorithms import SeedSlot
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import Episode
 from magaisil.envs.core import END_REASONS
