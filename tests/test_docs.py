@@ -22,17 +22,7 @@ from magaisil.config import register_configs
 register_configs()  # the apps' schemas in Hydra's ConfigStore, as each app registers them on import
 # Modules the README's layout lists that land with issue 25's other branches; the merger empties this set
 # once they are in, and from then on every listed module must exist.
-PENDING_MODULES = {
-    "magaisil/callbacks.py",
-    "magaisil/discriminator.py",
-    "magaisil/data/demofile.py",
-    "magaisil/algorithms/seed.py",
-    "magaisil/algorithms/topk.py",
-    "magaisil/judges/features.py",
-    "magaisil/judges/learned.py",
-    "magaisil/judges/records.py",
-    "magaisil/plotting/worker.py",
-}
+PENDING_MODULES: set[str] = set()
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
 PAGES = sorted((REPO / "docs").glob("*.md"))
