@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import shutil
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 
+from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.envs.core import END_REASONS
 from magaisil.report import find_jobs
@@ -22,6 +24,7 @@ from magaisil.training.checkpoint import load_checkpoint
 from magaisil.training.seedrun import SeedRun
 from magaisil.training.tracking import Tracker
 
+REPO = Path(__file__).resolve().parents[1]
 AGENTS = ["leader_0", "follower_0"]
 FRAMES = 64  # a batch's frames
 # Per batch: the episodes it finishes (end reason, leader return) and D on demonstration pairs. Batches 2 and
@@ -56,7 +59,9 @@ def episode(number: int, reason: str, leader_return: float) -> Episode:
 
 def write_current(uri: str, run_dir: Path) -> str:
     """The run as the training loop's SeedRun logs it now."""
-    run = SeedRun(OmegaConf.create({"seed": 0, "run_dir": str(run_dir), "episodes": 7}), 0, AGENTS)
+    cfg = OmegaConf.create({"seed": 0, "run_dir": str(run_dir), "episodes": 7})
+    store = DemoStore.load(REPO / "datasets" / "task1_suboptimal.pt")  # the shipped demonstrations
+    run = SeedRun(SimpleNamespace(cfg=cfg, index=0, seed=0, store=store), AGENTS)  # what SeedRun reads
     run.tracker = Tracker(uri, "exp", "current")
     run.tracker.set_tag("run_dir", str(run_dir))
     for ends, d in BATCHES:
