@@ -65,11 +65,15 @@ browser-deps:
 # processor sees what a user on another sees. ATen accepts a capability the CPU lacks and dies of SIGILL
 # on its first kernel (ATEN_CPU_CAPABILITY=avx512 on an AVX2-only EPYC, torch 2.13), so one above the
 # CPU's own is skipped with a note. Exit 5 (no test carries the marker) is not a failure.
+# TEST_WORKERS: pytest-xdist processes, one file each at a time (--dist loadfile keeps a module's fixtures
+# in one process). 2 fills this project's 2-core machine (the suite is one core's work otherwise: 24 min of
+# pytest there at 154f3d6); each worker holds up to ~1.1 GB, so raise it by cores and memory.
 NUMERICS_CAPABILITIES ?= avx2 default
+TEST_WORKERS ?= 2
 test: venv browser-deps
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 	@native=$$(env -u ATEN_CPU_CAPABILITY $(PY) -c 'import torch; print(torch.backends.cpu.get_cpu_capability())') \
 		|| exit 1; \
 	for cap in $(NUMERICS_CAPABILITIES); do \
@@ -78,7 +82,7 @@ test: venv browser-deps
 			*) echo "make test: skipping ATEN_CPU_CAPABILITY=$$cap, which this CPU ($$native) lacks"; continue ;; \
 		esac; \
 		echo "make test: the numerics tests again under ATEN_CPU_CAPABILITY=$$cap"; \
-		ATEN_CPU_CAPABILITY=$$cap $(PY) -m pytest -q -m numerics; rc=$$?; \
+		ATEN_CPU_CAPABILITY=$$cap $(PY) -m pytest -q -m numerics -n $(TEST_WORKERS) --dist loadfile; rc=$$?; \
 		[ $$rc -eq 0 ] || [ $$rc -eq 5 ] || exit $$rc; \
 	done
 

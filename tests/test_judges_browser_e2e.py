@@ -147,7 +147,7 @@ def run(tmp_path, show_at_once):
     judge.close()
 
 
-def wait(driver, condition, timeout: float = 10.0):
+def wait(driver, condition, timeout: float = 30.0):  # generous: make test runs two workers on 2 cores
     """Until ``condition`` holds; the page re-renders as it polls, so an element may go stale meanwhile."""
     waiter = WebDriverWait(
         driver, timeout, poll_frequency=0.05, ignored_exceptions=[StaleElementReferenceException]

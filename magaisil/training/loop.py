@@ -71,8 +71,9 @@ class TrainingLoop:
         s = len(cfgs)
         torch.set_num_threads(first.torch_threads)
         self.device = torch.device(first.device)
-        # The periodic figures, drawn off the training thread (issue 25); its imports overlap the set-up.
-        self.plots = PlotWorker(start=bool(first.plot_every))
+        # The periodic figures, drawn off the training thread (issue 25). Started at the first figure, not
+        # here: a short run (most of the test suite) then never pays for the child's matplotlib imports.
+        self.plots = PlotWorker()
 
         self.task = task_from_dict(
             OmegaConf.to_container(first.task, resolve=True), f"task {first.task.name}"
