@@ -1,4 +1,4 @@
-"""The README's "Adding an algorithm" example, run as written: one class, one schema, one YAML."""
+"""docs/extending.md's "An algorithm" example, run as written: one class, one schema, one YAML."""
 
 from __future__ import annotations
 

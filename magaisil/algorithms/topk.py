@@ -6,12 +6,12 @@ the group's demonstration store whenever it changes. No judge: it ranks by the p
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 
-from magaisil.algorithms.pool import OWN_EPISODE_OFFSET
+from magaisil.algorithms.pool import OWN_EPISODE_OFFSET, NoPool
 from magaisil.data.demos import DemoStore, agent_trajectory_td, trajectory_id
 from magaisil.data.episode import Episode
 from magaisil.judges.base import Offer
@@ -19,10 +19,9 @@ from magaisil.judges.base import Offer
 Entry = tuple[float, int, TensorDictBase]  # (return, trajectory id, transitions)
 
 
-class TopKPool:
-    """One seed's top-K lists per group, best first, and how often they refreshed the store."""
-
-    uses_judge: ClassVar[bool] = False
+class TopKPool(NoPool):
+    """One seed's top-K lists per group, best first, and how often they refreshed the store (no judge, no
+    swaps, the shipped reference episode: :class:`NoPool`'s answers)."""
 
     def __init__(self, store: DemoStore, algo: Any, groups: list[str]) -> None:
         self.store, self.groups, self.k = store, groups, int(algo.top_k)
@@ -58,18 +57,6 @@ class TopKPool:
     def metrics(self) -> dict[str, float]:
         metrics = {f"demos/mean_return_{g}": self.store.mean_episode_return(g) for g in self.groups}
         return metrics | {"gasil/refreshes": float(self.refreshes)}
-
-    def status(self) -> dict[str, Any]:
-        return {}
-
-    def postfix(self) -> dict[str, str]:
-        return {}
-
-    def swap_episodes(self, group: str) -> list[int]:
-        return []
-
-    def reference_episode(self, initial: Episode | None) -> Episode | None:
-        return initial
 
     def state_dict(self) -> dict[str, Any]:
         return {
