@@ -6,34 +6,18 @@ import os
 import threading
 from pathlib import Path
 
-import numpy as np
 import pytest
 from matplotlib.image import imread
+from plotting_episodes import straight_episode
 
-from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.data.episode import Episode
 from magaisil.envs.geometry import load_task
 from magaisil.plotting.worker import PlotFailed, PlotWorker, draw_episode_panel
 
 
-def _episode(number: int, steps: int = 40) -> Episode:
-    """A leader 18 m ahead of its follower, both going +x along task1's first straight."""
-    t = np.arange(steps + 1, dtype=np.float32)
-    agents = {}
-    for name, group, x0 in (("leader_0", "leader", 18.0), ("follower_0", "follower", 0.0)):
-        follower = group == "follower"
-        agents[name] = AgentTrajectory(
-            agent=name,
-            group=group,
-            observations=np.zeros((steps, 8 if follower else 6), np.float32),
-            actions=np.full(steps, 2, np.int64),
-            eval_rewards=np.full(steps, 0.9 if follower else 1.0, np.float32),
-            positions=np.stack([x0 + 0.5 * t, np.full_like(t, 0.1 * number)], axis=1),
-            headings=np.zeros(steps + 1, np.float32),
-            wall_distance=np.full(steps, 17.0, np.float32),
-            leader_distance=np.full(steps, 18.0, np.float32) if follower else None,
-            heading_deviation=np.full(steps, 0.05, np.float32) if follower else None,
-        )
-    return Episode(number, "task1", "success", True, agents)
+def _episode(number: int) -> Episode:
+    """A distinct straight episode per number (its lateral offset), as the plotting tests draw them."""
+    return straight_episode(40, episode=number, y=0.1 * (number % 10))
 
 
 def _draw_all(kind: str, root: Path) -> dict[str, bytes]:

@@ -33,6 +33,8 @@ NEWTON_STEPS = 12  # IRLS iterations per refit, from zero: converged to ~1e-9 on
 # Where the budget's questions go once the models are ready: to the offers the ensemble disagrees on most
 # (PEBBLE), or by the desk's configured selector (the "pseudo-labels only" ablation).
 QUERIES = ("uncertainty", "selector")
+# The counters a checkpoint keeps, in its order (LearnedJudge.state_dict).
+COUNTS = ("decided", "accepted", "audited", "agreed", "audited_accepts", "right_accepts")
 
 
 @dataclass(frozen=True)
@@ -283,14 +285,7 @@ class LearnedJudge:
         return {
             "rng": self.rng.bit_generator.state,
             "models": {g: m.state_dict() for g, m in self.models.items()},
-            "counts": [
-                self.decided,
-                self.accepted,
-                self.audited,
-                self.agreed,
-                self.audited_accepts,
-                self.right_accepts,
-            ],
+            "counts": [getattr(self, name) for name in COUNTS],
             "suspended": self.suspended,
             "recent": list(self.recent),
         }
@@ -300,13 +295,7 @@ class LearnedJudge:
         self.models = {}
         for group, model in state["models"].items():
             self.model(group).load_state_dict(model)
-        (
-            self.decided,
-            self.accepted,
-            self.audited,
-            self.agreed,
-            self.audited_accepts,
-            self.right_accepts,
-        ) = state["counts"]
+        for name, value in zip(COUNTS, state["counts"], strict=True):
+            setattr(self, name, value)
         self.suspended = bool(state["suspended"])
         self.recent = [bool(a) for a in state["recent"]]
