@@ -264,7 +264,7 @@ def pace(driver) -> dict[str, str]:
 def test_several_episodes_judged_at_once_with_the_keyboard_only(driver, run):
     """Three episodes side by side, six trajectories: six key presses, each logged with its times."""
     wired, log_path = run
-    wired.on_episodes([episode(1), episode(2), episode(3), episode(4)])  # the 4th waits behind them
+    wired.on_episodes([episode(1), episode(2), episode(3), episode(4)])  # the 4th waits off screen
     report(wired)
     driver.get(wired.desk.judge.url)
     wait(driver, lambda d: title(d) == "Episodes 1, 2, 3" and plot_loaded(d))
@@ -282,12 +282,15 @@ def test_several_episodes_judged_at_once_with_the_keyboard_only(driver, run):
         # the selection moves on at the key press: no waiting for the server before the next key
         wait(driver, lambda d, n=i + 1: attr(d, ".agent.selected", "data-offer") == str(n))
     wait(driver, lambda d: log_path.exists() and len(log_entries(log_path)) == 4)
-    ActionChains(driver).send_keys("3").perform()  # jump to the third column's leader, then reject both
+    # episodes 1 and 2 are decided: the one waiting came on screen behind episode 3. The page must show
+    # that before a digit is pressed, since a digit names a column of what is on screen.
+    wait(driver, lambda d: title(d) == "Episodes 3, 4")
+    ActionChains(driver).send_keys("2").perform()  # jump to the second column's leader, then reject both
     ActionChains(driver).send_keys("r").perform()
     wait(driver, lambda d: len(log_entries(log_path)) == 5)
     ActionChains(driver).send_keys("r").perform()
-    wait(driver, lambda d: title(d) == "Episode 4")  # the one waiting came on screen
-    assert log_entries(log_path) == [(0, True), (1, False), (2, None), (3, True), (4, False), (5, False)]
+    wait(driver, lambda d: title(d) == "Episode 3")
+    assert log_entries(log_path) == [(0, True), (1, False), (2, None), (3, True), (6, False), (7, False)]
     logged = [json.loads(line) for line in log_path.read_text().splitlines()]
     assert all(d["shown_at"] <= d["answered_at"] for d in logged)
     wait(driver, lambda d: pace(d)["answered"] == "6" and pace(d)["pending"] == "2")
