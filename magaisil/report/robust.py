@@ -119,6 +119,32 @@ def _estimates(scores: dict, func, reps: int = REPS) -> tuple[dict, dict]:
         np.random.set_state(saved)
 
 
+def interquartile_mean(scores: np.ndarray) -> float:
+    """rliable's ``aggregate_iqm`` (``scipy.stats.trim_mean(scores, 0.25, axis=None)``) with the same
+    partition and mean, so the same bits, without scipy's per-call dispatch: the bootstrap calls it
+    thousands of times per interval, and the dispatch was ~90 % of a report's statistics time."""
+    a = np.asarray(scores, dtype=float).ravel()
+    low = int(0.25 * a.size)
+    high = a.size - low
+    return np.mean(np.partition(a, (low, high - 1))[low:high])
+
+
+def improvement(scores_x: np.ndarray, scores_y: np.ndarray) -> float:
+    """rliable's ``probability_of_improvement`` (Mann-Whitney U / (n m) per task, averaged), counted over
+    pairs instead of through ``scipy.stats.mannwhitneyu``: U is a sum of halves and ones either way, exact
+    in float64, so the value is the same bits (tested), at a fraction of the cost per bootstrap sample."""
+    out = []
+    for task in range(scores_x.shape[1]):
+        x, y = scores_x[:, task], scores_y[:, task]
+        if np.array_equal(x, y):
+            out.append(0.5)
+            continue
+        greater = np.count_nonzero(x[:, None] > y[None, :])
+        ties = np.count_nonzero(x[:, None] == y[None, :])
+        out.append((greater + 0.5 * ties) / (len(x) * len(y)))
+    return np.mean(out)
+
+
 def _scores(values: Sequence[float]) -> np.ndarray:
     return np.asarray(values, dtype=float).reshape(-1, 1)  # [runs, 1 task]
 
@@ -142,7 +168,7 @@ def iqm_and_mean(
         return Estimate(v, v, v, 1), Estimate(v, v, v, 1)
 
     def both(s: np.ndarray) -> np.ndarray:
-        return np.array([metrics.aggregate_iqm(s), metrics.aggregate_mean(s)])
+        return np.array([interquartile_mean(s), metrics.aggregate_mean(s)])
 
     point, ci = _estimates({"x": x}, both)
     (iqm, mean), ((iqm_lo, mean_lo), (iqm_hi, mean_hi)) = point["x"], ci["x"]
@@ -189,13 +215,11 @@ def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> Estima
 
     rliable resamples both rows' seeds; it needs as many runs of each, so the longer row is cut to the
     shorter one's seeds (in order). Fewer than two runs each: no estimate."""
-    from rliable import metrics
-
     n = min(len(x), len(y))
     if n < 2:
         return NONE
     a, b = _scores(list(x)[:n]), _scores(list(y)[:n])
-    point, ci = _estimates({"xy": (a, b)}, metrics.probability_of_improvement)
+    point, ci = _estimates({"xy": (a, b)}, improvement)
     (lo,), (hi,) = ci["xy"]
     return Estimate(float(point["xy"]), float(lo), float(hi), n)
 
@@ -203,8 +227,6 @@ def probability_of_improvement(x: Sequence[float], y: Sequence[float]) -> Estima
 def iqm_curve(curves: np.ndarray, every: int = 10) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """IQM over seeds of learning curves ``[seeds, episodes]`` at every ``every``-th episode, with 95 %
     stratified-bootstrap bands: (episodes, iqm, low, high)."""
-    from rliable import metrics
-
     curves = np.asarray(curves, dtype=float)
     points = np.arange(0, curves.shape[1], every)
     if curves.shape[0] < 2:
@@ -212,7 +234,7 @@ def iqm_curve(curves: np.ndarray, every: int = 10) -> tuple[np.ndarray, np.ndarr
         return points, values, values, values
 
     def per_point(s: np.ndarray) -> np.ndarray:  # s: [runs, points]
-        return np.array([metrics.aggregate_iqm(s[:, [j]]) for j in range(s.shape[1])])
+        return np.array([interquartile_mean(s[:, j]) for j in range(s.shape[1])])
 
     point, ci = _estimates({"c": curves[:, points]}, per_point, reps=max(200, REPS // 10))
     return points, point["c"], ci["c"][0], ci["c"][1]
