@@ -3,12 +3,13 @@
 The page (see :mod:`magaisil.judges.browser.server`; its HTTP API in ``docs/review_page_api.md``) shows
 the ``show_at_once`` oldest waiting episodes side by side, each agent with its own accept / reject / skip
 key, so a person judges several trajectories against the demonstration in one look, with one key press
-each. Offers queue while the person thinks. The episodes on screen are never dropped and do not count
-towards ``max_pending``; when the episodes behind them hold ``max_pending`` offers, ``on_full="drop_oldest"``
-drops the oldest waiting episode whole (``source="dropped"``) and ``on_full="wait"`` makes :meth:`offer`
-block, so training waits until the person catches up. An episode is never split, so one episode with more
-agents than ``max_pending`` still waits whole. Each decision records when its episode came on screen and
-when it was answered (``shown_at``, ``answered_at``), so a session's workload can be reported in minutes.
+each. Offers queue while the person thinks (the queue's state: :mod:`magaisil.judges.browser.queue`).
+The episodes on screen are never dropped and do not count towards ``max_pending``; when the episodes
+behind them hold ``max_pending`` offers, ``on_full="drop_oldest"`` drops the oldest waiting episode whole
+(``source="dropped"``) and ``on_full="wait"`` makes :meth:`offer` block, so training waits until the person
+catches up. An episode is never split, so one episode with more agents than ``max_pending`` still waits
+whole. Each decision records when its episode came on screen and when it was answered (``shown_at``,
+``answered_at``), so a session's workload can be reported in minutes.
 
 A decision is written to the decision log (fsync) before the page is told it was taken and before
 training can :meth:`poll` it: a crash right after a click loses nothing, and since the judge remembers
@@ -38,6 +39,7 @@ from typing import Any
 from tqdm import tqdm
 
 from magaisil.judges.base import ON_FULL, WAIT_POLL_S, Decision, Judge, Offer, stop_requested
+from magaisil.judges.browser.queue import ReviewQueue, by_episode
 from magaisil.judges.browser.server import ReviewServer, create_app, is_loopback
 from magaisil.judges.browser.views import agent_facts, draw_curves, episode_view, json_safe, outcome
 from magaisil.judges.keys import CHOICES
@@ -110,15 +112,9 @@ class BrowserJudge(Judge):
         else:
             self.offers_dir = None
 
-        self._pending: dict[int, Offer] = {}  # not yet decided, in arrival order
-        self._episodes: dict[int, list[Offer]] = {}  # every offer of each episode with a pending offer
-        self._facts: dict[int, dict[str, Any]] = {}  # offer id -> what the page lists about the agent
-        self._plots: dict[int, str] = {}  # offer id -> its plot, while its episode is shown or waiting
-        self._decided: dict[int, Decision] = {}  # every settled offer: answers repeats without acting
+        self._queue = ReviewQueue(show_at_once, max_pending, self.timeout_s)
         self._history: deque[Decision] = deque(maxlen=HISTORY_SHOWN)
         self._counts: Counter[str] = Counter()
-        self._shown: dict[int, tuple[float, float]] = {}  # episode on screen -> (monotonic, wall) shown at
-        self._latest_episode = -1  # the newest episode offered: the header never lags the queue
         self._closed = False
         self._offer_waiting = False  # training is blocked in offer() (on_full="wait")
         self._version = 0  # bumped on every change the page shows
@@ -161,29 +157,16 @@ class BrowserJudge(Judge):
         with self._lock:
             self._check_open()
             self._expire()
-            for episode, items in self._by_episode(offers):
-                fresh = []
-                for item in items:
-                    if item.offer_id in self._pending:
-                        continue
-                    if item.offer_id in self._decided:  # asked again: the same answer, nothing re-logged
-                        self._ready.append(self._decided[item.offer_id])
-                        continue
-                    fresh.append(item)
+            for episode, items in by_episode(offers):
+                fresh, repeats = self._queue.sort(items)
+                self._ready.extend(repeats)  # asked again: the same answer, nothing re-logged
                 if not fresh:
                     continue
                 self._make_room(episode, len(fresh))
-                self._latest_episode = max(self._latest_episode, episode)
-                for item in fresh:
-                    self._pending[item.offer_id] = item
-                    self._episodes.setdefault(item.episode, []).append(item)
-                    self._facts[item.offer_id] = agent_facts(item, self.show_returns)
-                    if item.plot_path:
-                        self._plots[item.offer_id] = item.plot_path
-                    if item.plot_path and self.offers_dir is None and not self._unserved_warned:
-                        self._unserved_warned = True
-                        log.warning("review page: offers have plots but no offers_dir is set; none are shown")
-                self._refresh_shown()
+                self._queue.add(fresh, [agent_facts(item, self.show_returns) for item in fresh])
+                if self.offers_dir is None and not self._unserved_warned and any(i.plot_path for i in fresh):
+                    self._unserved_warned = True
+                    log.warning("review page: offers have plots but no offers_dir is set; none are shown")
                 self._changed()
 
     def poll(self) -> list[Decision]:
@@ -195,7 +178,7 @@ class BrowserJudge(Judge):
 
     def pending(self) -> int:
         with self._lock:
-            return len(self._pending) + len(self._ready)
+            return len(self._queue.pending) + len(self._ready)
 
     def close(self) -> None:
         """Stop the server; offers still waiting come back from the next poll as ``source="closed"``."""
@@ -203,8 +186,7 @@ class BrowserJudge(Judge):
             if self._closed:
                 return
             self._closed = True
-            closing = [Decision.for_offer(o, None, "closed") for o in self._pending.values()]
-            self._settle(closing, write=False)
+            self._settle(self._queue.unanswered("closed"), write=False)
             self._lock.notify_all()
         self._server.stop()
 
@@ -243,9 +225,9 @@ class BrowserJudge(Judge):
             self._expire()
             if self._closed:
                 return 409, {"error": "closed", "message": "Training has ended; no more decisions are taken."}
-            offer = self._pending.get(offer_id)
+            offer = self._queue.pending.get(offer_id)
             if offer is None:
-                prior = self._decided.get(offer_id)
+                prior = self._queue.decided.get(offer_id)
                 if prior is None:
                     return 409, {
                         "error": "not_pending",
@@ -258,7 +240,7 @@ class BrowserJudge(Judge):
                     f"({prior.source}); nothing changed.",
                     "decision": asdict(prior),
                 }
-            shown_at = self._shown.get(offer.episode, (0.0, None))[1]
+            shown_at = self._queue.shown_at(offer.episode)
             decision = Decision.for_offer(offer, accepted, self.source, shown_at, time.time())
             self._settle([decision])
             return 200, {"decision": asdict(decision), "outcome": outcome(decision)}
@@ -266,7 +248,7 @@ class BrowserJudge(Judge):
     def plot_file(self, offer_id: int) -> Path | None:
         """The PNG of an offer of the episode on screen or waiting, only if it lies inside ``offers_dir``."""
         with self._lock:
-            plot = self._plots.get(offer_id)
+            plot = self._queue.plots.get(offer_id)
         if plot is None or self.offers_dir is None:
             return None
         path = Path(plot).resolve()
@@ -279,22 +261,18 @@ class BrowserJudge(Judge):
         first (``head`` is the first of them)."""
         with self._lock:
             self._expire()
-            shown = []
-            for episode, (since, _) in self._shown.items():
-                left = None
-                if self.timeout_s is not None:
-                    left = max(0.0, self.timeout_s - (time.monotonic() - since))
-                shown.append(
-                    episode_view(self._episodes[episode], self._facts, self._decided, self.offers_dir, left)
-                )
-            waiting = [e for e in self._pending_episodes() if e not in self._shown]
+            q = self._queue
+            shown = [
+                episode_view(q.episodes[e], q.facts, q.decided, self.offers_dir, q.time_left(e))
+                for e in q.shown
+            ]
             progress = None
             if self._progress is not None:
                 progress = {k: v for k, v in self._progress.items() if k != "learning_curve"}
                 progress["has_curve"] = any(len(v) for v in self._progress["learning_curve"].values())
                 # The header's count: training reports after each batch (and not at all while it waits in
                 # offer()), but that batch's offers are already queued, so it counts them too.
-                progress["episodes_finished"] = max(progress.get("episodes", 0), self._latest_episode + 1)
+                progress["episodes_finished"] = max(progress.get("episodes", 0), q.latest_episode + 1)
             return {
                 "version": self._version,
                 "closed": self._closed,
@@ -302,8 +280,8 @@ class BrowserJudge(Judge):
                 "head": shown[0] if shown else None,
                 "shown": shown,
                 "queue": {
-                    "waiting_episodes": waiting,
-                    "waiting_offers": self._waiting_offers(),
+                    "waiting_episodes": q.waiting_episodes(),
+                    "waiting_offers": q.waiting_offers(),
                     "max_pending": self.max_pending,
                     "on_full": self.on_full,
                     "timeout_s": self.timeout_s,
@@ -312,7 +290,7 @@ class BrowserJudge(Judge):
                 },
                 "decisions": {
                     "counts": dict(self._counts),
-                    "pace": self.pace.counts(len(self._pending)),
+                    "pace": self.pace.counts(len(q.pending)),
                     "recent": [asdict(d) | {"outcome": outcome(d)} for d in reversed(self._history)],
                 },
                 "progress": json_safe(progress),
@@ -346,43 +324,16 @@ class BrowserJudge(Judge):
         self._version += 1
         self._lock.notify_all()
 
-    @staticmethod
-    def _by_episode(offers: list[Offer]) -> list[tuple[int, list[Offer]]]:
-        groups: dict[int, list[Offer]] = {}
-        for o in offers:
-            groups.setdefault(o.episode, []).append(o)
-        return list(groups.items())
-
-    def _pending_episodes(self) -> list[int]:
-        return list(dict.fromkeys(o.episode for o in self._pending.values()))
-
-    def _waiting_offers(self) -> int:
-        return sum(1 for o in self._pending.values() if o.episode not in self._shown)
-
-    def _refresh_shown(self) -> None:
-        """The ``show_at_once`` oldest pending episodes are on screen; each keeps the time it came on."""
-        on = self._pending_episodes()[: self.show_at_once]
-        self._shown = {e: self._shown.get(e) or (time.monotonic(), time.time()) for e in on}
-
     def _make_room(self, episode: int, n: int) -> None:
         """Apply ``on_full`` until ``n`` more offers of ``episode`` fit behind the episodes on screen."""
         paused_at = None
-        while (
-            episode not in self._shown
-            and len(self._shown) >= self.show_at_once
-            and self._waiting_offers() + n > self.max_pending
-        ):
-            waiting = [e for e in self._pending_episodes() if e not in self._shown]
+        while self._queue.full_for(episode, n):
+            waiting = self._queue.waiting_episodes()
             if not waiting:
                 break
             if self.on_full == "drop_oldest":
                 oldest = waiting[0]
-                dropped = [
-                    Decision.for_offer(o, None, "dropped")
-                    for o in self._pending.values()
-                    if o.episode == oldest
-                ]
-                self._settle(dropped)
+                self._settle(self._queue.unanswered("dropped", episode=oldest))
                 log.warning(
                     "review queue full (%d offers waiting): dropped episode %d unseen (on_full=drop_oldest)",
                     self.max_pending,
@@ -412,15 +363,8 @@ class BrowserJudge(Judge):
 
     def _expire(self) -> None:
         """Turn an episode on screen into no-answer decisions once its ``timeout_s`` has passed."""
-        if self.timeout_s is None or self._closed:
-            return
-        now = time.monotonic()
-        expired = [
-            Decision.for_offer(o, None, "timeout", shown_at=self._shown[o.episode][1])
-            for o in self._pending.values()
-            if o.episode in self._shown and now - self._shown[o.episode][0] >= self.timeout_s
-        ]
-        self._settle(expired)
+        if not self._closed:
+            self._settle(self._queue.expired())
 
     def _settle(self, decisions: list[Decision], write: bool = True) -> None:
         """Log (durably), then record ``decisions`` and hand them to the next poll; caller holds the lock."""
@@ -428,17 +372,11 @@ class BrowserJudge(Judge):
             return
         if write and self.decision_log is not None:
             self.decision_log.append(decisions)  # raises before anything changes if the disk fails
+        self._queue.settle(decisions)
+        self._ready.extend(decisions)
         for d in decisions:
-            offer = self._pending.pop(d.offer_id)
-            self._decided[d.offer_id] = d
-            self._ready.append(d)
             if d.source != "closed":
                 self._history.append(d)
                 self._counts[outcome(d)] += 1
                 self.pace.add([d])
-            if not any(o.episode == offer.episode for o in self._pending.values()):
-                for o in self._episodes.pop(offer.episode, ()):
-                    self._facts.pop(o.offer_id, None)
-                    self._plots.pop(o.offer_id, None)
-        self._refresh_shown()
         self._changed()
