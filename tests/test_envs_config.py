@@ -42,12 +42,25 @@ def test_overrides_nested_dotted_and_the_dynamics_shorthand() -> None:
             {"dt": 2.0},
             r"^env.dt must be small enough that one step moves less than 2 hull radii \(2.0 m\).*'3.00 m'$",
         ),
-        (  # omegaconf's part of this message spans lines (full_key, object_type)
-            {"dtt": 1.0},
-            r"(?s)^invalid env override \{'dtt': 1.0\}: Key 'dtt' not in 'EnvConfig'.*Top-level fields: \[",
+        # an unknown key, nested or dotted, at any depth: one line with the close matches
+        ({"dtt": 1.0}, r"^unknown key env.dtt \(close matches: dt\)$"),
+        ({"sonar": {"beamz": 3}}, r"^unknown key env.sonar.beamz \(close matches: beams\)$"),
+        (
+            {"dynamics.manoeuvring.mas": 3},
+            r"^unknown key env.dynamics.manoeuvring.mas \(close matches: mass\)$",
+        ),
+        (
+            {"surge_speed": 1.2},
+            r"^unknown key env.surge_speed \(env has actions, disturbance, dt, dynamics, ",
+        ),
+        # a value of the wrong type: omegaconf's first line, after the field
+        (
+            {"sonar.beams": "x"},
+            r"^invalid env override env.sonar.beams: Value 'x' of type 'str' could not be ",
         ),
     ],
 )
 def test_a_bad_value_fails_naming_its_field(overrides: dict, message: str) -> None:
-    with pytest.raises(ValueError, match=message):
+    with pytest.raises(ValueError, match=message) as err:
         env_config(overrides)
+    assert "\n" not in str(err.value)

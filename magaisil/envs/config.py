@@ -7,11 +7,13 @@ plus keyword overrides, so a typo or a bad value fails before any tensor is made
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, is_dataclass
 from typing import Any
 
 from omegaconf import MISSING, OmegaConf
+from omegaconf.errors import ConfigKeyError
 
+from magaisil.checks import unknown_key
 from magaisil.envs.geometry import CONF_DIR
 from magaisil.envs.sonar import CASTERS
 
@@ -19,6 +21,17 @@ from magaisil.envs.sonar import CASTERS
 def _check(ok: bool, name: str, allowed: str, value: Any) -> None:
     if not ok:
         raise ValueError(f"env.{name} must be {allowed}, got {value!r}")
+
+
+def _omegaconf_error(err: Exception, what: str) -> ValueError:
+    """omegaconf's error as one line naming the env field: an unknown key with its close matches (as every
+    schema's, :func:`magaisil.checks.unknown_key`), anything else with omegaconf's first line only (the rest
+    repeats ``full_key`` and ``object_type`` on lines of their own)."""
+    full_key, schema = getattr(err, "full_key", None), getattr(err, "object_type", None)
+    if isinstance(err, ConfigKeyError) and full_key and is_dataclass(schema):
+        return unknown_key(f"env.{full_key}", [f.name for f in fields(schema)])
+    first = str(err).splitlines()[0] if str(err) else type(err).__name__
+    return ValueError(f"{what} env.{full_key}: {first}" if full_key else f"{what}: {first}")
 
 
 @dataclass
@@ -198,13 +211,10 @@ def env_config(overrides: dict[str, Any] | None = None) -> EnvConfig:
         try:
             base = OmegaConf.merge(base, nested, OmegaConf.from_dotlist(dotted))
         except Exception as err:  # omegaconf raises several types; all mean "bad override"
-            allowed = sorted(EnvConfig.__dataclass_fields__)
-            raise ValueError(
-                f"invalid env override {overrides!r}: {err}. Top-level fields: {allowed}"
-            ) from err
+            raise _omegaconf_error(err, "invalid env override") from err
     try:
         cfg: EnvConfig = OmegaConf.to_object(base)  # type: ignore[assignment]
     except Exception as err:
-        raise ValueError(f"invalid env config: {err}") from err
+        raise _omegaconf_error(err, "invalid env config") from err
     cfg.validate()
     return cfg
