@@ -239,14 +239,14 @@ def test_discriminator_selector_needs_an_algorithm_with_a_discriminator():
         name = "filtered_bc"
 
     class WithDiscriminator:
-        def expert_likeness(self, traj):
-            return 0.0
+        def expert_likeness(self, traj, slot):
+            return float(slot)
 
     policy = AskPolicy(budget=5, selector="discriminator")
     with pytest.raises(ValueError, match=r"algo 'filtered_bc' has none \(use selector=random or all\)"):
-        score_for(policy, NoDiscriminator())
-    assert score_for(policy, WithDiscriminator()) is not None
-    assert score_for(AskPolicy(budget=5, selector="random"), NoDiscriminator()) is None
+        score_for(policy, NoDiscriminator(), None)
+    assert score_for(policy, WithDiscriminator(), 3)(None) == 3.0  # the slot goes to the algorithm
+    assert score_for(AskPolicy(budget=5, selector="random"), NoDiscriminator(), None) is None
 
 
 # ---------------------------------------------------------------------------------------- the decision log
@@ -334,9 +334,10 @@ def test_real_discriminator_score_reads_observations_and_actions_only():
         batch_size=[12],
     )
     expected = float(disc(td).get(("follower", "logit")).mean())
-    assert algo.expert_likeness(traj, 0) == pytest.approx(expected, abs=1e-6)
-    before = algo.expert_likeness(traj, 0)
+    (slot,) = algo.slots
+    assert algo.expert_likeness(traj, slot) == pytest.approx(expected, abs=1e-6)
+    before = algo.expert_likeness(traj, slot)
     traj.eval_rewards = rng.normal(0, 1e6, 12).astype(np.float32)
-    assert algo.expert_likeness(traj, 0) == before
-    score = score_for(AskPolicy(budget=3, selector="discriminator"), algo)
+    assert algo.expert_likeness(traj, slot) == before
+    score = score_for(AskPolicy(budget=3, selector="discriminator"), algo, slot)
     assert score(traj) == before  # the first seed's discriminator (a solo run's only one)

@@ -191,6 +191,26 @@ def test_gradient_penalty_positive_and_differentiable_on_mlp():
     assert first is not None and first.abs().sum() > 0
 
 
+def test_the_penalty_draws_from_each_seeds_own_generator_and_an_inactive_seed_draws_nothing():
+    """``generators`` (one per seed, the algorithm's seeds' sample streams) pick the penalty's pairs; the
+    global stream is left alone, and a seed outside ``active`` keeps its stream where it was."""
+    torch.manual_seed(1)
+    disc = make_discriminator(group="leader", obs_dim=OBS, n_actions=N_ACT, hidden=(16,), seeds=[0, 1])
+    streams = [torch.Generator().manual_seed(5), torch.Generator().manual_seed(6)]
+    loss = GAILDiscriminatorLoss(disc, gradient_penalty=1.0, generators=streams)
+    expert, agent = torch.randn(2, 6, OBS + N_ACT), torch.randn(2, 4, OBS + N_ACT)
+    states = [g.get_state() for g in streams]
+    global_state = torch.get_rng_state()
+    first = loss._penalty(expert, agent, torch.tensor([True, False]))
+    assert torch.equal(torch.get_rng_state(), global_state)
+    assert not torch.equal(streams[0].get_state(), states[0]) and torch.equal(
+        streams[1].get_state(), states[1]
+    )
+    streams[0].set_state(states[0])
+    again = loss._penalty(expert, agent, torch.tensor([True, False]))
+    assert torch.equal(first[0], again[0])  # the same stream, the same pairs
+
+
 def test_training_makes_expert_pairs_earn_more_reward():
     torch.manual_seed(0)
     disc = make_discriminator(group="leader", obs_dim=OBS, n_actions=N_ACT, hidden=(16,))

@@ -17,6 +17,7 @@ from torch import nn
 
 from magaisil.algorithms.base import Algorithm, Metrics, adam, per_seed_means
 from magaisil.algorithms.pool import JudgedPool
+from magaisil.algorithms.seed import SeedSlot
 from magaisil.algorithms.topk import TopKPool
 from magaisil.config import GasilConfig, MagailConfig, MagaisilConfig
 from magaisil.data.demos import DemoStore
@@ -51,7 +52,11 @@ class MAGAIL(Algorithm):
         )
         self.gail_losses: dict[str, GAILDiscriminatorLoss] = {}
         for g in self.groups:
-            loss = GAILDiscriminatorLoss(self.discriminators[g], gradient_penalty=d.gradient_penalty)
+            loss = GAILDiscriminatorLoss(
+                self.discriminators[g],
+                gradient_penalty=d.gradient_penalty,
+                generators=[slot.sample_generator for slot in self.slots],  # the penalty's pairs, per seed
+            )
             loss.set_keys(
                 agent_observation=("agent", g, "observation"),
                 agent_action=("agent", g, "action"),
@@ -61,7 +66,6 @@ class MAGAIL(Algorithm):
                 action=(g, "action"),
                 reward=("next", g, "reward"),
             )
-            loss.generators = [slot.sample_generator for slot in self.slots]  # the penalty's pairs, per seed
             self.gail_losses[g] = loss
         # The normalizers hold buffers only: these are the discriminators' MLP bodies.
         params = [p for disc in self.discriminators.values() for p in disc.parameters()]
@@ -134,11 +138,11 @@ class MAGAIL(Algorithm):
 
     # --- issue 15: the query budget's discriminator selector (magaisil.judges.asking) ---
     @torch.no_grad()
-    def expert_likeness(self, traj: AgentTrajectory, seed_index: int) -> float:
-        """Mean logit of the agent group's own discriminator (seed ``seed_index``'s) on the trajectory's
+    def expert_likeness(self, traj: AgentTrajectory, slot: SeedSlot) -> float:
+        """Mean logit of the agent group's own discriminator (``slot``'s seed's) on the trajectory's
         (o, a) pairs: how expert-like it finds them. Reads observations and actions only, never the
-        evaluation reward. The pairs go to every seed's network (the stacked call) and seed
-        ``seed_index``'s logits are read."""
+        evaluation reward. The pairs go to every seed's network (the stacked call) and the slot's row of
+        the stacked logits is read."""
         disc = self.discriminators[traj.group]
         obs_key, act_key = disc.in_keys
         obs = torch.as_tensor(traj.observations, dtype=torch.float32, device=self.device)
@@ -149,7 +153,7 @@ class MAGAIL(Algorithm):
             batch_size=[s, obs.shape[0]],
             device=self.device,
         )
-        return float(disc(td).get(disc.out_keys[0])[seed_index].mean())
+        return float(disc(td).get(disc.out_keys[0])[slot.index].mean())
 
     def seed_state_dict(self, k: int) -> dict[str, Any]:
         return super().seed_state_dict(k) | {

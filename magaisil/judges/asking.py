@@ -83,9 +83,10 @@ def split_trainer_config(trainer: dict[str, Any]) -> tuple[AskPolicy, dict[str, 
     return policy, {k: v for k, v in trainer.items() if k not in ASK_KEYS}
 
 
-def score_for(policy: AskPolicy, algorithm: Any, seed_index: int = 0) -> Score | None:
-    """The selector's learned signal from ``algorithm`` (its ``expert_likeness`` of seed ``seed_index``),
-    or None if not needed; fails in one line when the algorithm has no discriminator to ask."""
+def score_for(policy: AskPolicy, algorithm: Any, slot: Any) -> Score | None:
+    """The selector's learned signal from ``algorithm``: its ``expert_likeness`` as one seed's part of it
+    (``slot``, the seed's :class:`~magaisil.algorithms.seed.SeedSlot`) sees it, or None if not needed; fails
+    in one line when the algorithm has no discriminator to ask."""
     if policy.selector != "discriminator":
         return None
     score = getattr(algorithm, "expert_likeness", None)
@@ -94,7 +95,7 @@ def score_for(policy: AskPolicy, algorithm: Any, seed_index: int = 0) -> Score |
             f"trainer.selector=discriminator needs an algorithm with a discriminator; algo "
             f"{getattr(algorithm, 'name', type(algorithm).__name__)!r} has none (use selector=random or all)"
         )
-    return functools.partial(score, seed_index=seed_index)
+    return functools.partial(score, slot=slot)
 
 
 def allowance(policy: AskPolicy, run_episodes: int, episodes_seen: int, asked: int) -> int | None:

@@ -10,6 +10,7 @@ normalises and one-hot encodes its inputs itself; the penalty interpolates in it
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -89,7 +90,13 @@ class GAILDiscriminatorLoss(LossModule):
         "d_agent",
     ]
 
-    def __init__(self, discriminator: TensorDictModuleBase, *, gradient_penalty: float = 0.0) -> None:
+    def __init__(
+        self,
+        discriminator: TensorDictModuleBase,
+        *,
+        gradient_penalty: float = 0.0,
+        generators: Sequence[torch.Generator] | None = None,
+    ) -> None:
         if not isinstance(discriminator, TensorDictModuleBase):
             raise TypeError(
                 f"GAILDiscriminatorLoss: discriminator must be a TensorDictModule, got {type(discriminator)}"
@@ -113,8 +120,9 @@ class GAILDiscriminatorLoss(LossModule):
         super().__init__()
         self.discriminator = discriminator
         self.gradient_penalty = float(gradient_penalty)
-        # One generator per seed for the penalty's random pairs (set by the algorithm); None: global RNG.
-        self.generators: list[torch.Generator] | None = None
+        # The penalty's random pairs: each seed's own stream (the algorithm passes its seeds' sample
+        # generators, in the stack's order); None: the global RNG.
+        self.generators: list[torch.Generator] | None = None if generators is None else list(generators)
 
     @property
     def functional(self) -> bool:
@@ -159,9 +167,8 @@ class GAILDiscriminatorLoss(LossModule):
         n, device = min(n_e, n_a), expert.device
         gens = self.generators or [None] * s
         picks_e, picks_a, alphas = [], [], []
-        for k in range(s):
-            if bool(active[k]):
-                g = gens[k]
+        for g, on in zip(gens, active.tolist(), strict=True):
+            if on:
                 picks_e.append(torch.randperm(n_e, generator=g)[:n])
                 picks_a.append(torch.randperm(n_a, generator=g)[:n])
                 alphas.append(torch.rand(n, 1, generator=g, dtype=expert.dtype))

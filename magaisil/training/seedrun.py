@@ -72,7 +72,7 @@ class SeedRun:
         if "seed" in trainer_cfg:
             trainer_cfg["seed"] = self.seed
         policy, trainer_cfg = split_trainer_config(trainer_cfg)
-        score = score_for(policy, algorithm, self.index)  # one line for an algorithm without D
+        score = score_for(policy, algorithm, self.slot)  # one line for an algorithm without D
         self.judge = make_judge(**trainer_cfg)
         self.desk = OfferDesk(
             self.judge,
