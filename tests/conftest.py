@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -25,10 +26,23 @@ def empty_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="session")
 def paper_sweep(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny paper sweep of tests/report_fixtures.py, trained once per test session (a few minutes on two
-    cores) and read by the report's tests."""
+    cores) and read by the report's tests, which must not change it (a test that does works on a copy)."""
+    from filelock import FileLock
     from report_fixtures import train_tiny_sweep
 
-    return train_tiny_sweep(tmp_path_factory.mktemp("paper"))
+    # Under pytest-xdist each worker has its own basetemp; their parent is shared, so the workers whose
+    # files read the sweep train it once between them (the first to ask trains, the others wait).
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent
+    sweep, done = root / "paper-sweep", root / "paper-sweep.done"
+    with FileLock(str(root / "paper-sweep.lock")):
+        if not done.exists():
+            shutil.rmtree(sweep, ignore_errors=True)  # a half-made one from a crashed worker
+            sweep.mkdir()
+            train_tiny_sweep(sweep)
+            done.touch()
+    return sweep
 
 
 @pytest.fixture
