@@ -69,6 +69,7 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
     from magaisil.rundir import seed_configs
     from magaisil.train import CONF_DIR
     from magaisil.training.loop import TrainingLoop
+    from magaisil.training.seedrun import SeedRun
     from magaisil.training.tracking import Tracker
 
     totals: dict[str, float] = defaultdict(float)
@@ -87,7 +88,7 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
         totals["mlflow_metrics"] += time.perf_counter() - t
 
     Tracker.log_metrics = log_and_sum  # type: ignore[method-assign]
-    timed(TrainingLoop, "checkpoint", totals, "checkpoint")
+    timed(SeedRun, "checkpoint", totals, "checkpoint")
     timed(TrainingLoop, "_finish", totals, "finish")
     timed(Tracker, "__init__", totals, "mlflow_open")
     timed(Algorithm, "warm_start", totals, "warm_start")

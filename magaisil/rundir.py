@@ -167,6 +167,14 @@ def claim_run_dir(run_dir: str | Path, config_yaml: str, overwrite: bool) -> Pat
     return run_dir / CLAIM
 
 
+def write_config(run_dir: str | Path, cfg: DictConfig) -> Path:
+    """Rewrite a claimed run's ``config.yaml`` (a resume that extends its budget). This module is the one
+    writer of the file: :func:`claim_run_dir` creates it, this replaces it."""
+    path = Path(run_dir) / CLAIM
+    path.write_text(OmegaConf.to_yaml(cfg, resolve=True))
+    return path
+
+
 def release_claim(claim: Path) -> None:
     """A run that failed before its first checkpoint leaves its directory free again."""
     if not (claim.parent / CHECKPOINT_NAME).exists():

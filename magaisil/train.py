@@ -22,13 +22,13 @@ from typing import Any
 
 import hydra
 import numpy as np
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 
 from magaisil.callbacks import validate_job
 from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs
 from magaisil.resume import ResumePlan, plan_resumes, requeued
-from magaisil.rundir import CLAIM, claim_run_dir, release_claim, seed_configs
+from magaisil.rundir import seed_configs
 
 register_configs()
 log = logging.getLogger(__name__)
@@ -56,7 +56,8 @@ def finished_summary(plan: ResumePlan) -> dict[str, Any]:
 def job_configs(cfg: DictConfig, overrides: list[str] | None = None) -> tuple[list[DictConfig], list[dict]]:
     """The per-seed configs a job trains, and the summaries of the resumed runs that are already finished
     (left untouched). A fresh job: one config per seed (:func:`magaisil.rundir.seed_configs`); a resume: each
-    run's own configuration (:func:`magaisil.resume.plan_resumes`)."""
+    run's own configuration (:func:`magaisil.resume.plan_resumes`; an extension's new budget reaches its
+    ``config.yaml`` when the job is built)."""
     if not cfg.resume:
         return seed_configs(cfg), []
     todo, done = [], []
@@ -65,8 +66,6 @@ def job_configs(cfg: DictConfig, overrides: list[str] | None = None) -> tuple[li
             log.info(plan.finished_line())
             done.append(finished_summary(plan))
             continue
-        if plan.config.episodes != plan.state["config"]["episodes"]:  # an extension: the run's config
-            (plan.run_dir / CLAIM).write_text(OmegaConf.to_yaml(plan.config, resolve=True))
         todo.append(plan.config)
     return todo, done
 
@@ -81,34 +80,25 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> list[dict]:
     line's (default: the running Hydra job's), which a resume checks against the runs' saved configuration."""
     validate_job(cfg)  # value errors before any run-dir check or heavy import
     quiet_libraries(cfg.verbose, ("torchrl", "mlflow"))  # their INFO lines would break into the bar
+    from magaisil.training.build import build_job
     from magaisil.training.interrupt import StopOnSignals
     from magaisil.training.loop import TrainingLoop
 
     if not cfg.resume and requeued(cfg):  # a Slurm job requeued after preemption continues its runs
         cfg = cfg.copy()
         cfg.resume = batch_dir([str(c.run_dir) for c in seed_configs(cfg)])
-    claims: list[Path] = []
     cfgs, results = job_configs(cfg, overrides)
     if not cfgs:
         return results
-    if not cfg.resume:  # before the loop creates its MLflow runs: refuse, or claim the directories
+    if not cfg.resume:  # a user's recording (outputs/datasets/) of these demonstrations
         from magaisil.demos import locate_store
 
         store = locate_store(cfg.task.name, cfg.demos.name, cfg.demos.path)
         for c in cfgs:
-            if store is not None:  # a user's recording (outputs/datasets/)
+            if store is not None:
                 c.demos.path = str(store)
-    with StopOnSignals() as stop:
-        try:
-            if not cfg.resume:
-                for c in cfgs:
-                    claims.append(claim_run_dir(c.run_dir, OmegaConf.to_yaml(c, resolve=True), cfg.overwrite))
-            loop = TrainingLoop(cfgs)
-        except BaseException:
-            for claim in claims:
-                release_claim(claim)
-            raise
-        results += loop.run()
+    with StopOnSignals() as stop:  # the build claims fresh run dirs before any MLflow run, or refuses
+        results += TrainingLoop(build_job(cfgs)).run()
     stopped = [r for r in results if r["status"] == "INTERRUPTED"]
     if stopped:
         episodes = ", ".join(str(r["episodes"]) for r in stopped)

@@ -11,6 +11,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import torch
 from mlflow.tracking import MlflowClient
 from omegaconf import OmegaConf
 
@@ -61,8 +62,9 @@ def write_current(uri: str, run_dir: Path) -> str:
     """The run as the training loop's SeedRun logs it now."""
     cfg = OmegaConf.create({"seed": 0, "run_dir": str(run_dir), "episodes": 7})
     store = DemoStore.load(REPO / "datasets" / "task1_suboptimal.pt")  # the shipped demonstrations
-    run = SeedRun(SimpleNamespace(cfg=cfg, index=0, seed=0, store=store), AGENTS)  # what SeedRun reads
-    run.tracker = Tracker(uri, "exp", "current")
+    slot = SimpleNamespace(cfg=cfg, index=0, seed=0, store=store)  # what SeedRun reads of it
+    gen = torch.Generator()
+    run = SeedRun(slot, AGENTS, Tracker(uri, "exp", "current"), None, gen, gen.get_state())  # type: ignore[arg-type]
     run.tracker.set_tag("run_dir", str(run_dir))
     for ends, d in BATCHES:
         for reason, ret in ends:

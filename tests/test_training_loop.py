@@ -23,7 +23,7 @@ from mlflow.tracking import MlflowClient
 from omegaconf import DictConfig, OmegaConf
 
 from magaisil.train import CONF_DIR, train
-from magaisil.training import loop
+from magaisil.training import loop, seedrun
 from magaisil.training.checkpoint import (
     CHECKPOINT_NAME,
     FORMAT_VERSION,
@@ -332,7 +332,7 @@ def test_crash_between_metrics_write_and_checkpoint_logs_nothing_twice(
             raise OSError("disk full")
         return save_checkpoint(path, state)
 
-    monkeypatch.setattr(loop, "save_checkpoint", failing_save)
+    monkeypatch.setattr(seedrun, "save_checkpoint", failing_save)
     with pytest.raises(OSError, match="disk full"):
         run(root, "B")
     monkeypatch.undo()
@@ -372,6 +372,7 @@ def test_the_training_package_names_no_concrete_algorithm_or_judge() -> None:
     concrete += [f'"{name}"' for name in (*magaisil.algorithms.ALGORITHMS, *magaisil.judges.JUDGES)]
     files = sorted((Path(loop.__file__).parent).glob("*.py"))
     assert [f.name for f in files] == [
+        "build.py",
         "checkpoint.py",
         "interrupt.py",
         "loop.py",

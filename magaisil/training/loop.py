@@ -7,8 +7,9 @@ algorithm's episode hook (pool, swap, top-K...) -> MLflow.
 A job trains S seeds of one configuration at once (``seeds=[...]``; a solo run is S = 1): one batched env
 of S x ``num_envs`` environments, seed-major, one algorithm whose networks are stacked per seed, and one
 :class:`~magaisil.training.seedrun.SeedRun` per seed for everything else (store, desk, judge, counters,
-run directory, MLflow run, checkpoint). No quantity is reduced across seeds. A seed that reaches its budget
-writes its final checkpoint, is frozen (:meth:`Algorithm.freeze`) and stops being recorded.
+run directory, MLflow run, checkpoint), all built by :func:`~magaisil.training.build.build_job` before
+the loop starts. No quantity is reduced across seeds. A seed that reaches its budget writes its final
+checkpoint, is frozen (:meth:`Algorithm.freeze`) and stops being recorded.
 
 The loop knows algorithms and judges only by the capabilities they declare, never by class.
 
@@ -21,201 +22,70 @@ logged (a crash may fall between that write and the checkpoint), so it neither l
 from __future__ import annotations
 
 import time
-from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import torch
-from omegaconf import DictConfig, OmegaConf
-from torchrl.collectors import Collector
+from omegaconf import DictConfig
 from tqdm import tqdm
 
-from magaisil.algorithms import algorithm_class
-from magaisil.config import validate_train
-from magaisil.data.demos import DemoStore, demo_dynamics, demo_paths
-from magaisil.data.episode import Episode, load_episodes
-from magaisil.data.rollout import EpisodeTracker
-from magaisil.envs.config import env_config
-from magaisil.envs.core import FOLLOWER_OBS, LEADER_OBS, group_of
-from magaisil.envs.geometry import task_from_dict
-from magaisil.envs.torchrl_env import FormationEnv
-from magaisil.plotting.worker import PlotWorker, draw_episode_panel
+from magaisil.data.episode import Episode
+from magaisil.envs.core import group_of
+from magaisil.plotting.worker import draw_episode_panel
 from magaisil.training import interrupt
-from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint, save_checkpoint
-from magaisil.training.seedrun import SeedRun
-from magaisil.training.tracking import BUDGET, Tracker, default_run_name, flatten, software_environment
-
-BATCH_MARKER = "time/wall_s"  # a metric every batch logs exactly once
-SHARED_KEYS = ("task", "env", "algo", "demos", "trainer", "model", "episodes", "num_envs", "rollout_steps")
+from magaisil.training.build import Job, build_job
+from magaisil.training.checkpoint import CHECKPOINT_NAME
+from magaisil.training.seedrun import BATCH_MARKER, SeedRun
 
 
 class TrainingLoop:
-    """Builds everything a job needs from its config, then :meth:`run` trains every seed to its budget.
+    """Trains every seed of a built :class:`~magaisil.training.build.Job` to its budget (:meth:`run`).
 
-    ``cfgs``: one config per seed (:func:`magaisil.rundir.seed_configs` of a job's; a resumed batch's each
-    from its own checkpoint, ``resume`` set to its run directory). A solo run is a list of one.
+    ``job``: the built job, or its per-seed configs (built here: :func:`~magaisil.training.build.build_job`).
     """
 
-    def __init__(self, cfgs: list[DictConfig]) -> None:
-        for c in cfgs:
-            validate_train(OmegaConf.to_object(c))  # type: ignore[arg-type]
-        first = cfgs[0]
-        shared = {key: OmegaConf.to_container(first, resolve=True)[key] for key in SHARED_KEYS}
-        for c in cfgs[1:]:
-            plain = OmegaConf.to_container(c, resolve=True)
-            for key in SHARED_KEYS:
-                if plain[key] != shared[key]:
-                    raise ValueError(f"the seeds of a batch must share {key!r}; seed {c.seed} differs")
-        self.cfg, self.cfgs = first, cfgs
-        self.seeds = [int(c.seed) for c in cfgs]
-        s = len(cfgs)
-        torch.set_num_threads(first.torch_threads)
-        self.device = torch.device(first.device)
-        # The periodic figures, drawn off the training thread (issue 25). Started at the first figure, not
-        # here: a short run (most of the test suite) then never pays for the child's matplotlib imports.
-        self.plots = PlotWorker()
-
-        self.task = task_from_dict(
-            OmegaConf.to_container(first.task, resolve=True), f"task {first.task.name}"
-        )
-        self.env = FormationEnv(
-            self.task,
-            env_config(OmegaConf.to_container(first.env, resolve=True)),
-            num_envs=first.num_envs * s,
-            device=self.device,
-        )
-        self.env.core.seed(self.seeds)
-        self.agents = [a for names in self.env.group_map.values() for a in names]
-        demos_dyn = demo_dynamics(self.env.cfg.dynamics.model, first.demos.get("dynamics"))  # issue 17
-        store_path, ref_path = demo_paths(self.task.name, first.demos.name, first.demos.path, demos_dyn)
-        obs_dims = {"leader": LEADER_OBS, "follower": FOLLOWER_OBS}
-        expect = {
-            "task": self.task.name,
-            "obs_dims": obs_dims,
-            "n_actions": self.env.n_actions,
-            "dynamics": demos_dyn,
-        }
-        reference = load_episodes(ref_path)[0] if ref_path.exists() else None
-        # Each seed its own store: its pool swaps only its demonstrations.
-        stores = [DemoStore.load(store_path, expect=expect, device="cpu") for _ in cfgs]
-        self.algorithm = algorithm_class(first.algo.name)(cfgs, self.env, stores, self.device)
-        self.runs = [SeedRun(slot, self.agents, reference) for slot in self.algorithm.slots]
-        if self.algorithm.uses_judge:
-            for run in self.runs:
-                run.open_desk(self.algorithm, plot=lambda ep, r=run: self._plot_offer(r, ep))
-
-        for run in self.runs:  # the first reset draws from it: a start checkpoint keeps it
-            run.env_generator = self.env.core.generators[run.index].get_state()
-        self.collector = Collector(
-            self.env,
-            self.algorithm.policy,
-            frames_per_batch=first.num_envs * s * first.rollout_steps,
-            total_frames=-1,
-            device=self.device,
-            auto_register_policy_transforms=False,
-        )
-        for run in self.runs:
-            run.episode_tracker = EpisodeTracker(
-                self.task.name, self.env.group_map, first.num_envs, self.env.cfg.sonar.sectors
-            )
-
-        warm = self.algorithm.warm_start() if not any(c.resume for c in cfgs) else [{}] * s
-        for run, warmed in zip(self.runs, warm):
-            state = (
-                load_checkpoint(Path(run.cfg.resume) / CHECKPOINT_NAME, self.device)
-                if run.cfg.resume
-                else None
-            )
-            c = run.cfg
-            run.tracker = Tracker(
-                c.mlflow.tracking_uri,
-                c.mlflow.experiment or self.task.name,
-                c.mlflow.run_name or default_run_name(run.run_dir),
-                run_id=state["mlflow_run_id"] if state else None,
-            )
-            if state:
-                self._load(run, state)
-                self._log_extension(run, int(state["config"]["episodes"]))
-            else:
-                run.tracker.log_params(flatten(OmegaConf.to_container(c, resolve=True)))
-                run.tracker.set_tag("run_dir", str(run.run_dir.resolve()))
-                run.tracker.set_tag("label", c.label)
-                for key, value in software_environment().items():
-                    run.tracker.set_tag(key, value)
-                (run.run_dir / "config.yaml").write_text(OmegaConf.to_yaml(c, resolve=True))
-                run.tracker.log_artifact(run.run_dir / "config.yaml")
-                run.tracker.log_metrics([(0, {BUDGET: float(run.budget), **warmed})])  # frame 0
-            # What a crash between the metrics write and the checkpoint left in MLflow: the last episode and
-            # the number of batches logged (one time/wall_s point each), skipped when the resumed run redoes.
-            run.logged_upto = run.tracker.last_step("episode/length")
-            run.batches_logged = run.tracker.points(BATCH_MARKER)
-            if run.episodes >= run.budget:  # resumed from its final checkpoint: only its closing is left
-                run.training = False
-                self.algorithm.freeze(run.index)
-            elif state is None:  # a checkpoint from the start: however early the run stops, it resumes
-                self.checkpoint(run)
-        if any(c.resume for c in cfgs):
-            self.collector.reset()
+    def __init__(self, job: Job | Sequence[DictConfig]) -> None:
+        if not isinstance(job, Job):
+            job = build_job(list(job))
+        self.job = job
+        self.cfgs, self.cfg = job.cfgs, job.cfgs[0]
+        self.task, self.env, self.algorithm = job.task, job.env, job.algorithm
+        self.collector, self.runs, self.plots = job.collector, job.runs, job.plots
+        self.agents = job.agents
+        self.seeds = [run.seed for run in self.runs]
 
     # --- the loop ------------------------------------------------------------------------------------
     def run(self) -> list[dict[str, Any]]:
-        cfg, s = self.cfg, len(self.runs)
-        solo = self.runs[0]
-        bar = tqdm(
-            total=sum(r.budget for r in self.runs),
-            initial=sum(min(r.episodes, r.budget) for r in self.runs),
-            unit="ep",
-            disable=not cfg.progress,
-            desc=f"{cfg.algo.name}-{cfg.demos.name} " + (f"s{solo.seed}" if s == 1 else f"{s} seeds"),
-            dynamic_ncols=True,
-        )
+        """Collect a batch, update the reward model, relabel, update the policy, take the finished
+        episodes to the desk and the algorithm (:meth:`_iteration`); log; freeze and close the seeds at
+        their budget; checkpoint (periodically and on a stop). Returns one summary per seed."""
+        bar = self._bar()
         status = "FINISHED"
         t_batch = time.perf_counter()
         try:
             for run in self.runs:
                 if not run.training and run.status is None:  # a finished run stopped before its closing
                     self._close(run)
-            for batch in self.collector if any(r.training for r in self.runs) else ():
+            for batch in self.collector if self._training() else ():
                 collect_s = time.perf_counter() - t_batch
                 per_seed = self._iteration(batch)
-                elapsed = time.perf_counter() - t_batch
-                frames = batch.numel() // s
-                for run, metrics in zip(self.runs, per_seed):
-                    if not run.training:
-                        continue
-                    metrics["time/env_steps_per_s"] = batch.numel() / max(collect_s, 1e-9)
-                    metrics["time/collect_s"] = collect_s
-                    run.batches += 1
-                    run.frames += frames
-                    run.wall_time += elapsed
-                    metrics[BATCH_MARKER] = run.wall_time
-                    run.add_batch_row(metrics)
-                    if run.judge is not None:
-                        run.judge.report_progress(self._progress_status(run, metrics))
+                self._log_batch(batch.numel(), per_seed, collect_s, time.perf_counter() - t_batch)
                 bar.update(sum(min(r.episodes, r.budget) for r in self.runs) - bar.n)
                 bar.set_postfix(self._postfix(per_seed), refresh=False)
-                periodic = any(r.training and r.batches % cfg.checkpoint_every == 0 for r in self.runs)
+                periodic = any(r.training and r.batches % self.cfg.checkpoint_every == 0 for r in self.runs)
                 stop = interrupt.requested() is not None  # Ctrl-C / SIGTERM: stop here, with a checkpoint
-                for run in self.runs:
-                    if run.training and run.episodes >= run.budget:  # its final state: freeze and close it
-                        self.checkpoint(run)
-                        run.training = False
-                        run.env_generator = self.env.core.generators[run.index].get_state()
-                        self.algorithm.freeze(run.index)
-                        self._close(run)
-                if not any(r.training for r in self.runs):
+                self._close_budgets()
+                if not self._training():
                     break
                 if periodic or stop:
-                    for run in self.runs:
-                        if run.training:
-                            self.checkpoint(run)
-                    self.collector.reset()
-                    for run in self.runs:
-                        run.episode_tracker.reset()
+                    self._checkpoint_and_reset()
                 if stop:
                     status = "INTERRUPTED"
                     break
-                if cfg.stop_after_batches and max(r.batches for r in self.runs) >= cfg.stop_after_batches:
+                if (
+                    self.cfg.stop_after_batches
+                    and max(r.batches for r in self.runs) >= self.cfg.stop_after_batches
+                ):
                     status = "KILLED"  # a simulated crash: nothing after the last checkpoint is kept
                     break
                 t_batch = time.perf_counter()
@@ -226,13 +96,58 @@ class TrainingLoop:
             bar.close()
             self.collector.shutdown()
             for run in self.runs:
-                if run.judge is not None:
-                    run.judge.close()
-                if run.status is None:  # not closed: stopped, crashed or failed
-                    run.status = status
-                    run.tracker.end("KILLED" if status == "INTERRUPTED" else status)
+                run.end(status)
             self.plots.close()  # the periodic figures still being drawn
         return [run.summary(run.status) for run in self.runs]
+
+    def _training(self) -> bool:
+        return any(r.training for r in self.runs)
+
+    def _bar(self) -> tqdm:
+        cfg, s = self.cfg, len(self.runs)
+        return tqdm(
+            total=sum(r.budget for r in self.runs),
+            initial=sum(min(r.episodes, r.budget) for r in self.runs),
+            unit="ep",
+            disable=not cfg.progress,
+            desc=f"{cfg.algo.name}-{cfg.demos.name} " + (f"s{self.runs[0].seed}" if s == 1 else f"{s} seeds"),
+            dynamic_ncols=True,
+        )
+
+    def _log_batch(
+        self, numel: int, per_seed: list[dict[str, float]], collect_s: float, elapsed: float
+    ) -> None:
+        """Each training seed's batch row (its counters advanced) and the judge's progress report."""
+        frames = numel // len(self.runs)
+        for run, metrics in zip(self.runs, per_seed):
+            if not run.training:
+                continue
+            metrics["time/env_steps_per_s"] = numel / max(collect_s, 1e-9)
+            metrics["time/collect_s"] = collect_s
+            run.batches += 1
+            run.frames += frames
+            run.wall_time += elapsed
+            metrics[BATCH_MARKER] = run.wall_time
+            run.add_batch_row(metrics)
+            if run.judge is not None:
+                run.judge.report_progress(self._progress_status(run, metrics))
+
+    def _close_budgets(self) -> None:
+        """The seeds at their budget: their final checkpoint, frozen, closed."""
+        for run in self.runs:
+            if run.training and run.episodes >= run.budget:
+                run.checkpoint(self.algorithm)
+                run.stop_training(self.algorithm)
+                self._close(run)
+
+    def _checkpoint_and_reset(self) -> None:
+        """Every training seed's checkpoint, then fresh environments: a resumed run starts from them too."""
+        for run in self.runs:
+            if run.training:
+                run.checkpoint(self.algorithm)
+        self.collector.reset()
+        for run in self.runs:
+            run.episode_tracker.reset()
 
     def _iteration(self, batch) -> list[dict[str, float]]:
         algo, s = self.algorithm, len(self.runs)
@@ -316,17 +231,9 @@ class TrainingLoop:
         out["sps"] = f"{metrics.get('time/env_steps_per_s', 0):.0f}"
         return out
 
-    # --- plots ---------------------------------------------------------------------------------------
-    def _plot_offer(self, run: SeedRun, ep: Episode) -> Path:
-        """What the trainer is shown (drawn now: the judge waits for it), against the demonstrations now;
-        the evaluation returns only where the judge asks for them."""
-        path = run.run_dir / "offers" / f"episode_{ep.episode:06d}.png"
-        reference = run.slot.pool.reference_episode(run.reference)
-        return draw_episode_panel(
-            path, self.task, ep, reference=reference, show_returns=run.judge.show_returns
-        )
-
+    # --- closing -------------------------------------------------------------------------------------
     def _finish(self, run: SeedRun) -> None:
+        """A finished run's learning curves, and its plots and checkpoint as MLflow artifacts."""
         from magaisil.plotting import plot_learning_curves, save_figure
 
         plots = run.run_dir / "plots"
@@ -351,48 +258,6 @@ class TrainingLoop:
         run.tracker.log_artifact(run.run_dir / CHECKPOINT_NAME, "checkpoint")
 
     def _close(self, run: SeedRun) -> None:
-        """A finished run's closing steps: final plots and artifacts, the MLflow run's end, and a checkpoint
-        that records them (a resume of it changes nothing)."""
+        """A finished run's closing steps: final plots and artifacts, then the run's own closing."""
         self._finish(run)
-        run.close_series()
-        run.flush_metrics()
-        run.tracker.end("FINISHED")
-        run.status = "FINISHED"
-        self.checkpoint(run, closed=True)
-
-    # --- checkpoints ---------------------------------------------------------------------------------
-    def checkpoint(self, run: SeedRun, closed: bool = False) -> Path:
-        """Seed ``run``'s checkpoint. Its env stream is the live one while it trains; the one it had when
-        it stopped training (or, before its first batch, before the first reset) otherwise."""
-        run.flush_metrics()
-        live = run.training and run.batches > 0
-        state = run.bookkeeping_state() | {
-            "algorithm": self.algorithm.seed_state_dict(run.index),
-            "env_generator": self.env.core.generators[run.index].get_state() if live else run.env_generator,
-            "closed": closed,
-        }
-        path = save_checkpoint(run.run_dir / CHECKPOINT_NAME, state)
-        run.logged_upto = max(run.logged_upto, run.episodes - 1)
-        run.batches_logged = max(run.batches_logged, run.batches)
-        return path
-
-    @staticmethod
-    def _log_extension(run: SeedRun, saved_budget: int) -> None:
-        """A resume to a new budget (``episodes=N``) adds it to ``budget.episodes`` at the frames trained so
-        far (params are immutable: ``params.episodes`` keeps the first budget); once, however often the
-        extended run is resumed before its next checkpoint. A run from before the series gets its first
-        budget at frame 0 as well."""
-        if run.budget == saved_budget:
-            return
-        logged = run.tracker.history(BUDGET)
-        if logged and logged[-1][1] == run.budget:
-            return
-        first = [] if logged else [(0, {BUDGET: float(saved_budget)})]
-        run.tracker.log_metrics([*first, (run.frames, {BUDGET: float(run.budget)})])
-
-    def _load(self, run: SeedRun, state: dict[str, Any]) -> None:
-        run.load_bookkeeping(state)
-        self.algorithm.load_seed_state_dict(run.index, state["algorithm"])
-        run.episode_tracker.finished = run.episodes
-        self.env.core.generators[run.index].set_state(state["env_generator"])
-        run.env_generator = state["env_generator"]
+        run.close(self.algorithm)

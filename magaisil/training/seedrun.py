@@ -4,36 +4,67 @@ episode bookkeeping, offer desk and judge, MLflow run and checkpoint.
 A seed batch (:class:`~magaisil.training.loop.TrainingLoop` with S seeds) keeps one :class:`SeedRun` per
 seed, and each writes exactly what a solo run of its seed writes: its ``config.yaml`` (with its own seed),
 its MLflow run (same params, same metrics), its checkpoint. :func:`magaisil.rundir.seed_configs` derives
-the per-seed configs of a batch (in :mod:`magaisil.rundir`, which Hydra's callback imports cheaply).
+the per-seed configs of a batch (in :mod:`magaisil.rundir`, which Hydra's callback imports cheaply);
+:func:`magaisil.training.build.build_job` builds each :class:`SeedRun` complete (its tracker, episode
+tracker, desk and judge, the checkpoint it resumes from).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 from omegaconf import OmegaConf
 
 from magaisil.algorithms import SeedSlot
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import Episode
+from magaisil.data.rollout import EpisodeTracker
 from magaisil.envs.core import END_REASONS
-from magaisil.judges import OfferDesk, make_judge, score_for, split_trainer_config
-from magaisil.training.tracking import EPISODES_AT, StateSeries, Tracker
+from magaisil.judges import OfferDesk
+from magaisil.rundir import CLAIM
+from magaisil.training.checkpoint import CHECKPOINT_NAME, save_checkpoint
+from magaisil.training.tracking import (
+    BUDGET,
+    EPISODES_AT,
+    StateSeries,
+    Tracker,
+    flatten,
+    software_environment,
+)
+
+BATCH_MARKER = "time/wall_s"  # a metric every batch logs exactly once
 
 
 class SeedRun:
     """Per-seed state of a training job (everything but the networks, which are stacked in the algorithm)."""
 
-    def __init__(self, slot: SeedSlot, agents: list[str], reference: Episode | None = None) -> None:
-        """``slot``: the seed's part of the algorithm (config, store, streams, pool); ``reference``: the
-        shipped demonstration episode the plots compare against."""
+    def __init__(
+        self,
+        slot: SeedSlot,
+        agents: list[str],
+        tracker: Tracker,
+        episode_tracker: EpisodeTracker,
+        generator: torch.Generator,
+        env_start: torch.Tensor,
+        reference: Episode | None = None,
+        desk: OfferDesk | None = None,
+        state: dict[str, Any] | None = None,
+    ) -> None:
+        """``slot``: the seed's part of the algorithm (config, store, streams, pool); ``tracker``: its MLflow
+        run; ``generator``: its env stream, ``env_start`` that stream's state before the first reset;
+        ``reference``: the shipped demonstration episode the plots compare against; ``desk``: its offer
+        desk (an algorithm that uses a judge); ``state``: the checkpoint it resumes from (the algorithm's
+        slice excepted)."""
         self.slot, self.cfg, self.index, self.seed = slot, slot.cfg, slot.index, slot.seed
         self.run_dir = Path(self.cfg.run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.agents, self.reference = agents, reference
+        self.tracker, self.episode_tracker, self.generator = tracker, episode_tracker, generator
+        self.desk = desk
+        self.judge: Any = desk.judge if desk is not None else None
         self.batches = self.episodes = self.frames = 0
         self.wall_time = 0.0
         self.history: dict[str, list[float]] = {f"eval_return/{a}": [] for a in agents}
@@ -46,14 +77,18 @@ class SeedRun:
         self.state_series = StateSeries()  # the rows' run-state metrics, written where they change
         self.training = True  # false once the seed reached its budget (its final checkpoint is written)
         self.status: str | None = None  # FINISHED once closed; else the job's status when it ends
-        self.env_generator = None  # the seed's env stream when it last stopped drawing from the live one
-        self.desk: OfferDesk | None = None
-        self.judge: Any = None
-        self.tracker: Tracker | None = None
-        self.logged_upto, self.batches_logged = -1, 0
+        self.env_generator = (
+            env_start  # its env stream's state when it last stopped drawing from the live one
+        )
         store = self.store
         self.initial_demo_returns = {g: store.mean_episode_return(g) for g in store.groups}
         self.demo_length = float(store.size("leader")) / max(1, len(store.episode_returns("leader")))
+        if state is not None:
+            self.load_bookkeeping(state)
+        # What a crash between the metrics write and the checkpoint left in MLflow: the last episode and the
+        # number of batches logged (one time/wall_s point each), skipped when the resumed run redoes them.
+        self.logged_upto = tracker.last_step("episode/length")
+        self.batches_logged = tracker.points(BATCH_MARKER)
 
     @property
     def store(self) -> DemoStore:
@@ -64,25 +99,31 @@ class SeedRun:
     def budget(self) -> int:
         return int(self.cfg.episodes)
 
-    def open_desk(self, algorithm: Any, plot: Callable[[Episode], Path]) -> None:
-        """The seed's judge and offer desk (an algorithm that uses a judge): its decision log in its run
-        directory, its seed, and the score of its own slice of ``algorithm`` (issue 15: what is asked)."""
-        trainer_cfg = OmegaConf.to_container(self.cfg.trainer, resolve=True)
-        trainer_cfg["decision_log"] = str(self.run_dir / "decisions.jsonl")
-        if "seed" in trainer_cfg:
-            trainer_cfg["seed"] = self.seed
-        policy, trainer_cfg = split_trainer_config(trainer_cfg)
-        score = score_for(policy, algorithm, self.index)  # one line for an algorithm without D
-        self.judge = make_judge(**trainer_cfg)
-        self.desk = OfferDesk(
-            self.judge,
-            self.store,
-            plot=plot,
-            policy=policy,
-            score=score,
-            run_episodes=self.budget,
-            seed=self.seed,
-        )
+    # --- MLflow: the run's record --------------------------------------------------------------------
+    def log_start(self, warmed: dict[str, float]) -> None:
+        """A fresh run's first record: params, tags, its ``config.yaml``, the budget and the warm start's
+        last losses at frame 0."""
+        t = self.tracker
+        t.log_params(flatten(OmegaConf.to_container(self.cfg, resolve=True)))
+        t.set_tag("run_dir", str(self.run_dir.resolve()))
+        t.set_tag("label", self.cfg.label)
+        for key, value in software_environment().items():
+            t.set_tag(key, value)
+        t.log_artifact(self.run_dir / CLAIM)
+        t.log_metrics([(0, {BUDGET: float(self.budget), **warmed})])
+
+    def log_extension(self, saved_budget: int) -> None:
+        """A resume to a new budget (``episodes=N``) adds it to ``budget.episodes`` at the frames trained so
+        far (params are immutable: ``params.episodes`` keeps the first budget); once, however often the
+        extended run is resumed before its next checkpoint. A run from before the series gets its first
+        budget at frame 0 as well."""
+        if self.budget == saved_budget:
+            return
+        logged = self.tracker.history(BUDGET)
+        if logged and logged[-1][1] == self.budget:
+            return
+        first = [] if logged else [(0, {BUDGET: float(saved_budget)})]
+        self.tracker.log_metrics([*first, (self.frames, {BUDGET: float(self.budget)})])
 
     def episodes_worth(self, frames: int) -> float:
         """Episodes' worth of ``frames`` at this seed's recent mean episode length (the demonstrations'
@@ -173,6 +214,50 @@ class SeedRun:
         if self.desk is not None:
             self.desk.load_state_dict(state["desk"])
             self.desk.resume()
+        self.episode_tracker.finished = self.episodes
+        self.generator.set_state(state["env_generator"])
+        self.env_generator = state["env_generator"]
+
+    # --- checkpoint and end --------------------------------------------------------------------------
+    def checkpoint(self, algorithm: Any, closed: bool = False) -> Path:
+        """The seed's checkpoint, with ``algorithm``'s slice of this seed. Its env stream is the live one
+        while it trains; the one it had when it stopped training (or, before its first batch, before the
+        first reset) otherwise."""
+        self.flush_metrics()
+        live = self.training and self.batches > 0
+        state = self.bookkeeping_state() | {
+            "algorithm": algorithm.seed_state_dict(self.index),
+            "env_generator": self.generator.get_state() if live else self.env_generator,
+            "closed": closed,
+        }
+        path = save_checkpoint(self.run_dir / CHECKPOINT_NAME, state)
+        self.logged_upto = max(self.logged_upto, self.episodes - 1)
+        self.batches_logged = max(self.batches_logged, self.batches)
+        return path
+
+    def stop_training(self, algorithm: Any) -> None:
+        """The seed reached its budget (its final checkpoint is written): freeze its slice of ``algorithm``
+        and keep its env stream as it is now."""
+        self.training = False
+        self.env_generator = self.generator.get_state()
+        algorithm.freeze(self.index)
+
+    def close(self, algorithm: Any) -> None:
+        """A finished run's last steps once its final plots are logged: the run-state series' ends, the MLflow
+        run's end, and a checkpoint that records them (a resume of it changes nothing)."""
+        self.close_series()
+        self.flush_metrics()
+        self.tracker.end("FINISHED")
+        self.status = "FINISHED"
+        self.checkpoint(algorithm, closed=True)
+
+    def end(self, status: str) -> None:
+        """The job ends (``status``: how): the judge closes, and a run not closed ends its MLflow run."""
+        if self.judge is not None:
+            self.judge.close()
+        if self.status is None:  # not closed: stopped, crashed or failed
+            self.status = status
+            self.tracker.end("KILLED" if status == "INTERRUPTED" else status)
 
     def summary(self, status: str) -> dict[str, Any]:
         last = {k: float(np.mean(v[-50:])) if v else float("nan") for k, v in self.history.items()}
