@@ -38,6 +38,19 @@ from magaisil.training.checkpoint import CHECKPOINT_NAME
 from magaisil.training.seedrun import BATCH_MARKER, SeedRun
 
 
+class Laps:
+    """Durations of a batch's phases, each from the end of the one before."""
+
+    def __init__(self) -> None:
+        self.times: dict[str, float] = {}
+        self.last = time.perf_counter()
+
+    def lap(self, phase: str) -> None:
+        now = time.perf_counter()
+        self.times[f"time/{phase}_s"] = now - self.last
+        self.last = now
+
+
 class TrainingLoop:
     """Trains every seed of a built :class:`~magaisil.training.build.Job` to its budget (:meth:`run`).
 
@@ -150,35 +163,54 @@ class TrainingLoop:
             run.episode_tracker.reset()
 
     def _iteration(self, batch) -> list[dict[str, float]]:
+        """One batch's learning, per seed: the reward model, the relabelled rewards, the policy; then the
+        finished episodes, to the desk and the algorithm; then the periodic figures. Each phase's duration
+        goes to MLflow as ``time/<phase>_s`` (the benchmarks read them)."""
         algo, s = self.algorithm, len(self.runs)
-        b = self.cfg.num_envs
         worth = [run.episodes_worth(batch.numel() // s) for run in self.runs]
-        laps = [time.perf_counter()]  # phase durations go to MLflow as time/<phase>_s (benchmarks read them)
+        laps = Laps()
         metrics = algo.update_reward_model(batch, worth)
-        laps.append(time.perf_counter())
+        laps.lap("discriminator")
         algo.relabel(batch)
-        laps.append(time.perf_counter())
+        laps.lap("relabel")
         for m, ppo in zip(metrics, algo.update_policy(batch, worth)):
             m |= ppo
-        laps.append(time.perf_counter())
-        finished: list[list[Episode]] = []
-        for run in self.runs:  # each seed's episodes, numbered from its own counter
+        laps.lap("ppo")
+        finished = self._episodes(batch)
+        laps.lap("episodes")
+        self._judge(finished, metrics)
+        laps.lap("judge_pool")
+        self._plot(finished)
+        laps.lap("plots")
+        for m in metrics:
+            m |= laps.times
+        return metrics
+
+    def _episodes(self, batch) -> list[list[Episode]]:
+        """Each training seed's finished episodes in ``batch``, numbered from its own counter."""
+        b, finished = self.cfg.num_envs, []
+        for run in self.runs:
             eps = []
             if run.training:
                 eps = run.episode_tracker.process(batch[run.index * b : (run.index + 1) * b])
             for ep in eps:
                 run.record_episode(ep)
             finished.append(eps)
-        laps.append(time.perf_counter())
+        return finished
+
+    def _judge(self, finished: list[list[Episode]], metrics: list[dict[str, float]]) -> None:
+        """The episodes to the seed's desk (its judge's decisions to its pool), then to the algorithm."""
         for run, eps, m in zip(self.runs, finished, metrics):
             if not run.training:
                 continue
             if run.desk is not None:
                 m |= run.desk.exchange(eps, run.slot.pool.accept)
-            m |= algo.on_episodes(eps, run.slot)
+            m |= self.algorithm.on_episodes(eps, run.slot)
             if run.desk is not None:
                 m |= run.desk.metrics()
-        laps.append(time.perf_counter())
+
+    def _plot(self, finished: list[list[Episode]]) -> None:
+        """Every ``plot_every`` episodes a seed's latest one, drawn by the plot worker."""
         every = self.cfg.plot_every
         for run, eps in zip(self.runs, finished):
             if eps and every and (run.episodes - len(eps)) // every != run.episodes // every:
@@ -187,12 +219,6 @@ class TrainingLoop:
                 self.plots.submit(
                     draw_episode_panel, path, self.task, eps[-1], reference=reference, dpi=self.cfg.plot_dpi
                 )
-        laps.append(time.perf_counter())
-        phases = ("discriminator", "relabel", "ppo", "episodes", "judge_pool", "plots")
-        times = {f"time/{p}_s": t1 - t0 for p, t0, t1 in zip(phases, laps[:-1], laps[1:])}
-        for m in metrics:
-            m |= times
-        return metrics
 
     def _progress_status(self, run: SeedRun, metrics: dict[str, float]) -> dict[str, Any]:
         return {
