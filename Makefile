@@ -13,7 +13,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: venv lock browser-deps train test demos benchmark experiment report
+.PHONY: venv lock browser-deps train test numerics demos benchmark experiment report
 
 $(VENV)/.installed: pyproject.toml Makefile $(LOCK)
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -60,31 +60,55 @@ browser-deps:
 	fi
 
 # Lint first (ruff check, ruff format --check), then the whole suite, then the numerics-sensitive tests
-# (`-m numerics`: golden pins, the fast path, re-recordings, resume exactness, batch == solo) once more under
-# each ATEN_CPU_CAPABILITY of NUMERICS_CAPABILITIES, each in a fresh process, so that a developer on one
-# processor sees what a user on another sees. ATen accepts a capability the CPU lacks and dies of SIGILL
-# on its first kernel (ATEN_CPU_CAPABILITY=avx512 on an AVX2-only EPYC, torch 2.13), so one above the
-# CPU's own is skipped with a note. Exit 5 (no test carries the marker) is not a failure.
+# (`-m numerics`: golden pins, the fast path, re-recordings, batch == solo) once more under each
+# ATEN_CPU_CAPABILITY of NUMERICS_CAPABILITIES, each in a fresh process, so that a developer on one processor
+# sees what a user on another sees. ATen accepts a capability the CPU lacks and dies of SIGILL on its first
+# kernel (ATEN_CPU_CAPABILITY=avx512 on an AVX2-only EPYC, torch 2.13), so one above the CPU's own is skipped
+# with a note, and the CPU's own (native AVX2 here: the suite itself ran under it) is not run twice. The
+# reruns collect only the files that carry the marker and run side by side, TEST_WORKERS shared between them;
+# each one's output is printed when all are done. Exit 5 (no test carries the marker) is not a failure.
 # TEST_WORKERS: pytest-xdist processes, one file each at a time (--dist loadfile keeps a module's fixtures
 # in one process). 2 fills this project's 2-core machine (the suite is one core's work otherwise: 24 min of
 # pytest there at 154f3d6); each worker holds up to ~1.1 GB, so raise it by cores and memory.
 NUMERICS_CAPABILITIES ?= avx2 default
+NUMERICS_FILES = $(shell grep -l "mark.numerics" tests/test_*.py)
 TEST_WORKERS ?= 2
 test: venv browser-deps
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
+	@$(MAKE) --no-print-directory numerics
+
+# The numerics reruns alone (`make numerics`), as `make test` ends.
+numerics: venv
 	@native=$$(env -u ATEN_CPU_CAPABILITY $(PY) -c 'import torch; print(torch.backends.cpu.get_cpu_capability())') \
 		|| exit 1; \
+	caps=""; \
 	for cap in $(NUMERICS_CAPABILITIES); do \
+		if [ "$$(echo $$cap | tr a-z A-Z)" = "$$native" ]; then \
+			echo "make test: ATEN_CPU_CAPABILITY=$$cap is this CPU's own: the suite above ran under it"; continue; \
+		fi; \
 		case "$$cap:$$native" in \
-			default:*|avx2:AVX2|avx2:AVX512*|avx512:AVX512*) ;; \
-			*) echo "make test: skipping ATEN_CPU_CAPABILITY=$$cap, which this CPU ($$native) lacks"; continue ;; \
+			default:*|avx2:AVX2|avx2:AVX512*|avx512:AVX512*) caps="$$caps $$cap" ;; \
+			*) echo "make test: skipping ATEN_CPU_CAPABILITY=$$cap, which this CPU ($$native) lacks" ;; \
 		esac; \
-		echo "make test: the numerics tests again under ATEN_CPU_CAPABILITY=$$cap"; \
-		ATEN_CPU_CAPABILITY=$$cap $(PY) -m pytest -q -m numerics -n $(TEST_WORKERS) --dist loadfile; rc=$$?; \
-		[ $$rc -eq 0 ] || [ $$rc -eq 5 ] || exit $$rc; \
-	done
+	done; \
+	[ -n "$$caps" ] || exit 0; \
+	n=$$(echo $$caps | wc -w); workers=$$(( $(TEST_WORKERS) / n )); \
+	[ $$workers -ge 2 ] && xdist="-n $$workers --dist loadfile" || xdist="-n 0"; \
+	logs=$$(mktemp -d); \
+	echo "make test: the numerics tests again under ATEN_CPU_CAPABILITY=$$(echo $$caps | sed 's/ /, /g')"; \
+	for cap in $$caps; do \
+		( ATEN_CPU_CAPABILITY=$$cap $(PY) -m pytest -q -m numerics $$xdist $(NUMERICS_FILES) \
+			> $$logs/$$cap.log 2>&1; echo $$? > $$logs/$$cap.rc ) & \
+	done; \
+	wait; \
+	status=0; \
+	for cap in $$caps; do \
+		echo "make test: ATEN_CPU_CAPABILITY=$$cap"; cat $$logs/$$cap.log; rc=$$(cat $$logs/$$cap.rc); \
+		[ $$rc -eq 0 ] || [ $$rc -eq 5 ] || status=$$rc; \
+	done; \
+	rm -rf $$logs; exit $$status
 
 # Re-records the six shipped datasets: refused while they exist, unless `make demos OVERWRITE=true`.
 OVERWRITE ?= false
