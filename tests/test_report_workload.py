@@ -11,6 +11,7 @@ from magaisil.report import Job, Run
 from magaisil.report.markdown import write_markdown
 from magaisil.report.workload import (
     Assumption,
+    figure,
     load_assumption,
     markdown,
     points,
@@ -196,3 +197,167 @@ def test_the_assumption_is_config_with_its_source():
     assert 0 < assumption.page_seconds_per_answer < 1 and "review_page_latency" in assumption.page_source
     third = sentences(points(study(), LEVELS), assumption)[2]
     assert third.endswith(f"The page itself adds 23 ms per answer ({assumption.page_source}).")
+
+
+LEARNED_CFG = {"enabled": True, "decide": True, "query": "uncertainty"}
+
+
+def learned_run(label, seed, final, asked, trainer, agreement=0.9, deciding=1.0) -> Run:
+    """A learned-judge row's run with its ``judge/learned_*`` metrics (last values)."""
+    r = run(label, seed, final, asked, trainer)
+    r.judge = {
+        "learned_decisions": 300.0 + 10 * seed,
+        "learned_agreement": agreement + 0.01 * seed,
+        "learned_precision": 0.95,
+        "learned_deciding": deciding,
+    }
+    return r
+
+
+def learned_study() -> list[Run]:
+    """The committed study plus the learned judge's rows: with it, 50 answers meet claim 1 (the discriminator
+    needs 150 without it); 25 never reach the level; the two ablations and a noise row at 100."""
+    runs = study()
+    rows = [
+        ("b25-disc-learned", 25, 25, 145.0, {}),
+        ("b50-disc-learned", 50, 50, 185.0, {}),
+        ("b100-disc-learned", 100, 100, 195.0, {}),
+        ("b100-pseudo", 100, 100, 180.0, {"query": "selector"}),
+        ("b100-queries", 100, 100, 150.0, {"decide": False}),
+    ]
+    for label, budget, asked, final, mode in rows:
+        trainer = sim(budget, "discriminator") | {"learned": LEARNED_CFG | mode}
+        runs += [learned_run(label, s, final, asked, trainer) for s in (0, 1, 2)]
+    noisy = sim(100, "discriminator", epsilon=0.1) | {"learned": LEARNED_CFG}
+    runs += [learned_run("b100-eps-learned", s, 170.0, 100, noisy, 0.6, float(s > 0)) for s in (0, 1, 2)]
+    return runs
+
+
+def test_learned_rows_their_mode_and_the_judge_metrics():
+    pts = {p.label: p for p in points(learned_study(), LEVELS)}
+    modes = {k: p.learned for k, p in pts.items() if p.learned}
+    assert modes == {
+        "b25-disc-learned": "learned judge",
+        "b50-disc-learned": "learned judge",
+        "b100-disc-learned": "learned judge",
+        "b100-pseudo": "pseudo-labels only",
+        "b100-queries": "uncertainty queries only",
+        "b100-eps-learned": "learned judge",
+    }
+    assert (
+        pts["b150-disc"].learned == "" and pts["b150-disc"].agreement.n == 0
+    )  # no learned judge: no columns
+    p = pts["b50-disc-learned"]
+    assert (p.budget, p.selector, p.seeds, p.noise) == (50, "discriminator", 3, "")
+    assert p.agreement.mean == pytest.approx(0.91) and p.agreement.n == 3  # 0.90, 0.91, 0.92
+    assert p.precision.mean == pytest.approx(0.95) and p.decisions.mean == pytest.approx(310.0)
+    assert p.claim1 and p.stopped == 0
+    assert pts["b100-eps-learned"].noise == "mistake eps=0.1" and pts["b100-eps-learned"].stopped == 1
+    table = markdown(list(pts.values()), ASSUME, None, Path("."))
+    header = next(line for line in table if line.startswith("| Row |"))
+    assert (
+        "| Learned judge | Its decisions | Agreement with the trainer | Precision of its accepts |" in header
+    )
+    row = next(line for line in table if line.startswith("| `b50-disc-learned` |"))
+    assert "| learned judge | 310.0 ± " in row and "| 0.91 ± " in row and "| 0.95 ± 0.00 |" in row
+    assert header.count("|") == row.count("|") == table[table.index(header) + 1].count("|")
+    plain = next(line for line in table if line.startswith("| `b150-disc` |"))
+    assert "| – | – | – | – |" in plain
+    eps = next(line for line in table if line.startswith("| `b100-eps-learned` |"))
+    assert "(stopped deciding in 1 of 3 seeds)" in eps
+    # a sweep without a learned row keeps its table as it was
+    old = next(
+        line for line in markdown(points(study(), LEVELS), ASSUME, None, Path(".")) if "| Row |" in line
+    )
+    assert "Learned judge" not in old
+
+
+def test_sentences_with_and_without_the_learned_judge():
+    first, second, third = sentences(points(learned_study(), LEVELS), ASSUME)
+    assert first.startswith("**Answers for claim 1**: without the learned judge, about 151 answers per run")
+    assert "with it, about 51 answers per run suffice (discriminator selector, budget 50)" in first
+    assert "(26, 51, 101 per run)" in first  # the learned rows tried (the ablations are not the judge)
+    assert "discriminator 151, random 501" in second  # the selectors compared without the learned judge
+    assert (
+        "without the learned judge, the answers claim 1 needs (151) cost a person about 10 minutes" in third
+    )
+    assert "with the learned judge, the answers claim 1 needs (51) cost a person about 3 minutes" in third
+
+
+def test_sentences_say_by_how_much_no_budget_keeps_claim_1():
+    runs = [run("b50-random", s, 140.0, 50, sim(50, "random")) for s in (0, 1)]
+    runs += [run("b150-random", s, 146.0, 150, sim(150, "random")) for s in (0, 1)]
+    learned = sim(50, "random") | {"learned": LEARNED_CFG}
+    runs += [learned_run("b50-learned", s, 141.0, 50, learned) for s in (0, 1)]
+    pts = points(runs, LEVELS)
+    first = sentences(pts, ASSUME)[0]
+    closest = next(p for p in pts if p.label == "b150-random")
+    agent = min(closest.margin, key=closest.margin.get)
+    miss = -closest.margin[agent]
+    assert miss > 0 and agent == "follower_0"  # the follower ends 10 below the leader: 136 against 140
+    assert "without the learned judge, no row met claim 1" in first
+    assert (
+        f"the closest, {closest.asked.mean:.0f} answers (random selector, budget 150), misses it by "
+        f"{miss:.1f}: follower_0 ends at {closest.final[agent].mean:.1f}" in first
+    )
+    assert f"against {LEVELS['suboptimal']['follower']:.1f}" in first
+    assert (
+        "; with it, no row met claim 1 at any number of answers tried (50 per run); the closest, 50" in first
+    )
+    assert "the largest number of answers tried (150)" in sentences(pts, ASSUME)[2]
+
+
+def test_claim_1_needs_names_the_fewest_row_both_halves_keep():
+    """The replication protocol: a row met on all seeds but fragile on the halves is named with its verdict,
+    and the fewest row whose halves both keep claim 1 beside it."""
+    runs = [run("b500-disc", s, 200.0, 500, sim(500, "discriminator")) for s in range(8)]
+    finals = (152.0, 178.0, 152.0, 178.0, 170.0, 170.0, 170.0, 170.0)  # the first half's interval dips
+    runs += [run("b50-disc", s, f, 50, sim(50, "discriminator")) for s, f in enumerate(finals)]
+    pts = {p.label: p for p in points(runs, LEVELS)}
+    b50, b500 = pts["b50-disc"], pts["b500-disc"]
+    assert b50.claim1 and b50.claim1_halves == ("no", "yes") and b50.claim1_verdict == "fragile"
+    assert b500.claim1_verdict == "yes"
+    first = sentences(list(pts.values()), ASSUME)[0]
+    assert f"about {b50.asked.mean:.0f} answers per run suffice" in first
+    assert "(on two halves of its seeds: fragile)" in first
+    assert (
+        f"; the fewest that both halves keep: {b500.asked.mean:.0f} (discriminator selector, budget 500)"
+        in first
+    )
+
+
+def _bottom_points(fig, col: int, gid: str) -> list[tuple[float, float]]:
+    ax = fig.axes[len(fig.axes) // 2 + col]  # the lower row of panels
+    return [xy for line in ax.get_lines() if line.get_gid() == gid for xy in line.get_xydata().tolist()]
+
+
+def test_figure_has_both_curves_and_a_point_per_row_in_the_lower_panels(tmp_path):
+    pts = points(learned_study(), LEVELS)
+    fig = figure(pts, LEVELS)
+    top = fig.axes[0]
+    names = [t.get_text() for t in top.get_legend().get_texts()]
+    assert "selector: discriminator" in names and "selector: discriminator, learned judge" in names
+    assert (
+        "pseudo-labels only, discriminator" in names
+        and "mistake eps=0.1, learned judge, discriminator" in names
+    )
+    for col, agent in enumerate(AGENTS):
+        reached = _bottom_points(fig, col, "reached")
+        never = _bottom_points(fig, col, "never")
+        # every row once (the unlimited row ends both selectors' lines without the learned judge: twice)
+        rows = [p for p in pts if p.reached[agent] is not None] + [pts[0]] * (
+            pts[0].reached[agent] is not None
+        )
+        assert pts[0].label == "magaisil-suboptimal"
+        assert sorted(map(tuple, reached)) == sorted((p.asked.mean, p.reached[agent]) for p in rows)
+        assert sorted(x for x, _ in never) == sorted(p.asked.mean for p in pts if p.reached[agent] is None)
+        assert len(reached) > 1 and never  # several rows reach the level, some never do
+        assert {y for _, y in never} == {1.1 * 300}  # the "never" line above the 300 episodes run
+        assert all(y < 300 for _, y in reached)
+    ax = fig.axes[len(AGENTS)]
+    assert "never" in [t.get_text() for t in ax.texts]
+    path = write_figure(pts, LEVELS, tmp_path)
+    assert path == tmp_path / "workload.png" and path.read_bytes()[:8] == PNG
+    section = markdown(pts, ASSUME, path, tmp_path)
+    assert "![Answers against results](workload.png)" in section
+    assert sum(line.startswith("| `") for line in section) == 8 + 6

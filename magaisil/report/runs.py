@@ -35,6 +35,9 @@ class Run:
     checkpoint_source: str = "none"  # artifact | run_dir | none
     evals: dict[str, list[Episode]] = field(default_factory=dict)
     asked: float = math.nan  # offers the trainer was asked (judge/asked, last value); NaN: none logged
+    # The last value of every other ``judge/*`` metric (e.g. ``learned_agreement``, the learned judge's
+    # agreement with the trainer on its audited decisions): the workload study's learned-judge columns.
+    judge: dict[str, float] = field(default_factory=dict)
     # The discriminator's diagnostics over training (``disc/<name>_<group>``, indexed by the episodes
     # finished at each batch, the last batch's value winning; see magaisil.objectives.gail): the expert
     # study reads D on demonstration pairs and on the agent's own.
@@ -180,6 +183,7 @@ def load_runs(
                 checkpoint=ckpt,
                 checkpoint_source=source,
                 asked=max((m.value for m in client.get_metric_history(rid, "judge.asked")), default=math.nan),
+                judge={k.removeprefix("judge."): v for k, v in r.data.metrics.items() if k[:6] == "judge."},
                 disc={
                     k.removeprefix("disc."): metric_series(client, rid, k, at)
                     for k in r.data.metrics

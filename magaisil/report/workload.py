@@ -1,14 +1,17 @@
-"""How many answers the method needs (issue 15): results against the number of trainer answers asked.
+"""How many answers the method needs (issues 15, 26): results against the number of trainer answers asked.
 
 The rows of ``conf/experiment/workload.yaml`` are faithful MAGAISIL from sub-optimal demonstrations with a
 query budget (``trainer.budget``) and a selector (``trainer.selector``), the unlimited row (every successful
 episode asked, the paper's setting) and the B-Pref noise models at one budget; a person-judged run in the
-sweep (``trainer=console|browser``) is a row of its own, with the minutes its decision log records. Each row
+sweep (``trainer=console|browser``) is a row of its own, with the minutes its decision log records. The rows
+of ``conf/experiment/workload_learned.yaml`` add a learned judge (``trainer.learned``, :func:`learned_of`:
+the whole judge, or its ablations "pseudo-labels only" and "uncertainty queries only"), with its decisions,
+its agreement with the trainer and its precision from the runs' ``judge/learned_*`` metrics. Each row
 is one point: the answers asked (the ``judge/asked`` metric, mean over seeds) against the final training
 return (last 50 episodes) and the episodes until the 50-episode training mean first reaches 95 % of the
 optimal demonstrations' level. The time per answer is an assumption with its source
-(``conf/report/workload.yaml``); no person judged the simulated rows.
-"""
+(``conf/report/workload.yaml``); no person judged the simulated rows. The figure is drawn by
+:mod:`.workload_figure`."""
 
 from __future__ import annotations
 
@@ -20,15 +23,23 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from magaisil.envs.core import group_of
 from magaisil.report.labels import SIL
-from magaisil.report.replication import MIN_HALF, Split, decide, load_split, restrict, split_seeds
-from magaisil.report.rows import FINAL_EPISODES, Summary, by_label, first_reached, stack_curves, summarize
+from magaisil.report.replication import FRAGILE, MIN_HALF, Split, decide, load_split, restrict, split_seeds
+from magaisil.report.rows import (
+    FINAL_EPISODES,
+    NO_SUMMARY,
+    Summary,
+    by_label,
+    first_reached,
+    stack_curves,
+    summarize,
+)
 from magaisil.report.runs import Run
 from magaisil.report.verdicts import NOT_JUDGED
+from magaisil.report.workload_figure import study_figure
 
 CONF = Path(__file__).resolve().parents[2] / "conf" / "report" / "workload.yaml"
 LEVEL_SHARE = 0.95  # episodes until 95 % of the optimal demonstrations' level, as the main report
@@ -57,6 +68,11 @@ def load_assumption(path: Path = CONF) -> Assumption:
     )
 
 
+LEARNED = "learned judge"  # it decides the offers it is sure about, the questions go where it is unsure
+PSEUDO_LABELS = "pseudo-labels only"  # it decides, the questions stay the selector's (SURF's half)
+QUERIES_ONLY = "uncertainty queries only"  # it decides nothing, only steers the questions (PEBBLE's half)
+
+
 @dataclass
 class Point:
     """One row of the study: its trainer settings and what its seeds reached."""
@@ -71,11 +87,21 @@ class Point:
     final: dict[str, Summary]  # agent -> training return, last 50 episodes
     reached: dict[str, int | None]  # agent -> episodes to 95 % of the optimal level (seed-mean curve)
     minutes: float | None = None  # a person's time on the offers (shown to answered), person-judged rows
+    learned: str = ""  # "" (no learned judge), LEARNED, PSEUDO_LABELS or QUERIES_ONLY
+    episodes: int = 0  # training episodes of the seed-mean curve (the shortest seed's)
+    # the learned judge's decisions, its agreement with the trainer on the audited ones and the precision
+    # of its audited accepts, over seeds (``judge/learned_*``, last value); the seeds where it stopped
+    decisions: Summary = NO_SUMMARY
+    agreement: Summary = NO_SUMMARY
+    precision: Summary = NO_SUMMARY
+    stopped: int = 0
     claim1: bool = field(init=False, default=False)
     # claim 1 under the replication protocol: yes / no where both halves of the seeds agree, else fragile
     # (unreplicated with fewer than two seeds a half); the halves' yes / no beside it
     claim1_verdict: str = field(init=False, default="no")
     claim1_halves: tuple[str, str] = field(init=False, default=("", ""))
+    # agent -> lower end of its training-return interval minus the sub-optimal level (< 0: claim 1 missed)
+    margin: dict[str, float] = field(init=False, default_factory=dict)
 
     def judge_claim1(self, suboptimal: Mapping[str, float], split: Split | None = None) -> None:
         """Claim 1: every agent's training-return interval lies above the sub-optimal demonstrations', on
@@ -84,6 +110,7 @@ class Point:
         def met(final: Mapping[str, Summary]) -> bool:
             return bool(final) and all(s.n > 0 and s.low > suboptimal[group_of(a)] for a, s in final.items())
 
+        self.margin = {a: s.low - suboptimal[group_of(a)] for a, s in self.final.items() if s.n > 0}
         self.claim1 = met(self.final)
         whole = "yes" if self.claim1 else "no"
         seeds = sorted({i for s in self.final.values() for i in (s.seeds or range(s.n))})
@@ -94,6 +121,17 @@ class Point:
         found = ["yes" if met({a: restrict(s, h) for a, s in self.final.items()}) else "no" for h in halves]
         self.claim1_halves = (found[0], found[1])
         self.claim1_verdict = decide(whole, *found)
+
+
+def learned_of(trainer: Mapping) -> str:
+    """Which learned judge a row's trainer config has (``trainer.learned``, conf/variant/learned_judge.yaml):
+    "" without one, else the whole judge or one of the two ablations of its parts."""
+    cfg = trainer.get("learned") or {}
+    if not cfg.get("enabled", False):
+        return ""
+    if not cfg.get("decide", True):
+        return QUERIES_ONLY
+    return PSEUDO_LABELS if cfg.get("query", "uncertainty") == "selector" else LEARNED
 
 
 def noise_of(trainer: Mapping) -> str:
@@ -146,6 +184,7 @@ def points(runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]]) -> li
         if trainer.get("name") in PEOPLE:
             found = [session_minutes(r.job.run_dir / "decisions.jsonl") for r in group if r.job.run_dir]
             minutes = float(np.mean([m for m in found if m is not None])) if any(found) else None
+        learned = learned_of(trainer)
         point = Point(
             label=label,
             judge=str(trainer.get("name", "simulated")),
@@ -157,124 +196,98 @@ def points(runs: Sequence[Run], levels: Mapping[str, Mapping[str, float]]) -> li
             final=final,
             reached=reached,
             minutes=minutes,
+            learned=learned,
+            episodes=min((r.curves[a].size for r in group for a in agents), default=0),
         )
+        if learned:
+            point.decisions, point.agreement, point.precision = (
+                summarize([r.judge.get(f"learned_{key}", math.nan) for r in group], ids)
+                for key in ("decisions", "agreement", "precision")
+            )
+            point.stopped = sum(r.judge.get("learned_deciding") == 0.0 for r in group)
         point.judge_claim1(levels["suboptimal"])
         out.append(point)
     if not any(p.budget is not None or p.judge in PEOPLE for p in out):
         return []  # the paper sweep's unlimited row alone is no study: its report stays as it was
-    return sorted(out, key=lambda p: (p.judge != "simulated", p.noise, p.selector, p.asked.mean))
+    return sorted(out, key=lambda p: (p.judge != "simulated", p.noise, p.learned, p.selector, p.asked.mean))
 
 
-def _curve_points(pts: Sequence[Point]) -> dict[str, list[Point]]:
-    """Lines of the figure: per selector, the rational simulated rows by answers asked; the unlimited
-    row (every offer asked) ends every line."""
-    rational = [p for p in pts if p.judge == "simulated" and not p.noise]
-    unlimited = [p for p in rational if p.budget is None]
-    lines = {}
-    for selector in sorted({p.selector for p in rational if p.budget is not None}):
-        lines[selector] = sorted(
-            [p for p in rational if p.selector == selector and p.budget is not None] + unlimited,
-            key=lambda p: p.asked.mean,
-        )
-    if not lines and unlimited:
-        lines["all"] = unlimited
-    return lines
+def figure(pts: Sequence[Point], levels: Mapping[str, Mapping[str, float]]) -> Figure | None:
+    """Final training return and episodes to 95 % of the optimal level against answers asked, per agent
+    (:func:`.workload_figure.study_figure`): a line per selector without and with the learned judge."""
+    return study_figure(pts, levels, LEVEL_SHARE, ("", LEARNED)) if pts else None
 
 
 def write_figure(pts: Sequence[Point], levels: Mapping[str, Mapping[str, float]], out: Path) -> Path | None:
-    """Final training return and episodes to 95 % of the optimal level against answers asked, per agent."""
-    if not pts:
+    """:func:`figure`, saved as ``workload.png`` in ``out``."""
+    fig = figure(pts, levels)
+    if fig is None:
         return None
-    agents = list(pts[0].final)
-    fig = Figure(figsize=(5.0 * len(agents), 7.5), layout="constrained")
-    FigureCanvasAgg(fig)
-    axes = fig.subplots(2, len(agents), squeeze=False)
-    others = [p for p in pts if p.judge != "simulated" or p.noise]
-    for col, agent in enumerate(agents):
-        group = group_of(agent)
-        top, bottom = axes[0, col], axes[1, col]
-        for selector, line in _curve_points(pts).items():
-            x = [p.asked.mean for p in line]
-            top.errorbar(
-                x,
-                [p.final[agent].mean for p in line],
-                yerr=[
-                    [p.final[agent].mean - p.final[agent].low for p in line],
-                    [p.final[agent].high - p.final[agent].mean for p in line],
-                ],
-                marker="o",
-                capsize=3,
-                label=f"selector: {selector}",
-            )
-            reached = [(p.asked.mean, p.reached[agent]) for p in line if p.reached[agent] is not None]
-            bottom.plot(
-                [r[0] for r in reached], [r[1] for r in reached], marker="o", label=f"selector: {selector}"
-            )
-        for p in others:
-            name = p.noise or f"person ({p.judge})"
-            top.errorbar(
-                [p.asked.mean],
-                [p.final[agent].mean],
-                yerr=[
-                    [p.final[agent].mean - p.final[agent].low],
-                    [p.final[agent].high - p.final[agent].mean],
-                ],
-                marker="s",
-                capsize=3,
-                linestyle="none",
-                label=f"{name}, {p.selector}",
-            )
-            if p.reached[agent] is not None:
-                bottom.plot(
-                    [p.asked.mean],
-                    [p.reached[agent]],
-                    marker="s",
-                    linestyle="none",
-                    label=f"{name}, {p.selector}",
-                )
-        for d, style in (("suboptimal", ":"), ("optimal", "--")):
-            top.axhline(levels[d][group], color="tab:red", linestyle=style, linewidth=1, label=f"{d} demos")
-        top.set_title(f"{agent}: final training return (last {FINAL_EPISODES})")
-        bottom.set_title(f"{agent}: episodes to {LEVEL_SHARE:.0%} of the optimal level")
-        for ax in (top, bottom):
-            ax.set_xscale("log")
-            ax.set_xlabel("answers asked per run (mean over seeds)")
-            ax.grid(True, alpha=0.3)
-        top.legend(fontsize=7)
-        bottom.set_ylabel("training episodes (never: no point)")
     path = out / "workload.png"
     fig.savefig(path, dpi=110)
     return path
 
 
-def _fewest(pts: Sequence[Point]) -> Point | None:
-    met = [p for p in pts if p.claim1]
+def _fewest(pts: Sequence[Point], verdict: bool = False) -> Point | None:
+    """The row asking the fewest answers that meets claim 1 on all seeds (``verdict``: decided yes by the
+    replication protocol, both halves of its seeds keeping it too)."""
+    met = [p for p in pts if (p.claim1_verdict == "yes" if verdict else p.claim1)]
     return min(met, key=lambda p: p.asked.mean) if met else None
 
 
+def _row(p: Point) -> str:
+    return f"{p.selector} selector, budget {p.budget or 'unlimited'}"
+
+
+def _need(rows: Sequence[Point], define: bool = True) -> str:
+    """How many answers claim 1 needs among ``rows``, with the replication protocol's verdict; where no
+    row meets it, the closest row and by how much its worst agent's interval misses the sub-optimal level
+    (``define``: say what claim 1 asks)."""
+    tried = ", ".join(f"{p.asked.mean:.0f}" for p in sorted(rows, key=lambda p: p.asked.mean))
+    best = _fewest(rows)
+    if best is not None:
+        text = (
+            f"about {best.asked.mean:.0f} answers per run suffice ({_row(best)}): the fewest of the rows "
+            f"tried ({tried} per run) whose training-return intervals all lie above the sub-optimal level "
+            f"(on two halves of its seeds: {best.claim1_verdict})"
+        )
+        decided = _fewest(rows, verdict=True)
+        if decided is not None and decided is not best:
+            text += f"; the fewest that both halves keep: {decided.asked.mean:.0f} ({_row(decided)})"
+        elif decided is None and best.claim1_verdict == FRAGILE:
+            text += "; no row's halves both keep it"
+        return text
+    what = " (every agent's training-return interval above the sub-optimal demonstrations')" if define else ""
+    text = f"no row met claim 1{what} at any number of answers tried ({tried} per run)"
+    closest = max(rows, key=lambda p: min(p.margin.values(), default=-math.inf))
+    if not closest.margin:
+        return text
+    agent = min(closest.margin, key=closest.margin.get)
+    low, miss = closest.final[agent].low, -closest.margin[agent]
+    return (
+        f"{text}; the closest, {closest.asked.mean:.0f} answers ({_row(closest)}), misses it by {miss:.1f}: "
+        f"{agent} ends at {closest.final[agent].mean:.1f}, its interval's lower end {low:.1f} against "
+        f"{low + miss:.1f}"
+    )
+
+
 def sentences(pts: Sequence[Point], assumption: Assumption) -> list[str]:
-    """The study's three answers: how many answers claim 1 needs, which selector needs fewer, and what that
-    costs a person in minutes."""
+    """The study's three answers: how many answers claim 1 needs (with and without the learned judge, where
+    the sweep has both), which selector needs fewer, and what that costs a person in minutes."""
     rational = [p for p in pts if p.judge == "simulated" and not p.noise]
+    plain = [p for p in rational if not p.learned]
+    learned = [p for p in rational if p.learned == LEARNED]
     if not rational:
         return ["No row of the workload study is in this sweep."]
-    best = _fewest(rational)
-    tried = ", ".join(f"{p.asked.mean:.0f}" for p in sorted(rational, key=lambda p: p.asked.mean))
-    if best is None:
-        first = (
-            f"**Answers for claim 1**: no row met claim 1 (every agent's training-return interval above the "
-            f"sub-optimal demonstrations') at any number of answers tried ({tried} per run)."
-        )
+    if learned:
+        without = _need(plain) if plain else "no row without it is in this sweep"
+        with_it = _need(learned, define=False)
+        first = f"**Answers for claim 1**: without the learned judge, {without}; with it, {with_it}."
     else:
-        first = (
-            f"**Answers for claim 1**: about {best.asked.mean:.0f} answers per run suffice "
-            f"({best.selector} selector, budget {best.budget or 'unlimited'}): the fewest of the rows tried "
-            f"({tried} per run) whose training-return intervals all lie above the sub-optimal level "
-            f"(on two halves of its seeds: {best.claim1_verdict})."
-        )
+        first = f"**Answers for claim 1**: {_need(plain)}."
     per_selector = {
-        s: _fewest([p for p in rational if p.selector == s or p.budget is None])
-        for s in sorted({p.selector for p in rational if p.budget is not None})
+        s: _fewest([p for p in plain if p.selector == s or p.budget is None])
+        for s in sorted({p.selector for p in plain if p.budget is not None})
     }
     if len(per_selector) < 2:
         second = "**Selectors**: fewer than two selectors with a budget in this sweep; nothing to compare."
@@ -290,13 +303,19 @@ def sentences(pts: Sequence[Point], assumption: Assumption) -> list[str]:
             second = (
                 f"**Selectors**: the {ranked[0]} selector needs fewer answers for claim 1 ({text} answers)."
             )
-    n = best.asked.mean if best else max(p.asked.mean for p in rational)
-    minutes = n * assumption.seconds_per_answer / 60
-    what = "the answers claim 1 needs" if best else "the largest number of answers tried"
+    costs = []
+    for rows, name in ((plain, "without the learned judge"), (learned, "with the learned judge")):
+        if not rows:
+            continue
+        best = _fewest(rows)
+        n = best.asked.mean if best else max(p.asked.mean for p in rows)
+        what = "the answers claim 1 needs" if best else "the largest number of answers tried"
+        minutes = n * assumption.seconds_per_answer / 60
+        said = f"{what} ({n:.0f}) cost a person about {minutes:.0f} minutes per run"
+        costs.append(f"{name}, {said}" if learned else said)
     third = (
         f"**A person's time**: at {assumption.seconds_per_answer:g} s per answer ({assumption.source}), "
-        f"{what} ({n:.0f}) cost a person about {minutes:.0f} minutes per run (assumed: no person judged "
-        "these runs)."
+        f"{'; '.join(costs)} (assumed: no person judged these runs)."
     )
     if assumption.page_seconds_per_answer is not None:
         third += (
@@ -319,18 +338,37 @@ def _claim1(p: Point) -> str:
     return f"{whole}: {p.claim1_verdict}" + (f" (halves {halves})" if halves else "")
 
 
+def _share(s: Summary) -> str:
+    return "–" if s.n == 0 or math.isnan(s.mean) else f"{s.mean:.2f} ± {s.half:.2f}"
+
+
+def _learned(p: Point) -> str:
+    """The learned judge's columns of a row: which one, its decisions, agreement and precision."""
+    if not p.learned:
+        return "– | – | – | – | "
+    stopped = f" (stopped deciding in {p.stopped} of {p.seeds} seeds)" if p.stopped else ""
+    return f"{p.learned} | {_fmt(p.decisions)} | {_share(p.agreement)}{stopped} | {_share(p.precision)} | "
+
+
 def markdown(pts: Sequence[Point], assumption: Assumption, figure: Path | None, out: Path) -> list[str]:
-    """The report's section: the sentences, the table of rows and the figure."""
+    """The report's section: the sentences, the table of rows (with the learned judge's columns where a row
+    has one) and the figure."""
     if not pts:
         return []
     agents = list(pts[0].final)
+    learned = any(p.learned for p in pts)
     lines = ["## How many answers the method needs (workload study)", "", *sentences(pts, assumption), ""]
     lines += [
         "| Row | Trainer | Budget | Selector | Seeds | Answers asked | "
+        + (
+            "Learned judge | Its decisions | Agreement with the trainer | Precision of its accepts | "
+            if learned
+            else ""
+        )
         + "".join(f"Final {a} | " for a in agents)
         + "".join(f"{a}: episodes to {LEVEL_SHARE:.0%} optimal | " for a in agents)
         + "Claim 1 | Person's minutes |",
-        "|---|---|---|---|---|---|" + "---|" * (2 * len(agents) + 2),
+        "|---|---|---|---|---|---|" + "---|" * (2 * len(agents) + 2 + 4 * learned),
     ]
     for p in pts:
         trainer = p.judge + (f" ({p.noise})" if p.noise else "")
@@ -339,8 +377,17 @@ def markdown(pts: Sequence[Point], assumption: Assumption, figure: Path | None, 
         minutes = "–" if p.minutes is None else f"{p.minutes:.1f} (measured)"
         lines.append(
             f"| `{p.label}` | {trainer} | {p.budget or 'unlimited'} | {p.selector} | {p.seeds} | "
-            f"{_fmt(p.asked)} | {finals} | {reached} | {_claim1(p)} | {minutes} |"
+            f"{_fmt(p.asked)} | {_learned(p) if learned else ''}{finals} | {reached} | {_claim1(p)} | "
+            f"{minutes} |"
         )
+    if learned:
+        lines += [
+            "",
+            "The learned judge's columns, mean ± 95 % half-width over seeds (`judge/learned_*`, last value): "
+            "the offers it decided itself, its agreement with the trainer on the audited ones (a share of "
+            "its decisions also put to the trainer, `trainer.learned.audit_fraction`) and the share of its "
+            "audited accepts the trainer accepted too.",
+        ]
     if figure is not None:
         rel = figure.relative_to(out).as_posix()
         lines += ["", f"![Answers against results]({rel})"]
