@@ -1,7 +1,10 @@
-"""The workload study's report pieces (magaisil/report/workload.py) on synthetic runs: rows by budget and
-selector, claim 1 per row, the three sentences, the figure and a person-judged row's measured minutes."""
+"""The workload study's report pieces (magaisil/report/workload.py, workload_figure.py) on synthetic runs:
+rows by budget and selector, claim 1 per row, the three sentences, the figure and a person-judged row's
+measured minutes; the learned judge's rows (issue 26), their agreement columns read from judge/learned_*,
+both curves and a point per row in the figure's lower panels, the sentences with and without it."""
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -9,6 +12,7 @@ import pytest
 
 from magaisil.report import Job, Run
 from magaisil.report.markdown import write_markdown
+from magaisil.report.runs import load_runs
 from magaisil.report.workload import (
     Assumption,
     figure,
@@ -19,6 +23,7 @@ from magaisil.report.workload import (
     session_minutes,
     write_figure,
 )
+from magaisil.training.tracking import Tracker
 
 AGENTS = ("leader_0", "follower_0")
 LEVELS = {"optimal": {"leader": 200.0, "follower": 180.0}, "suboptimal": {"leader": 150.0, "follower": 140.0}}
@@ -305,6 +310,12 @@ def test_sentences_say_by_how_much_no_budget_keeps_claim_1():
         "; with it, no row met claim 1 at any number of answers tried (50 per run); the closest, 50" in first
     )
     assert "the largest number of answers tried (150)" in sentences(pts, ASSUME)[2]
+    ablation = sim(50, "random") | {"learned": LEARNED_CFG | {"decide": False}}
+    only = points([learned_run("b50-queries", s, 141.0, 50, ablation) for s in (0, 1)], LEVELS)
+    assert sentences(only, ASSUME) == [
+        "**Answers for claim 1**: only the learned judge's ablations are in this sweep; see the table."
+    ]
+    assert figure(only, LEVELS) is not None  # a marker per row, no line
 
 
 def test_claim_1_needs_names_the_fewest_row_both_halves_keep():
@@ -361,3 +372,26 @@ def test_figure_has_both_curves_and_a_point_per_row_in_the_lower_panels(tmp_path
     section = markdown(pts, ASSUME, path, tmp_path)
     assert "![Answers against results](workload.png)" in section
     assert sum(line.startswith("| `") for line in section) == 8 + 6
+
+
+def test_the_judge_metrics_are_read_back_from_mlflow(tmp_path, empty_db):
+    """``judge/learned_*`` as the loop logs them (cumulative, once per batch): the report reads each
+    metric's last value into ``Run.judge``, and the row's agreement from there."""
+    shutil.copy(empty_db, tmp_path / "mlflow.db")
+    uri = f"sqlite:///{tmp_path}/mlflow.db"
+    t = Tracker(uri, "workload", "learned")
+    t.set_tag("run_dir", str(tmp_path / "seed0"))
+    rows = [(e, {f"eval_return/{a}": 180.0 for a in AGENTS}) for e in range(60)]
+    rows += [
+        (10, {"judge/asked": 20.0, "judge/learned_decisions": 5.0, "judge/learned_agreement": 1.0}),
+        (59, {"judge/asked": 48.0, "judge/learned_decisions": 90.0, "judge/learned_agreement": 0.8}),
+    ]
+    t.log_metrics(rows)
+    t.end()
+    trainer = sim(50, "discriminator") | {"learned": LEARNED_CFG}
+    job = Job((), tmp_path, "magaisil", "suboptimal", 0, tmp_path / "seed0", "workload", uri, "b50", trainer)
+    (r,), missing = load_runs([job], tmp_path / "ckpt")
+    assert missing == [] and r.asked == 48.0
+    assert r.judge["learned_decisions"] == 90.0 and r.judge["learned_agreement"] == 0.8
+    (p,) = points([r], LEVELS)
+    assert (p.learned, p.agreement.mean, p.decisions.mean) == ("learned judge", 0.8, 90.0)

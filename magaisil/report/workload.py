@@ -279,6 +279,10 @@ def sentences(pts: Sequence[Point], assumption: Assumption) -> list[str]:
     learned = [p for p in rational if p.learned == LEARNED]
     if not rational:
         return ["No row of the workload study is in this sweep."]
+    if not plain and not learned:
+        return [
+            "**Answers for claim 1**: only the learned judge's ablations are in this sweep; see the table."
+        ]
     if learned:
         without = _need(plain) if plain else "no row without it is in this sweep"
         with_it = _need(learned, define=False)
