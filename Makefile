@@ -81,12 +81,13 @@ test: venv browser-deps
 
 # The numerics reruns alone (`make numerics`), as `make test` ends.
 numerics: venv
-	@native=$$(env -u ATEN_CPU_CAPABILITY $(PY) -c 'import torch; print(torch.backends.cpu.get_cpu_capability())') \
-		|| exit 1; \
+	@capability='import torch; print(torch.backends.cpu.get_cpu_capability())'; \
+	native=$$(env -u ATEN_CPU_CAPABILITY $(PY) -c "$$capability") || exit 1; \
+	suite=$$($(PY) -c "$$capability") || exit 1; \
 	caps=""; \
 	for cap in $(NUMERICS_CAPABILITIES); do \
-		if [ "$$(echo $$cap | tr a-z A-Z)" = "$$native" ]; then \
-			echo "make test: ATEN_CPU_CAPABILITY=$$cap is this CPU's own: the suite above ran under it"; continue; \
+		if [ "$$(echo $$cap | tr a-z A-Z)" = "$$suite" ]; then \
+			echo "make test: ATEN_CPU_CAPABILITY=$$cap is the suite's own: it ran under it"; continue; \
 		fi; \
 		case "$$cap:$$native" in \
 			default:*|avx2:AVX2|avx2:AVX512*|avx512:AVX512*) caps="$$caps $$cap" ;; \
