@@ -49,6 +49,18 @@ def unknown_key(full_key: str, allowed: Iterable[str]) -> ValueError:
     return ValueError(f"unknown key {full_key} ({hint})")
 
 
+def schema_key_error(err: BaseException, at: str = "") -> ValueError | None:
+    """omegaconf's error for a key that a typed (dataclass) schema lacks, as :func:`unknown_key`'s one line
+    (``at`` prefixed to its full key); None for any other error. omegaconf names the schema and the key on
+    the error itself (``object_type``, ``full_key``, ``key``)."""
+    schema = getattr(err, "object_type", None)
+    full_key, key = getattr(err, "full_key", None), getattr(err, "key", None)
+    if not (dataclasses.is_dataclass(schema) and full_key):
+        return None
+    names = [f.name for f in dataclasses.fields(schema)]
+    return None if key in names else unknown_key(f"{at}{full_key}", names)
+
+
 def check_closed(obj: Any, at: str = "") -> None:
     """The typed schemas are closed: a key added with Hydra's ``+key=value`` (which composition lets into
     a structured config) fails here, as the same key without ``+`` fails in Hydra. ``obj`` is what

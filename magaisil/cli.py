@@ -9,7 +9,6 @@ traceback with ``HYDRA_FULL_ERROR=1``, Hydra's own switch).
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import importlib
 import logging
@@ -61,15 +60,11 @@ def closed_schema_error(err: BaseException) -> BaseException:
     """Hydra's answer to an override of a key a typed schema lacks ("Could not override 'algo.ppo.lrr'. To
     append to your config use +algo.ppo.lrr=1") as the schema's own error: the schemas are closed, so
     appending would only let the typo in (:func:`magaisil.checks.check_closed` refuses it too)."""
-    from magaisil.checks import unknown_key
+    from magaisil.checks import schema_key_error
 
-    cause = err.__cause__
-    schema = getattr(cause, "object_type", None)
-    full_key, key = getattr(cause, "full_key", None), getattr(cause, "key", None)
-    if not (str(err).startswith("Could not override") and dataclasses.is_dataclass(schema) and full_key):
+    if not str(err).startswith("Could not override") or err.__cause__ is None:
         return err
-    names = [f.name for f in dataclasses.fields(schema)]
-    return err if key in names else unknown_key(str(full_key), names)
+    return schema_key_error(err.__cause__) or err
 
 
 def task_file_advice(path: Path) -> str:

@@ -7,13 +7,13 @@ plus keyword overrides, so a typo or a bad value fails before any tensor is made
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields, is_dataclass
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from omegaconf import MISSING, OmegaConf
 from omegaconf.errors import ConfigKeyError
 
-from magaisil.checks import unknown_key
+from magaisil.checks import schema_key_error
 from magaisil.envs.geometry import CONF_DIR
 from magaisil.envs.sonar import CASTERS
 
@@ -25,11 +25,12 @@ def _check(ok: bool, name: str, allowed: str, value: Any) -> None:
 
 def _omegaconf_error(err: Exception, what: str) -> ValueError:
     """omegaconf's error as one line naming the env field: an unknown key with its close matches (as every
-    schema's, :func:`magaisil.checks.unknown_key`), anything else with omegaconf's first line only (the rest
-    repeats ``full_key`` and ``object_type`` on lines of their own)."""
-    full_key, schema = getattr(err, "full_key", None), getattr(err, "object_type", None)
-    if isinstance(err, ConfigKeyError) and full_key and is_dataclass(schema):
-        return unknown_key(f"env.{full_key}", [f.name for f in fields(schema)])
+    schema's, :func:`magaisil.checks.schema_key_error`), anything else with omegaconf's first line only
+    (the rest repeats ``full_key`` and ``object_type`` on lines of their own)."""
+    unknown = schema_key_error(err, "env.") if isinstance(err, ConfigKeyError) else None
+    if unknown is not None:
+        return unknown
+    full_key = getattr(err, "full_key", None)
     first = str(err).splitlines()[0] if str(err) else type(err).__name__
     return ValueError(f"{what} env.{full_key}: {first}" if full_key else f"{what}: {first}")
 
