@@ -60,12 +60,10 @@ class TrainingLoop:
     def __init__(self, job: Job | Sequence[DictConfig]) -> None:
         if not isinstance(job, Job):
             job = build_job(list(job))
-        self.job = job
-        self.cfgs, self.cfg = job.cfgs, job.cfgs[0]
+        self.cfg = job.cfgs[0]  # the loop's settings (checkpoint_every, plot_every...): one job config
         self.task, self.env, self.algorithm = job.task, job.env, job.algorithm
         self.collector, self.runs, self.plots = job.collector, job.runs, job.plots
         self.agents = job.agents
-        self.seeds = [run.seed for run in self.runs]
 
     # --- the loop ------------------------------------------------------------------------------------
     def run(self) -> list[dict[str, Any]]:
