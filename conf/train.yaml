@@ -8,7 +8,11 @@ defaults:
   - trainer: simulated
   - _self_
 
-seed: 0
+# The seeds a job trains: `seeds=[0,1,2]` is a batch in one process (magaisil.seeding), `seed=3` sugar for
+# `seeds=[3]` (magaisil.rundir.batch_seeds, the one place that reads both). seed follows the batch's first
+# seed; a seed that disagrees with seeds is refused (magaisil.config.validate_train), never ignored.
+seeds: null
+seed: ${oc.select:seeds.0,0}
 # A batch's seed k is bitwise the run seed=k makes alone (same machine and commit): networks, GAE and PPO
 # minibatches per seed (magaisil.seeding). false: one vmapped call for all seeds, minibatches padded to the
 # widest; faster, but its seeds are NOT solo-reproducible (MLflow records the param seed_batch_exact).

@@ -31,7 +31,6 @@ class DemosAppConfig:
     episodes: int = MISSING
     num_envs: int = MISSING
     seed: int = MISSING
-    seeds: list[int] | None = None  # a seed batch: these seeds in one process (magaisil.seeding)
     device: str = MISSING
     out: str | None = None
     plots: int = MISSING
@@ -222,7 +221,7 @@ class TrainConfig:
     mlflow: MlflowConfig = field(default_factory=MlflowConfig)
     label: str = MISSING
     seed: int = MISSING
-    seeds: list[int] | None = None  # a seed batch: these seeds in one process (magaisil.seeding)
+    seeds: list[int] | None = None  # a seed batch in one process (magaisil.seeding); seed is sugar for [seed]
     # true: each seed of a batch is bitwise its solo run (magaisil.seeding); false: the vmapped, padded path,
     # whose runs are NOT solo-reproducible. The default reads configs saved before the field.
     seed_batch_exact: bool = True
@@ -253,7 +252,6 @@ class EvaluateConfig:
     out_dir: str | None = None
     device: str = MISSING
     seed: int = MISSING
-    seeds: list[int] | None = None  # a seed batch: these seeds in one process (magaisil.seeding)
     overwrite: bool = False  # replace an existing evaluation in out_dir
 
 
@@ -271,6 +269,10 @@ def validate_train(cfg: TrainConfig) -> None:
     check_seeds(cfg.seeds)
     if cfg.seeds is not None:
         seeds = list(cfg.seeds)
+        if cfg.seed != seeds[0]:  # conf/train.yaml: seed follows seeds; one given against the other
+            raise ValueError(
+                f"seed={cfg.seed} and seeds={seeds} disagree: give a batch as seeds=[...], one run as seed=N"
+            )
         judge = (
             cfg.trainer.get("name") if isinstance(cfg.trainer, dict) else getattr(cfg.trainer, "name", None)
         )
@@ -293,7 +295,6 @@ def validate_demos(cfg: DemosAppConfig) -> None:
     check_positive("episodes", cfg.episodes)
     check_positive("num_envs", cfg.num_envs)
     check_positive("plots", cfg.plots, strict=False)
-    check_seeds(cfg.seeds)
     check_device(cfg.device)  # last: the only check that may import torch
 
 
@@ -301,7 +302,6 @@ def validate_evaluate(cfg: EvaluateConfig) -> None:
     """The evaluator's value checks; the checkpoint and the task are checked by their loaders."""
     check_closed(cfg)
     check_positive("episodes", cfg.episodes)
-    check_seeds(cfg.seeds)
     check_device(cfg.device)
 
 

@@ -207,7 +207,8 @@ def sweeper_arguments(sweeper: Any) -> list[str]:
 
 
 def batch_seeds(cfg: DictConfig) -> list[int]:
-    """The seeds a job trains: ``seeds`` when given, else the one ``seed``."""
+    """The seeds a job trains: ``seeds`` when given, else ``[seed]``: the one place a solo run becomes a
+    batch of one (``seed`` is sugar; :func:`magaisil.config.validate_train` refuses the two disagreeing)."""
     seeds = cfg.get("seeds", None)
     return [int(cfg.seed)] if seeds is None else [int(s) for s in seeds]
 

@@ -236,6 +236,34 @@ def test_group_appends_pass_the_closed_schema(overrides: list[str]) -> None:
     validate_app(compose_train(*overrides))
 
 
+@pytest.mark.parametrize("preset", ["paper_claims", "paper_claims_full"])
+def test_the_claims_preset_sweeps_three_seed_batches_per_row_into_their_own_dirs(preset: str) -> None:
+    """conf/experiment/paper_claims.yaml (issue 24): 4 rows x 3 ten-seed jobs; each job's subdir names its
+    first seed (``seed`` follows ``seeds``): no two jobs share a directory, and each row holds seeds 0-29."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    from magaisil.config import validate_app
+
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        params = compose("train", overrides=[f"+experiment={preset}"], return_hydra_config=True).hydra.sweeper
+        sweeps = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.params.items()])
+        combos, batches = (
+            [str(v) if k == 0 else list(v) for v in o.sweep_iterator()] for k, o in enumerate(sweeps)
+        )
+        jobs = {}
+        for combo in combos:
+            for batch in batches:
+                over = [f"+experiment={preset}", f"+combo={combo}", f"seeds={batch}", "run_dir=outputs/x"]
+                cfg = compose("train", overrides=over, return_hydra_config=True)
+                jobs[str(cfg.hydra.sweep.subdir)] = (str(cfg.label), list(cfg.seeds), int(cfg.episodes))
+                cfg = compose("train", overrides=over)
+                validate_app(cfg)
+    assert len(jobs) == 12 and "task1/magaisil-suboptimal/seeds20" in jobs
+    for label in {label for label, _, _ in jobs.values()}:
+        assert sorted(s for lab, seeds, _ in jobs.values() if lab == label for s in seeds) == list(range(30))
+    assert {e for _, _, e in jobs.values()} == {1500 if preset.endswith("full") else 1000}
+
+
 def test_the_demos_and_evaluate_schemas_are_closed_and_checked() -> None:
     from magaisil.config import validate_app
 

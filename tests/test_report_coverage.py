@@ -104,3 +104,45 @@ def test_a_success_rates_t_interval_stays_in_its_range() -> None:
     cut = iqm_and_mean([0.0, 1.0], interval="t", bounds=(0.0, 1.0))[1]
     assert free.low < -1 and free.high > 2  # t_1 with two seeds: far outside [0, 1]
     assert (cut.point, cut.low, cut.high) == (0.5, 0.0, 1.0)
+
+
+def test_the_seed_table_round_trips_and_the_measured_claims_read_it(tmp_path, capsys) -> None:
+    """seeds.csv holds every per-seed value behind the report's intervals (greedy return and success per task,
+    the training return once per row); the measured study reads the claims' distances and spreads from it."""
+    from test_report_replication import LEVELS, row
+
+    from magaisil.report.coverage import measured_claims
+    from magaisil.report.rows import read_seed_table, write_seed_table
+
+    rng = np.random.default_rng(3)
+    leader, follower = (150.0 + rng.normal(0, 5, 30)).tolist(), (141.0 + rng.normal(0, 4, 30)).tolist()
+    ours = row("magaisil-suboptimal", leader, follower, won=[5] * 29 + [4])
+    other = row("magail-optimal", [200.0 + 2 * i for i in range(30)], [180.0] * 15 + [182.0] * 15)
+    path = write_seed_table([ours, other], tmp_path / "seeds.csv")
+    table = read_seed_table(path)
+    assert table[("magaisil-suboptimal", "task1", "greedy_return", "leader_0")] == dict(enumerate(leader))
+    assert table[("magaisil-suboptimal", "", "training_return", "follower_0")] == dict(enumerate(follower))
+    assert table[("magaisil-suboptimal", "task1", "greedy_success", "")][29] == 0.8
+    assert len(table) == 2 * 5  # per row: 2 agents x (greedy, training) + success
+    claims = {name: (n, sd, d) for name, n, sd, d in measured_claims(table, LEVELS)}
+    n, sd, d = claims["claim 1 follower_0 training: magaisil-suboptimal vs 1 x suboptimal"]
+    assert (n, sd, d) == (
+        30,
+        pytest.approx(np.std(follower, ddof=1)),
+        pytest.approx(np.mean(follower) - 140.0),
+    )
+    n, sd, d = claims["claim 2 leader_0 greedy: magaisil-suboptimal vs 0.95 x magail-optimal"]
+    ref = np.array([200.0 + 2 * i for i in range(30)])
+    assert d == pytest.approx(np.mean(leader) - 0.95 * ref.mean())
+    assert sd == pytest.approx(np.sqrt(np.var(leader, ddof=1) + 0.95**2 * ref.var(ddof=1)))
+    n, sd, d = claims["claim 4 follower_0 training: magail-optimal vs 0.95 x optimal"]
+    assert d == pytest.approx(181.0 - 0.95 * 180.0)
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    with pytest.raises(ValueError, match="bad.csv: not a report's seeds.csv"):
+        read_seed_table(tmp_path / "bad.csv")
+    from magaisil.report.coverage import main
+
+    main(["--seeds", str(path)])  # the measured study: the shipped demonstrations' levels
+    out = capsys.readouterr().out
+    assert "magaisil-suboptimal follower_0 training (30 seeds): percentile 0." in out
+    assert "claim 1 follower_0 training: magaisil-suboptimal vs 1 x suboptimal: N=30" in out

@@ -27,6 +27,7 @@ from test_training_loop import (
 
 from magaisil.config import validate_train
 from magaisil.models import SeedMLP
+from magaisil.rundir import batch_seeds, seed_configs
 from magaisil.seeding import SeedAdam, clip_grad_norm_per_seed, only_seeds, seed_view
 from magaisil.train import CONF_DIR, job_configs, train
 from magaisil.training.checkpoint import load_checkpoint
@@ -285,6 +286,25 @@ def test_a_person_judge_cannot_judge_a_seed_batch() -> None:
         validate_train(
             OmegaConf.to_object(OmegaConf.merge(cfg, {"seeds": [1, 1], "trainer": {"name": "simulated"}}))
         )
+
+
+def test_seed_is_sugar_for_a_batch_of_one_and_never_disagrees_with_seeds() -> None:
+    """One field: ``seed=3`` is the batch ``[3]``, ``seeds=[10,11]`` sets ``seed`` to its first; a seed given
+    against seeds is refused in one line (it was ignored). The recorder and the evaluator run one seed, so a
+    ``seeds=`` there is an unknown key, not a setting that does nothing."""
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        solo, batch = compose("train", overrides=["seed=3"]), compose("train", overrides=["seeds=[10,11]"])
+        both = compose("train", overrides=["seed=3", "seeds=[10,11]"])
+        agree = compose("train", overrides=["seed=10", "seeds=[10,11]"])
+        for app in ("demos_app", "evaluate"):
+            with pytest.raises(Exception, match="seeds"):
+                compose(app, overrides=["seeds=[0,1]"])
+    assert batch_seeds(solo) == [3] and batch_seeds(batch) == [10, 11] and batch.seed == 10
+    assert [(c.seed, c.seeds) for c in seed_configs(batch)] == [(10, None), (11, None)]
+    assert str(seed_configs(batch)[1].run_dir).endswith("/seed11")  # each seed's run dir, as its solo run's
+    validate_train(OmegaConf.to_object(agree))
+    with pytest.raises(ValueError, match=r"^seed=3 and seeds=\[10, 11\] disagree: give a batch as seeds="):
+        validate_train(OmegaConf.to_object(both))
 
 
 def test_seed_batch_exact_is_a_validated_bool_recorded_in_the_config() -> None:

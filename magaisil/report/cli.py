@@ -26,7 +26,7 @@ from magaisil.report.figures import write_learning_curves, write_task_figures
 from magaisil.report.jobs import find_jobs
 from magaisil.report.labels import TASKS
 from magaisil.report.markdown import judged_scope, write_markdown
-from magaisil.report.rows import aggregate
+from magaisil.report.rows import aggregate, write_seed_table
 from magaisil.report.runs import demo_levels, evaluate_runs, load_runs
 
 
@@ -52,6 +52,7 @@ def report(
     levels = judged_scope(runs, demo_levels("task1"))[1] or demo_levels("task1")
     rows = aggregate(runs, tasks)
     out.mkdir(parents=True, exist_ok=True)
+    write_seed_table(rows, out / "seeds.csv")
     curves = write_learning_curves(runs, levels, out)
     task_figures = write_task_figures(runs, out, tasks)
     robust = aggregates.section(rows, aggregates.write_figures(runs, rows, levels, out), out)

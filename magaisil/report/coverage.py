@@ -1,5 +1,6 @@
 """How well a 10-seed 95 % interval of the seed mean covers, and how many seeds a claim needs (issue 24,
-point 1): ``python -m magaisil.report.coverage`` prints both studies.
+point 1): ``python -m magaisil.report.coverage`` prints both studies on synthetic seeds and the committed
+numbers; ``--seeds <report>/seeds.csv`` runs them on a report's measured seeds (>= 30 per row).
 
 Three intervals of a mean from n per-seed values: ``percentile``, rliable's stratified percentile bootstrap
 (with one task the strata are that task, so it is the plain percentile bootstrap over seeds; what
@@ -20,8 +21,10 @@ per-call bootstrap would.
 
 from __future__ import annotations
 
+import argparse
 import math
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 from scipy import stats
@@ -184,8 +187,80 @@ CLAIMS = (
 )
 
 
-def main() -> None:
-    """Coverage of the three intervals at n = 10 (and 5, 20), then the power of claims 1-3."""
+# The claims' thresholds as (claim, row, reference row or demonstrations, scale, sign): the distance of a
+# measured mean from its threshold is sign x (mean(row) - scale x reference), so that it is positive where the
+# claim holds (magaisil.report.verdicts states the rules).
+MEASURED_CLAIMS = (
+    ("claim 1", "magaisil-suboptimal", "suboptimal", 1.0, 1),
+    ("claim 2", "magaisil-suboptimal", "magail-optimal", 0.95, 1),
+    ("claim 3", "magail-suboptimal", "suboptimal", 1.05, -1),
+    ("claim 4", "magail-optimal", "optimal", 0.95, 1),
+)
+MEASURES = (("training_return", ""), ("greedy_return", "task1"))
+
+
+def measured_claims(
+    table: dict[tuple[str, str, str, str], dict[int, float]], levels: dict[str, dict[str, float]]
+) -> list[tuple[str, int, float, float]]:
+    """(name, seeds, per-seed sd, distance to the threshold) of each claim, measure and agent the table
+    holds; a difference of two rows counts as one sample of sd sqrt(sd_a^2 + scale^2 sd_b^2)."""
+    from magaisil.envs.core import group_of  # torch: only for the measured study
+
+    out = []
+    for claim, row, ref, scale, sign in MEASURED_CLAIMS:
+        for measure, task in MEASURES:
+            for (label, t, m, agent), by_seed in table.items():
+                if (label, t, m) != (row, task, measure):
+                    continue
+                a = np.array(list(by_seed.values()))
+                other = table.get((ref, task, measure, agent))
+                if other is not None:
+                    b = np.array(list(other.values()))
+                    sd = math.sqrt(a.var(ddof=1) + scale**2 * b.var(ddof=1))
+                    distance = sign * (a.mean() - scale * b.mean())
+                elif ref in levels:
+                    sd, distance = (
+                        float(a.std(ddof=1)),
+                        sign * (a.mean() - scale * levels[ref][group_of(agent)]),
+                    )
+                else:
+                    continue
+                name = f"{claim} {agent} {measure.split('_')[0]}: {row} vs {scale:g} x {ref}"
+                out.append((name, len(a), sd, float(distance)))
+    return out
+
+
+def measured(seeds_csv: str, n: int = 10) -> None:
+    """The issue's protocol on a report's measured seeds: the coverage of n-seed subsets of each paper row,
+    then each claim's power at n seeds and the seeds it needs, from the measured spread and effect."""
+    from magaisil.report.rows import read_seed_table
+    from magaisil.report.runs import demo_levels
+
+    table = read_seed_table(Path(seeds_csv))
+    print(f"Coverage of {n}-seed 95 % intervals of the full set's mean ({seeds_csv}; 2000 subsets):")
+    for (label, task, measure, agent), by_seed in table.items():
+        if measure == "greedy_success" or (task not in ("", "task1")) or len(by_seed) < 3 * n:
+            continue
+        cov = subset_coverage(list(by_seed.values()), n)
+        where = "training" if measure == "training_return" else "greedy Task I"
+        print(
+            f"  {label} {agent} {where} ({len(by_seed)} seeds): "
+            + ", ".join(f"{k} {v:.3f}" for k, v in cov.items())
+        )
+    print(
+        f"Power of the t interval at {n} seeds and at the measured N; seeds for 80 % power (alone / halves):"
+    )
+    for name, count, sd, distance in measured_claims(table, demo_levels("task1")):
+        alone, both = seeds_needed(sd, distance), replicated_seeds_needed(sd, distance)
+        print(
+            f"  {name}: N={count}, sd {sd:.1f}, distance {distance:+.1f}: "
+            f"power({n}) {power(sd, distance, n):.2f}, power({count}) {power(sd, distance, count):.2f}; "
+            f"{alone} / {both} seeds"
+        )
+
+
+def synthetic() -> None:
+    """Coverage of the three intervals at n = 10 (and 5, 20), then claims 1-3's power (committed numbers)."""
     sd = 6.0
     cases = {
         f"normal, sd {sd}": lambda rng, size: rng.normal(0.0, sd, size),
@@ -205,6 +280,18 @@ def main() -> None:
         alone, both = seeds_needed(spread, distance), replicated_seeds_needed(spread, distance)
         at10 = power(spread, distance, 10)
         print(f"  {name}: sd {spread:.1f}, distance {distance:+.1f}: power(10) {at10:.2f}, {alone} / {both}")
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(
+        prog="python -m magaisil.report.coverage", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--seeds", help="a report's seeds.csv: the study on its measured seeds instead")
+    parser.add_argument("--n", type=int, default=10, help="the seeds of one study (default 10)")
+    args = parser.parse_args(argv)
+    if args.n < 2:
+        parser.error("--n must be >= 2")
+    measured(args.seeds, args.n) if args.seeds else synthetic()
 
 
 if __name__ == "__main__":

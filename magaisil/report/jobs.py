@@ -8,7 +8,7 @@ from pathlib import Path
 from omegaconf import OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from magaisil.rundir import raw_overrides, sweeper_arguments
+from magaisil.rundir import batch_seeds, raw_overrides, sweeper_arguments
 
 
 @dataclass
@@ -84,8 +84,7 @@ def jobs_from_dir(job_dir: Path) -> list[Job]:
     merged = OmegaConf.merge(cfg, hydra_cfg)
     raw = str(OmegaConf.to_container(cfg, resolve=False)["run_dir"])
     merged.run_dir = raw.replace("${hydra:", "${hydra.")
-    seeds = OmegaConf.select(cfg, "seeds", default=None)
-    seeds = [int(cfg.seed)] if seeds is None else [int(x) for x in seeds]
+    seeds = batch_seeds(cfg)
     run_dirs = []
     for seed in seeds:
         merged.seed = seed

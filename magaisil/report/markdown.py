@@ -203,7 +203,7 @@ def write_markdown(
         "",
         f"Sweep `{shown_path(sweep_dir)}`, {len(runs)} finished runs, {len(missing)} missing; generated "
         f"{dt.datetime.now().isoformat(timespec='seconds')}. Metrics, checkpoints and wall times are "
-        "read from MLflow.",
+        "read from MLflow; every per-seed value behind an interval is in `seeds.csv` beside this file.",
         "",
         f"## Demonstration levels ({scope_text if judged_levels else PAPER_SCOPE.text})",
         "",

@@ -8,10 +8,12 @@ interquartile mean (IQM, robust to an outlying seed; rliable's stratified bootst
 
 from __future__ import annotations
 
+import csv
 import math
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 from omegaconf import OmegaConf
@@ -165,6 +167,47 @@ def aggregate(runs: Sequence[Run], tasks: Sequence[str] = TASKS) -> list[Row]:
                 )
             )
     return rows
+
+
+SEED_COLUMNS = ("label", "task", "measure", "agent", "seed", "value")
+
+
+def write_seed_table(rows: Sequence[Row], path: Path) -> Path:
+    """Every per-seed value behind the report's intervals, one line each (``seeds.csv``): the greedy return
+    and success per task, the training return (last 50 episodes, task left empty: the one it trained on) once
+    per row. What a reader needs to recompute an interval, a verdict or a coverage study
+    (``python -m magaisil.report.coverage --seeds``)."""
+    with path.open("w", newline="") as f:
+        out = csv.writer(f)
+        out.writerow(SEED_COLUMNS)
+        trained: set[str] = set()
+        for row in rows:
+            for agent, summary in row.returns.items():
+                for seed, value in zip(summary.seeds or range(summary.n), summary.values):
+                    out.writerow((row.label, row.task, "greedy_return", agent, seed, repr(value)))
+            for seed, (won, of) in sorted(row.success_by_seed.items()):
+                out.writerow((row.label, row.task, "greedy_success", "", seed, repr(won / of)))
+            if row.label not in trained and row.final:
+                trained.add(row.label)
+                for agent, summary in row.final.items():
+                    for seed, value in zip(summary.seeds or range(summary.n), summary.values):
+                        out.writerow((row.label, "", "training_return", agent, seed, repr(value)))
+    return path
+
+
+def read_seed_table(path: Path) -> dict[tuple[str, str, str, str], dict[int, float]]:
+    """(label, task, measure, agent) -> seed -> value, from :func:`write_seed_table`'s file."""
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        if tuple(reader.fieldnames or ()) != SEED_COLUMNS:
+            raise ValueError(
+                f"{path}: not a report's seeds.csv (columns {reader.fieldnames}, want {SEED_COLUMNS})"
+            )
+        table: dict[tuple[str, str, str, str], dict[int, float]] = {}
+        for line in reader:
+            key = (line["label"], line["task"], line["measure"], line["agent"])
+            table.setdefault(key, {})[int(line["seed"])] = float(line["value"])
+    return table
 
 
 def _seed(run: Run, index: int) -> int:
