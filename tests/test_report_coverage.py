@@ -146,3 +146,4 @@ def test_the_seed_table_round_trips_and_the_measured_claims_read_it(tmp_path, ca
     out = capsys.readouterr().out
     assert "magaisil-suboptimal follower_0 training (30 seeds): percentile 0." in out
     assert "claim 1 follower_0 training: magaisil-suboptimal vs 1 x suboptimal: N=30" in out
+    assert "INFO" not in out + capsys.readouterr().err  # nothing else chatters

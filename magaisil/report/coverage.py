@@ -173,9 +173,9 @@ def _left_skewed(sd: float, shape: float) -> Callable[[np.random.Generator, tupl
     return lambda rng, size: -(rng.gamma(shape, scale, size) - shape * scale)
 
 
-# (claim, per-seed sd, distance of the mean from the threshold): the committed paper report's numbers
-# (docs/results/paper/report.md; sd from its 10-seed intervals, half-width ~ 1.96 sd sqrt(0.9) / sqrt(10))
-# and issue 24's reruns (seeds 0-9 on AVX2, seeds 10-19).
+# (claim, per-seed sd, distance of the mean from the threshold): the 10-seed numbers issue 24 started from
+# (docs/results/paper_rows10/; sd from its 10-seed intervals, half-width ~ 1.96 sd sqrt(0.9) / sqrt(10)) and
+# its reruns (seeds 0-9 on AVX2, seeds 10-19). The 30-seed rows: --seeds docs/results/paper/seeds_training.csv
 CLAIMS = (
     ("claim 1 follower training, committed 143.0 vs 135.4", 5.0, 7.6),
     ("claim 1 follower training, AVX2 rerun 138.8 vs 135.4 (sd of its 10 seeds)", 6.5, 3.4),
@@ -233,9 +233,11 @@ def measured_claims(
 def measured(seeds_csv: str, n: int = 10) -> None:
     """The issue's protocol on a report's measured seeds: the coverage of n-seed subsets of each paper row,
     then each claim's power at n seeds and the seeds it needs, from the measured spread and effect."""
+    from magaisil.cli import quiet_libraries
     from magaisil.report.rows import read_seed_table
     from magaisil.report.runs import demo_levels
 
+    quiet_libraries()  # loading the demonstrations' stores would print torchrl's INFO lines
     table = read_seed_table(Path(seeds_csv))
     print(f"Coverage of {n}-seed 95 % intervals of the full set's mean ({seeds_csv}; 2000 subsets):")
     for (label, task, measure, agent), by_seed in table.items():
