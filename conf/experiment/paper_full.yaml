@@ -3,8 +3,10 @@
 #   python -m magaisil.train +experiment=paper_full hydra.launcher.n_jobs=18   # one core per job
 #   python -m magaisil.train +experiment=paper_full hydra/launcher=slurm
 #   python -m magaisil.report outputs/sweeps/paper_full
-# The committed docs/results/paper_full/ holds the claims' rows at 30 seeds (conf/experiment/paper_claims_full.yaml;
-# docs/studies.md says how it was made).
+# The committed docs/results/paper_full/ has the paper's three rows at 10 seeds (three 10-seed jobs at once):
+#   python -m magaisil.train +experiment=paper_full hydra.launcher.n_jobs=3 \
+#       +combo=magaisil_suboptimal,magail_suboptimal,magail_optimal
+# The claims at 30 seeds and 1500 episodes: conf/experiment/paper_claims_full.yaml.
 # 1500 episodes a job: issue 9's window for MAGAISIL from sub-optimal demos (paper.yaml runs 1000, sized for
 # the 2-core machine); the longer budget shows whether every row stays where it settled.
 defaults:
