@@ -3,7 +3,7 @@
 #   python -m magaisil.train +experiment=paper_full hydra.launcher.n_jobs=18   # one core per job
 #   python -m magaisil.train +experiment=paper_full hydra/launcher=slurm
 #   python -m magaisil.report outputs/sweeps/paper_full
-# The committed docs/results/paper_full/ has the paper's three rows at 10 seeds (three 10-seed jobs at once):
+# The committed docs/results/paper_full/ is the claims at 30 seeds (paper_claims_full.yaml; docs/studies.md). Three rows, 10 seeds:
 #   python -m magaisil.train +experiment=paper_full hydra.launcher.n_jobs=3 \
 #       +combo=magaisil_suboptimal,magail_suboptimal,magail_optimal
 # The claims at 30 seeds and 1500 episodes: conf/experiment/paper_claims_full.yaml.
