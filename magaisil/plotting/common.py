@@ -5,10 +5,17 @@ are made from training threads and a web server, where pyplot's global state and
 The demonstration (``reference``) is a thin red line, as in the paper's figures; leaders are solid lines
 and followers dashed; colour tells episodes (or labels) apart, and red is never used for anything but
 demonstrations and the demonstration levels of the learning curves.
+
+matplotlib's font fallback is silenced below ERROR: a font cache written by another matplotlib install (a
+distribution's build that leaves out the bundled STIX and Computer Modern fonts shares the cache file's
+name) lacks the mathtext fonts that log-scale tick labels ask for, and each process then logs ~20
+``findfont: Font family ... not found. Falling back to DejaVu Sans`` warnings, onto an app's stdout through
+Hydra's console handler, among the results. The fallback is what is drawn either way.
 """
 
 from __future__ import annotations
 
+import logging
 import os
 import sys
 import uuid
@@ -40,6 +47,8 @@ DEFAULT_DPI = 150
 # Axes titles sit at the top of their axes, which carry no ticks there. Given explicitly, matplotlib skips
 # searching every tick label's box for a clash at each draw: ~30 % of an episode panel's rendering, measured.
 TITLE_Y = 1.0
+FONT_LOGGER = "matplotlib.font_manager"
+logging.getLogger(FONT_LOGGER).setLevel(logging.ERROR)
 
 Episodes = Sequence[Episode] | Mapping[str, Episode] | Episode
 
