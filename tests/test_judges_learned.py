@@ -334,7 +334,7 @@ def test_a_person_audit_is_a_question_and_the_persons_answer_is_the_one_applied(
 
 
 def test_the_learned_workload_preset_composes_and_each_row_is_what_its_name_says():
-    """conf/experiment/workload_learned.yaml (not run here: 12 rows x 10 seeds x 1000 episodes)."""
+    """conf/experiment/workload_learned.yaml (not run here: 14 rows x 10 seeds x 1000 episodes)."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -346,7 +346,7 @@ def test_the_learned_workload_preset_composes_and_each_row_is_what_its_name_says
         sweep = compose("train", ["+experiment=workload_learned"], return_hydra_config=True).hydra.sweeper
         rows = str(sweep.params["+combo"]).split(",")
         composed = {row: compose("train", overrides=[f"+combo={row}"]) for row in rows}
-    assert len(rows) == 12 and (preset.episodes, list(preset.seeds)) == (1000, list(range(10)))
+    assert len(rows) == 14 and (preset.episodes, list(preset.seeds)) == (1000, list(range(10)))
     labels = set()
     for row, cfg in composed.items():
         validate_app(cfg)

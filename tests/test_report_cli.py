@@ -14,6 +14,7 @@ from report_fixtures import PNG, ROW, TASK_FIGURES
 
 from magaisil.report import demo_levels, main, report
 
+TASK_NAMES = ("Task I", "Task II", "Task III")
 pytestmark = pytest.mark.usefixtures("percentile_intervals")  # rliable's percentile interval (conftest.py)
 
 
@@ -96,3 +97,28 @@ def test_the_latest_sweep_is_the_default(tmp_path: Path) -> None:
         os.utime(tmp_path / name / "multirun.yaml", ns=(10**18 + i * 10**9, 10**18 + [2, 0, 1][i] * 10**9))
     (tmp_path / "not-a-sweep").mkdir()
     assert latest_sweep(tmp_path) == tmp_path / "paper"
+
+
+def test_another_sweeps_jobs_join_the_report_once(paper_sweep: Path, tmp_path: Path) -> None:
+    """``--with DIR``: a row trained by another sweep joins the report (the workload study's unlimited row
+    from the paper sweep); a job named twice (here the whole sweep after one of its jobs) counts once."""
+    sweep = paper_sweep / "sweep"
+    path = main(
+        [
+            str(sweep / "task1" / "magaisil-suboptimal"),
+            "--with",
+            str(sweep / "task1" / "magail-optimal"),
+            "--with",
+            str(sweep),
+            "--eval-episodes",
+            "1",
+            "--out",
+            str(tmp_path / "report"),
+        ]
+    )
+    text = path.read_text()
+    assert f"with the jobs of `{sweep / 'task1' / 'magail-optimal'}`, `{sweep}`, 4 finished runs" in text
+    rows = sorted(set(ROW.findall(text)))
+    assert rows == sorted((a, t, "2") for a in ("magaisil-suboptimal", "magail-optimal") for t in TASK_NAMES)
+    with pytest.raises(SystemExit):
+        main([str(sweep), "--with", str(tmp_path / "nowhere")])

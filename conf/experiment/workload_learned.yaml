@@ -3,9 +3,10 @@
 # demos on Task I with the simulated trainer, 1000 episodes, 10 seeds per row, as conf/experiment/workload.yaml
 # (whose rows, the same budgets without the learned judge and the unlimited one, it sits beside):
 #   python -m magaisil.train +experiment=workload_learned && python -m magaisil.report outputs/sweeps/workload
-# Rows (12, each ONE job training its 10 seeds as a seed batch, two jobs at a time):
-#   - budgets 25, 50, 100, 150 with the learned judge (conf/variant/learned_judge.yaml), discriminator
-#     selector until its models are ready; and 25, 100 without it (the committed sweep has 50, 150, 500);
+# Rows (14, each ONE job training its 10 seeds as a seed batch, two jobs at a time):
+#   - budgets 25, 50, 100, 150, 300 with the learned judge (conf/variant/learned_judge.yaml), discriminator
+#     selector until its models are ready; and 25, 100, 300 without it (conf/experiment/workload.yaml has 50,
+#     150, 500); 300 is the issue's second target (within the unlimited row's intervals);
 #   - trainer noise at 100 answers, with and without it: B-Pref mistake epsilon 0.1, stochastic beta 0.1;
 #   - ablations at 100: pseudo-labels only (it decides, the questions stay the selector's) and uncertainty
 #     queries only (it decides nothing, the questions go where its ensemble disagrees).
@@ -31,4 +32,4 @@ hydra:
     subdir: ${task.name}/${label}   # one job per row
   sweeper:
     params:
-      +combo: magaisil_suboptimal_budget25_discriminator_learned,magaisil_suboptimal_budget50_discriminator_learned,magaisil_suboptimal_budget100_discriminator_learned,magaisil_suboptimal_budget150_discriminator_learned,magaisil_suboptimal_budget25_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_eps01_learned,magaisil_suboptimal_budget100_discriminator_eps01_nolearned,magaisil_suboptimal_budget100_discriminator_stochastic_learned,magaisil_suboptimal_budget100_discriminator_stochastic_nolearned,magaisil_suboptimal_budget100_discriminator_learned_pseudolabels,magaisil_suboptimal_budget100_discriminator_learned_queries
+      +combo: magaisil_suboptimal_budget25_discriminator_learned,magaisil_suboptimal_budget50_discriminator_learned,magaisil_suboptimal_budget100_discriminator_learned,magaisil_suboptimal_budget150_discriminator_learned,magaisil_suboptimal_budget300_discriminator_learned,magaisil_suboptimal_budget25_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_nolearned,magaisil_suboptimal_budget300_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_eps01_learned,magaisil_suboptimal_budget100_discriminator_eps01_nolearned,magaisil_suboptimal_budget100_discriminator_stochastic_learned,magaisil_suboptimal_budget100_discriminator_stochastic_nolearned,magaisil_suboptimal_budget100_discriminator_learned_pseudolabels,magaisil_suboptimal_budget100_discriminator_learned_queries

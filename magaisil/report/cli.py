@@ -38,12 +38,21 @@ def report(
     tracking_uri: str | None = None,
     experiment: str | None = None,
     tasks: Sequence[str] = TASKS,
+    also: Sequence[Path] = (),
 ) -> Path:
-    """Load, evaluate, aggregate, draw and write; returns the path of ``report.md``."""
+    """Load, evaluate, aggregate, draw and write; returns the path of ``report.md``. ``also``: further sweep
+    directories whose jobs join the report (a study's row trained by another sweep, e.g. the workload study's
+    unlimited row from the paper's), each job once."""
     t0 = time.perf_counter()
     jobs = find_jobs(sweep_dir)
     if not jobs:
         raise FileNotFoundError(f"{sweep_dir}: no Hydra jobs (.hydra/config.yaml) and no multirun.yaml")
+    for other in also:
+        more = find_jobs(other)
+        if not more:
+            raise FileNotFoundError(f"{other}: no Hydra jobs (.hydra/config.yaml) and no multirun.yaml")
+        seen = {(j.job_dir, j.seed) for j in jobs if j.job_dir is not None}
+        jobs += [j for j in more if j.job_dir is None or (j.job_dir, j.seed) not in seen]
     with tempfile.TemporaryDirectory(prefix="magaisil-report-") as tmp:
         runs, missing = load_runs(jobs, Path(tmp), tracking_uri=tracking_uri, experiment=experiment)
         evaluate_runs(runs, eval_episodes, tasks)
@@ -63,6 +72,7 @@ def report(
     return write_markdown(
         out / "report.md",
         sweep_dir=sweep_dir,
+        also=also,
         runs=runs,
         missing=missing,
         rows=rows,
@@ -105,6 +115,15 @@ def main(argv: Sequence[str] | None = None) -> Path:
     parser.add_argument("--eval-episodes", type=int, default=5, help="greedy episodes per policy and task")
     parser.add_argument("--out", type=Path, help="output folder (default: outputs/reports/<sweep name>)")
     parser.add_argument(
+        "--with",
+        dest="also",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="SWEEP_DIR",
+        help="another sweep directory whose jobs join this report (repeatable; each job counts once)",
+    )
+    parser.add_argument(
         "--verbose", action="store_true", help="let torchrl's and MLflow's INFO lines through"
     )
     args = parser.parse_args(argv)
@@ -115,6 +134,9 @@ def main(argv: Sequence[str] | None = None) -> Path:
         parser.error(str(err))
     if not sweep_dir.is_dir():
         parser.error(f"{sweep_dir} is not a directory")
+    for other in args.also:
+        if not other.is_dir():
+            parser.error(f"--with {other} is not a directory")
     if args.eval_episodes < 1:
         parser.error("--eval-episodes must be >= 1")
     out = args.out or Path("outputs") / "reports" / sweep_dir.name
@@ -125,6 +147,7 @@ def main(argv: Sequence[str] | None = None) -> Path:
         eval_episodes=args.eval_episodes,
         tracking_uri=args.tracking_uri,
         experiment=args.experiment,
+        also=[d.resolve() for d in args.also],
     )
     print(f"report: {path}", file=sys.stderr)
     return path

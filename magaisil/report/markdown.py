@@ -177,6 +177,7 @@ def write_markdown(
     runs: Sequence[Run],
     missing: Sequence[Missing],
     rows: Sequence[Row],
+    also: Sequence[Path] = (),
     levels: Mapping[str, Mapping[str, float]],
     eval_episodes: int,
     curves: Sequence[Path],
@@ -201,7 +202,9 @@ def write_markdown(
     lines = [
         f"# Results of sweep `{sweep_dir.name}`",
         "",
-        f"Sweep `{shown_path(sweep_dir)}`, {len(runs)} finished runs, {len(missing)} missing; generated "
+        f"Sweep `{shown_path(sweep_dir)}`"
+        + (" with the jobs of " + ", ".join(f"`{shown_path(d)}`" for d in also) if also else "")
+        + f", {len(runs)} finished runs, {len(missing)} missing; generated "
         f"{dt.datetime.now().isoformat(timespec='seconds')}. Metrics, checkpoints and wall times are "
         "read from MLflow; every per-seed value behind an interval is in `seeds.csv` beside this file.",
         "",
