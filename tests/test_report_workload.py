@@ -17,12 +17,13 @@ from magaisil.report.workload import (
     Assumption,
     figure,
     load_assumption,
-    markdown,
+    near_unlimited,
     points,
     sentences,
     session_minutes,
     write_figure,
 )
+from magaisil.report.workload_markdown import markdown
 from magaisil.training.tracking import Tracker
 
 AGENTS = ("leader_0", "follower_0")
@@ -395,3 +396,30 @@ def test_the_judge_metrics_are_read_back_from_mlflow(tmp_path, empty_db):
     assert r.judge["learned_decisions"] == 90.0 and r.judge["learned_agreement"] == 0.8
     (p,) = points([r], LEVELS)
     assert (p.learned, p.agreement.mean, p.decisions.mean) == ("learned judge", 0.8, 90.0)
+
+
+def test_as_good_as_unlimited_names_the_fewest_answers_within_its_intervals():
+    """Issue 26's second target: every agent's training-return mean at or above the lower end of the
+    unlimited row's interval (here 205 / 195, three seeds); without a row there, the closest and its gap."""
+    pts = points(study(), LEVELS)
+    unlimited = next(p for p in pts if p.budget is None)
+    text = near_unlimited(pts)
+    assert text.startswith("**As good as unlimited**: the fewest answers whose training returns lie within")
+    assert f"leader_0 {unlimited.final['leader_0'].mean:.1f} [{unlimited.final['leader_0'].low:.1f}, " in text
+    closest = next(p for p in pts if p.label == "b500-disc")  # 200 / 190: the highest budgeted row
+    agent = min(closest.final, key=lambda a: closest.final[a].mean - unlimited.final[a].low)
+    gap = unlimited.final[agent].low - closest.final[agent].mean
+    assert (
+        "without the learned judge, none of the rows tried (51, 51, 151, 151, 501, 501 per run); the "
+        f"closest, 501 answers (discriminator selector, budget 500), has {agent} at "
+        f"{closest.final[agent].mean:.1f}, {gap:.1f} below." in text
+    )
+    learned = sim(100, "discriminator") | {"learned": LEARNED_CFG}
+    runs = study() + [learned_run("b100-learned", s, 206.0, 100, learned) for s in (0, 1, 2)]
+    text = near_unlimited(points(runs, LEVELS))
+    assert text.endswith(
+        "; with it, 101 answers (discriminator selector, budget 100; rows tried: 101 per run)."
+    )
+    section = markdown(points(runs, LEVELS), ASSUME, None, Path("."))
+    assert section[5] == text  # after the title and the three sentences
+    assert near_unlimited([p for p in points(study(), LEVELS) if p.budget is not None]) is None

@@ -28,6 +28,7 @@ from magaisil.report.labels import TASKS
 from magaisil.report.markdown import judged_scope, write_markdown
 from magaisil.report.rows import aggregate, write_seed_table
 from magaisil.report.runs import demo_levels, evaluate_runs, load_runs
+from magaisil.report.workload_markdown import markdown as workload_markdown
 
 
 def report(
@@ -67,7 +68,7 @@ def report(
     robust = aggregates.section(rows, aggregates.write_figures(runs, rows, levels, out), out)
     study = workload.points(runs, levels)  # the workload study's rows, when the sweep has them
     figure = workload.write_figure(study, levels, out)
-    study_lines = workload.markdown(study, workload.load_assumption(), figure, out)
+    study_lines = workload_markdown(study, workload.load_assumption(), figure, out)
     expert_lines = experts.section(runs, rows, levels, out)  # when the sweep has two sub-optimal experts
     return write_markdown(
         out / "report.md",

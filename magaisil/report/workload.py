@@ -329,70 +329,50 @@ def sentences(pts: Sequence[Point], assumption: Assumption) -> list[str]:
     return [first, second, third]
 
 
-def _fmt(s: Summary) -> str:
-    return "–" if s.n == 0 or math.isnan(s.mean) else f"{s.mean:.1f} ± {s.half:.1f}"
+def _near(rows: Sequence[Point], floor: Mapping[str, float]) -> str:
+    """The fewest answers among ``rows`` whose every agent's training-return mean reaches ``floor`` (the
+    unlimited row's interval's lower ends), or the closest row and by how much its worst agent falls short."""
+    if not rows:
+        return "no row in this sweep"
+
+    def short(p: Point) -> dict[str, float]:  # agent -> mean minus the floor (< 0: below the interval)
+        return {a: p.final[a].mean - floor[a] for a in floor if a in p.final and p.final[a].n > 0}
+
+    tried = ", ".join(f"{p.asked.mean:.0f}" for p in sorted(rows, key=lambda p: p.asked.mean))
+    near = [p for p in rows if (gap := short(p)) and min(gap.values()) >= 0]
+    if near:
+        best = min(near, key=lambda p: p.asked.mean)
+        return f"{best.asked.mean:.0f} answers ({_row(best)}; rows tried: {tried} per run)"
+    closest = max(rows, key=lambda p: min(short(p).values(), default=-math.inf))
+    gap = short(closest)
+    if not gap:
+        return f"none of the rows tried ({tried} per run)"
+    agent = min(gap, key=gap.get)
+    return (
+        f"none of the rows tried ({tried} per run); the closest, {closest.asked.mean:.0f} answers "
+        f"({_row(closest)}), has {agent} at {closest.final[agent].mean:.1f}, {-gap[agent]:.1f} below"
+    )
 
 
-def _claim1(p: Point) -> str:
-    """All seeds' claim 1, and the replication protocol's verdict with the halves' where it differs."""
-    whole = "yes" if p.claim1 else "no"
-    if p.claim1_verdict == whole:
-        return whole
-    halves = " / ".join(p.claim1_halves) if all(p.claim1_halves) else ""
-    return f"{whole}: {p.claim1_verdict}" + (f" (halves {halves})" if halves else "")
-
-
-def _share(s: Summary) -> str:
-    return "–" if s.n == 0 or math.isnan(s.mean) else f"{s.mean:.2f} ± {s.half:.2f}"
-
-
-def _learned(p: Point) -> str:
-    """The learned judge's columns of a row: which one, its decisions, agreement and precision."""
-    if not p.learned:
-        return "– | – | – | – | "
-    stopped = f" (stopped deciding in {p.stopped} of {p.seeds} seeds)" if p.stopped else ""
-    return f"{p.learned} | {_fmt(p.decisions)} | {_share(p.agreement)}{stopped} | {_share(p.precision)} | "
-
-
-def markdown(pts: Sequence[Point], assumption: Assumption, figure: Path | None, out: Path) -> list[str]:
-    """The report's section: the sentences, the table of rows (with the learned judge's columns where a row
-    has one) and the figure."""
-    if not pts:
-        return []
-    agents = list(pts[0].final)
-    learned = any(p.learned for p in pts)
-    lines = ["## How many answers the method needs (workload study)", "", *sentences(pts, assumption), ""]
-    lines += [
-        "| Row | Trainer | Budget | Selector | Seeds | Answers asked | "
-        + (
-            "Learned judge | Its decisions | Agreement with the trainer | Precision of its accepts | "
-            if learned
-            else ""
-        )
-        + "".join(f"Final {a} | " for a in agents)
-        + "".join(f"{a}: episodes to {LEVEL_SHARE:.0%} optimal | " for a in agents)
-        + "Claim 1 | Person's minutes |",
-        "|---|---|---|---|---|---|" + "---|" * (2 * len(agents) + 2 + 4 * learned),
-    ]
-    for p in pts:
-        trainer = p.judge + (f" ({p.noise})" if p.noise else "")
-        reached = " | ".join("never" if p.reached[a] is None else str(p.reached[a]) for a in agents)
-        finals = " | ".join(_fmt(p.final[a]) for a in agents)
-        minutes = "–" if p.minutes is None else f"{p.minutes:.1f} (measured)"
-        lines.append(
-            f"| `{p.label}` | {trainer} | {p.budget or 'unlimited'} | {p.selector} | {p.seeds} | "
-            f"{_fmt(p.asked)} | {_learned(p) if learned else ''}{finals} | {reached} | {_claim1(p)} | "
-            f"{minutes} |"
-        )
-    if learned:
-        lines += [
-            "",
-            "The learned judge's columns, mean ± 95 % half-width over seeds (`judge/learned_*`, last value): "
-            "the offers it decided itself, its agreement with the trainer on the audited ones (a share of "
-            "its decisions also put to the trainer, `trainer.learned.audit_fraction`) and the share of its "
-            "audited accepts the trainer accepted too.",
-        ]
-    if figure is not None:
-        rel = figure.relative_to(out).as_posix()
-        lines += ["", f"![Answers against results]({rel})"]
-    return lines + [""]
+def near_unlimited(pts: Sequence[Point]) -> str | None:
+    """Issue 26's second target as a sentence: with how few answers the training returns lie within the
+    unlimited row's intervals (every agent's seed mean at or above the lower end of the unlimited row's 95 %
+    interval), without and with the learned judge; None without an unlimited row or budgeted rows."""
+    rational = [p for p in pts if p.judge == "simulated" and not p.noise]
+    unlimited = next((p for p in rational if p.budget is None and not p.learned), None)
+    budgeted = [p for p in rational if p.budget is not None]
+    if unlimited is None or not budgeted or not unlimited.final:
+        return None
+    floor = {a: s.low for a, s in unlimited.final.items() if s.n > 0}
+    bounds = ", ".join(
+        f"{a} {unlimited.final[a].mean:.1f} [{v:.1f}, {unlimited.final[a].high:.1f}]"
+        for a, v in floor.items()
+    )
+    plain = [p for p in budgeted if not p.learned]
+    learned = [p for p in budgeted if p.learned == LEARNED]
+    text = (
+        "**As good as unlimited**: the fewest answers whose training returns lie within the unlimited row's "
+        f"intervals ({unlimited.asked.mean:.0f} answers: {bounds}; every agent's mean at or above the lower "
+        f"end): without the learned judge, {_near(plain, floor)}"
+    )
+    return text + (f"; with it, {_near(learned, floor)}." if learned else ".")
