@@ -334,7 +334,7 @@ def test_a_person_audit_is_a_question_and_the_persons_answer_is_the_one_applied(
 
 
 def test_the_learned_workload_preset_composes_and_each_row_is_what_its_name_says():
-    """conf/experiment/workload_learned.yaml (not run here: 14 rows x 10 seeds x 1000 episodes)."""
+    """conf/experiment/workload_learned.yaml (not run here: 17 rows x 10 seeds x 1000 episodes)."""
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
@@ -346,11 +346,15 @@ def test_the_learned_workload_preset_composes_and_each_row_is_what_its_name_says
         sweep = compose("train", ["+experiment=workload_learned"], return_hydra_config=True).hydra.sweeper
         rows = str(sweep.params["+combo"]).split(",")
         composed = {row: compose("train", overrides=[f"+combo={row}"]) for row in rows}
-    assert len(rows) == 14 and (preset.episodes, list(preset.seeds)) == (1000, list(range(10)))
+    assert len(rows) == 17 and rows[0] == "magaisil_suboptimal"  # unlimited first: the target rows lead
+    assert (preset.episodes, list(preset.seeds)) == (1000, list(range(10)))
     labels = set()
     for row, cfg in composed.items():
         validate_app(cfg)
         policy, args = split_trainer_config(OmegaConf.to_container(cfg.trainer, resolve=True))
+        if row == "magaisil_suboptimal":  # unlimited: the paper's setting, every successful episode offered
+            assert (policy.budget, policy.learned, args.get("epsilon", 0.0)) == (None, None, 0.0)
+            continue
         budget = int(row.split("budget")[1].split("_")[0])
         assert (cfg.algo.name, policy.budget, policy.selector, args["name"]) == (
             "magaisil",
@@ -358,11 +362,11 @@ def test_the_learned_workload_preset_composes_and_each_row_is_what_its_name_says
             "discriminator",
             "simulated",
         )
-        assert (policy.learned is None) == row.endswith("_nolearned"), row
+        assert (policy.learned is None) == ("_learned" not in row), row
         assert args.get("epsilon", 0.0) == (0.1 if "eps01" in row else 0.0), row
         assert args.get("beta") == (0.1 if "stochastic" in row else None), row
         if policy.learned is not None:
             assert policy.learned.decide == (not row.endswith("_queries")), row
             assert policy.learned.query == ("selector" if row.endswith("_pseudolabels") else "uncertainty")
         labels.add(cfg.label)
-    assert len(labels) == len(rows)
+    assert len(labels) == len(rows) - 1

@@ -1,17 +1,19 @@
 # @package _global_
-# Whether a learned judge cuts the answers the method needs (issue 26): faithful MAGAISIL from sub-optimal
-# demos on Task I with the simulated trainer, 1000 episodes, 10 seeds per row, as conf/experiment/workload.yaml
-# (whose rows, the same budgets without the learned judge and the unlimited one, it sits beside):
+# How many answers the method needs, with and without a learned judge (issue 26): faithful MAGAISIL from
+# sub-optimal demos on Task I with the simulated trainer, 1000 episodes, 10 seeds per row, the whole study in
+# one sweep (it made docs/results/workload/):
 #   python -m magaisil.train +experiment=workload_learned && python -m magaisil.report outputs/sweeps/workload
-# Rows (14, each ONE job training its 10 seeds as a seed batch, two jobs at a time):
-#   - budgets 25, 50, 100, 150, 300 with the learned judge (conf/variant/learned_judge.yaml), discriminator
-#     selector until its models are ready; and 25, 100, 300 without it (conf/experiment/workload.yaml has 50,
-#     150, 500); 300 is the issue's second target (within the unlimited row's intervals);
-#   - trainer noise at 100 answers, with and without it: B-Pref mistake epsilon 0.1, stochastic beta 0.1;
+# Rows (17, each ONE job training its 10 seeds as a seed batch, two jobs at a time, in this order so that
+# a sweep cut short has the rows the targets need first):
+#   - unlimited (the paper's setting: every successful episode is offered; the paper sweep's faithful row);
+#   - budgets 300, 100, 50, 150 and 25 with the learned judge (conf/variant/learned_judge.yaml, discriminator
+#     selector until its models are ready) and each without it; 300 is the issue's second target (within the
+#     unlimited row's intervals), 100 its first (claim 1);
 #   - ablations at 100: pseudo-labels only (it decides, the questions stay the selector's) and uncertainty
-#     queries only (it decides nothing, the questions go where its ensemble disagrees).
-# The same sweep dir as conf/experiment/workload.yaml, so the report's workload section reads both sweeps'
-# rows together; mlflow experiment workload-task1 as well. Rows with the learned judge log judge/learned_*
+#     queries only (it decides nothing, the questions go where its ensemble disagrees);
+#   - trainer noise at 100 answers, with and without it: B-Pref mistake epsilon 0.1, stochastic beta 0.1.
+# conf/experiment/workload.yaml (the random selector, 500 answers, noise at 150) writes the same sweep dir and
+# mlflow experiment, so one report reads both sweeps' rows. Rows with the learned judge log judge/learned_*
 # (decisions, agreement with the trainer on the audited tenth, precision of its accepts).
 defaults:
   - override /task: task1
@@ -32,4 +34,4 @@ hydra:
     subdir: ${task.name}/${label}   # one job per row
   sweeper:
     params:
-      +combo: magaisil_suboptimal_budget25_discriminator_learned,magaisil_suboptimal_budget50_discriminator_learned,magaisil_suboptimal_budget100_discriminator_learned,magaisil_suboptimal_budget150_discriminator_learned,magaisil_suboptimal_budget300_discriminator_learned,magaisil_suboptimal_budget25_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_nolearned,magaisil_suboptimal_budget300_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_eps01_learned,magaisil_suboptimal_budget100_discriminator_eps01_nolearned,magaisil_suboptimal_budget100_discriminator_stochastic_learned,magaisil_suboptimal_budget100_discriminator_stochastic_nolearned,magaisil_suboptimal_budget100_discriminator_learned_pseudolabels,magaisil_suboptimal_budget100_discriminator_learned_queries
+      +combo: magaisil_suboptimal,magaisil_suboptimal_budget300_discriminator_learned,magaisil_suboptimal_budget300_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_learned,magaisil_suboptimal_budget100_discriminator_nolearned,magaisil_suboptimal_budget50_discriminator_learned,magaisil_suboptimal_budget50_discriminator,magaisil_suboptimal_budget150_discriminator_learned,magaisil_suboptimal_budget150_discriminator,magaisil_suboptimal_budget25_discriminator_learned,magaisil_suboptimal_budget25_discriminator_nolearned,magaisil_suboptimal_budget100_discriminator_learned_pseudolabels,magaisil_suboptimal_budget100_discriminator_learned_queries,magaisil_suboptimal_budget100_discriminator_eps01_learned,magaisil_suboptimal_budget100_discriminator_eps01_nolearned,magaisil_suboptimal_budget100_discriminator_stochastic_learned,magaisil_suboptimal_budget100_discriminator_stochastic_nolearned
