@@ -346,8 +346,9 @@ def _bottom_points(fig, col: int, gid: str) -> list[tuple[float, float]]:
 def test_figure_has_both_curves_and_a_point_per_row_in_the_lower_panels(tmp_path):
     pts = points(learned_study(), LEVELS)
     fig = figure(pts, LEVELS)
-    top = fig.axes[0]
-    names = [t.get_text() for t in top.get_legend().get_texts()]
+    # one legend below the panels, none inside an axis (there it covered the points)
+    assert len(fig.legends) == 1 and all(ax.get_legend() is None for ax in fig.axes)
+    names = [t.get_text() for t in fig.legends[0].get_texts()]
     assert "selector: discriminator" in names and "selector: discriminator, learned judge" in names
     assert (
         "pseudo-labels only, discriminator" in names

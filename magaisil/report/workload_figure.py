@@ -129,6 +129,8 @@ def draw(series: Sequence[Series], levels: Mapping[str, Mapping[str, float]], sh
             ax.set_xscale("log")
             ax.set_xlabel("answers asked per run (mean over seeds)")
             ax.grid(True, alpha=0.3)
-        top.legend(fontsize=7)
         bottom.set_ylabel("training episodes (x on the top line: never reached)")
+    # one legend for all panels, below them: inside an axis it covered the points of a 17-row study
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=8)
     return fig
