@@ -352,8 +352,14 @@ def test_the_learned_workload_preset_composes_and_each_row_is_what_its_name_says
     for row, cfg in composed.items():
         validate_app(cfg)
         policy, args = split_trainer_config(OmegaConf.to_container(cfg.trainer, resolve=True))
+        labels.add(cfg.label)
         if row == "magaisil_suboptimal":  # unlimited: the paper's setting, every successful episode offered
-            assert (policy.budget, policy.learned, args.get("epsilon", 0.0)) == (None, None, 0.0)
+            assert (cfg.algo.name, policy.budget, policy.learned, args.get("epsilon", 0.0)) == (
+                "magaisil",
+                None,
+                None,
+                0.0,
+            )
             continue
         budget = int(row.split("budget")[1].split("_")[0])
         assert (cfg.algo.name, policy.budget, policy.selector, args["name"]) == (
@@ -368,5 +374,4 @@ def test_the_learned_workload_preset_composes_and_each_row_is_what_its_name_says
         if policy.learned is not None:
             assert policy.learned.decide == (not row.endswith("_queries")), row
             assert policy.learned.query == ("selector" if row.endswith("_pseudolabels") else "uncertainty")
-        labels.add(cfg.label)
-    assert len(labels) == len(rows) - 1
+    assert len(labels) == len(rows)

@@ -2,12 +2,13 @@
 # How many answers the method needs (issue 15): faithful MAGAISIL from sub-optimal demos on Task I with the
 # simulated trainer, at query budgets of 50, 150 and 500 offers per run and unlimited (every successful episode,
 # the paper's setting), selectors random and discriminator, plus the B-Pref mistake and stochastic models at 150:
-#   python -m magaisil.train +experiment=workload && python -m magaisil.report outputs/sweeps/workload
+#   python -m magaisil.train +experiment=workload && python -m magaisil.report outputs/sweeps/workload_d1f303a
 # The report's workload section plots final return and episodes to 95 % of the optimal level against answers
 # asked, and says how many answers claim 1 needs, which selector needs fewer and what a person's time that is
 # (conf/report/workload.yaml). 9 rows, each ONE job training its 10 seeds as a seed batch (issue 14), two jobs
 # at a time, as conf/experiment/paper.yaml.
-# A person-judged session joins the same sweep dir as its own row: +combo=magaisil_suboptimal_person (README).
+# A person-judged session joins the main study's sweep dir, outputs/sweeps/workload (workload_learned.yaml), as its own
+# row: +combo=magaisil_suboptimal_person (docs/judging.md).
 defaults:
   - override /task: task1
   - override /hydra/launcher: parallel   # joblib, 2 jobs at once (conf/hydra/launcher/parallel.yaml)
@@ -24,7 +25,7 @@ mlflow:
 hydra:
   mode: MULTIRUN
   sweep:
-    dir: outputs/sweeps/workload
+    dir: outputs/sweeps/workload_d1f303a   # its own: workload_learned.yaml's 17 rows share three of these jobs
     subdir: ${task.name}/${label}   # one job per row
   sweeper:
     params:

@@ -12,8 +12,9 @@
 #   - ablations at 100: pseudo-labels only (it decides, the questions stay the selector's) and uncertainty
 #     queries only (it decides nothing, the questions go where its ensemble disagrees);
 #   - trainer noise at 100 answers, with and without it: B-Pref mistake epsilon 0.1, stochastic beta 0.1.
-# conf/experiment/workload.yaml (the random selector, 500 answers, noise at 150) writes the same sweep dir and
-# mlflow experiment, so one report reads both sweeps' rows. Rows with the learned judge log judge/learned_*
+# conf/experiment/workload.yaml (the earlier study: the random selector, 500 answers, noise at 150) has three
+# of these rows (unlimited, 50 and 150 without the learned judge) and so its own sweep dir, where its jobs
+# cannot collide with these. Rows with the learned judge log judge/learned_*
 # (decisions, agreement with the trainer on the audited tenth, precision of its accepts).
 defaults:
   - override /task: task1
