@@ -8,11 +8,17 @@ import copy
 
 import pytest
 import torch
-from test_algorithms import AcceptAll, episode, make_algo
+from omegaconf import OmegaConf
+from test_algorithms import AcceptAll, B, episode, make_algo, make_cfg
 
+from magaisil.algorithms import algorithm_class
 from magaisil.algorithms.pool import JudgedPool, NoPool
 from magaisil.algorithms.seed import SeedSlot
 from magaisil.algorithms.topk import TopKPool
+from magaisil.data.demos import DemoStore, demo_paths
+from magaisil.envs.config import env_config
+from magaisil.envs.geometry import task_from_dict
+from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.judges.desk import OfferDesk
 from magaisil.seeding import derived_seed
 
@@ -106,3 +112,21 @@ def test_a_top_k_slot_round_trips_its_lists_and_refreshes() -> None:
         assert [(r, i) for r, i, _ in other.pool.top[g]] == [(r, i) for r, i, _ in slot.pool.top[g]]
         assert other.store.episode_returns(g) == slot.store.episode_returns(g)
     assert other.pool.metrics() == slot.pool.metrics()
+
+
+def test_freezing_a_seed_is_its_slots_state_and_the_update_mask() -> None:
+    """A seed at its budget is marked in its own slot; the algorithm's step mask is read from the slots, and
+    a frozen seed takes no PPO minibatch and draws nothing from its stream."""
+    cfgs = [make_cfg(f"seed={k}") for k in (0, 1)]
+    task = task_from_dict(OmegaConf.to_container(cfgs[0].task, resolve=True), "task1")
+    env = FormationEnv(task, env_config(OmegaConf.to_container(cfgs[0].env, resolve=True)), num_envs=2 * B)
+    stores = [DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu") for _ in cfgs]
+    algo = algorithm_class("magail")(cfgs, env, stores, torch.device("cpu"))
+    assert [slot.training for slot in algo.slots] == [True, True]
+    algo.freeze(1)
+    assert [slot.training for slot in algo.slots] == [True, False]
+    assert algo.active.tolist() == [True, False]
+    frozen = algo.slots[1].sample_generator.get_state()
+    plan = algo._minibatch_plan(40, [2.0, 2.0])
+    assert len(plan[0]) == 2 * algo.algo.ppo.updates_per_episode and plan[1] == []
+    assert torch.equal(algo.slots[1].sample_generator.get_state(), frozen)

@@ -104,7 +104,6 @@ class Algorithm:
             for k, (c, st) in enumerate(zip(cfgs, stores))
         ]
         seeds = [slot.seed for slot in self.slots]
-        self.active = torch.ones(s, dtype=torch.bool)  # seeds still training (see freeze)
         self.exact = bool(cfg.get("seed_batch_exact", True))  # configs saved before the field: exact
         self.n_agents = {g: len(a) for g, a in env.group_map.items()}
         self.obs_dim = {g: env.observation_spec[g, "observation"].shape[-1] for g in self.groups}
@@ -130,7 +129,12 @@ class Algorithm:
 
     def freeze(self, k: int) -> None:
         """Seed ``k`` (its place in the stack) reached its budget: from now on no update changes it."""
-        self.active[k] = False
+        self.slots[k].training = False
+
+    @property
+    def active(self) -> torch.Tensor:
+        """``[S]`` bool: the seeds still training (each slot's ``training``), the updates' step mask."""
+        return torch.tensor([slot.training for slot in self.slots], dtype=torch.bool)
 
     def _per_seed(self, value: float | Sequence[float]) -> list[float]:
         values = (
@@ -265,7 +269,7 @@ class Algorithm:
         plan: list[list[torch.Tensor]] = []
         for slot, e in zip(self.slots, episodes_worth):
             chunks: list[torch.Tensor] = []
-            if bool(self.active[slot.index]):
+            if slot.training:
                 n_mb = max(1, round(e))
                 for _ in range(epochs):
                     perm = torch.randperm(frames, generator=slot.sample_generator)

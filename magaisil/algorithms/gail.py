@@ -80,8 +80,8 @@ class MAGAIL(Algorithm):
         """
         d, s = self.algo.discriminator, self.n_seeds
         steps = [
-            max(1, round(d.updates_per_episode * e)) if d.updates_per_episode and bool(on) else 0
-            for e, on in zip(self._per_seed(episodes_worth), self.active)
+            max(1, round(d.updates_per_episode * e)) if d.updates_per_episode and slot.training else 0
+            for e, slot in zip(self._per_seed(episodes_worth), self.slots)
         ]
         if not max(steps):
             return [{} for _ in range(s)]

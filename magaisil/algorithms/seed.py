@@ -18,11 +18,14 @@ from magaisil.seeding import generators
 
 
 class SeedSlot:
-    """Seed ``seed``'s store, streams and pool (``index``: its place in the stack)."""
+    """Seed ``seed``'s store, streams and pool (``index``: its place in the stack); ``training`` until the
+    seed reaches its budget (:meth:`~magaisil.algorithms.base.Algorithm.freeze`), after which no update
+    changes its slice of the networks."""
 
     def __init__(self, cfg: Any, index: int, store: DemoStore, device: torch.device, pool: Pool) -> None:
         self.cfg, self.index, self.seed = cfg, index, int(cfg.seed)
         self.store, self.pool = store, pool
+        self.training = True
         # Random streams: rollout actions, and the updates' minibatches and demonstration draws.
         self.action_generator = generators([self.seed], "actions", device)[0]
         self.sample_generator = torch.Generator().manual_seed(self.seed)
