@@ -42,11 +42,11 @@ class ObservationNormalizer(nn.Module):
         return int(self.mean.shape[-1])
 
     @torch.no_grad()
-    def fit(self, observations: torch.Tensor, seed_index: int = 0, min_std: float = 0.1) -> None:
-        """Fit seed ``seed_index``'s statistics on its demonstrations' observations."""
+    def fit(self, observations: torch.Tensor, index: int, min_std: float = 0.1) -> None:
+        """Fit the statistics of the seed at ``index`` in the stack on its demonstrations' observations."""
         flat = observations.reshape(-1, observations.shape[-1]).float()
-        self.mean[seed_index].copy_(flat.mean(0))
-        self.std[seed_index].copy_(flat.std(0).clamp(min=min_std))
+        self.mean[index].copy_(flat.mean(0))
+        self.std[index].copy_(flat.std(0).clamp(min=min_std))
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
         seeds = seeds_in_scope(self.n_seeds)  # all, or those of an only_seeds scope

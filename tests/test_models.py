@@ -41,7 +41,7 @@ def n_params(module: nn.Module) -> int:
 # --- observation scaling ----------------------------------------------------------------------------------
 def test_normalizer_fits_mean_and_clamped_std() -> None:
     norm = ObservationNormalizer(2)
-    norm.fit(torch.tensor([[1.0, 5.0], [3.0, 5.0]]))
+    norm.fit(torch.tensor([[1.0, 5.0], [3.0, 5.0]]), 0)
     assert norm.mean.tolist() == [[2.0, 5.0]]  # [seeds, dim]
     assert norm.std[0].tolist() == pytest.approx([2**0.5, 0.1])  # a constant column gets min_std
     assert norm(torch.tensor([[2.0 + 2**0.5, 5.2]])).tolist()[0] == pytest.approx([1.0, 2.0])
