@@ -66,12 +66,14 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
     import torch
 
     from magaisil.algorithms.base import Algorithm
+    from magaisil.cli import quiet_libraries
     from magaisil.rundir import seed_configs
     from magaisil.train import CONF_DIR
     from magaisil.training.loop import TrainingLoop
     from magaisil.training.seedrun import SeedRun
     from magaisil.training.tracking import Tracker
 
+    quiet_libraries(False, ("torchrl", "mlflow"))  # as the app: their INFO lines are not measurements
     totals: dict[str, float] = defaultdict(float)
     counts: dict[str, int] = defaultdict(int)
     phase_sums: dict[str, float] = defaultdict(float)
@@ -197,7 +199,14 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
         out = io.StringIO()
         pstats.Stats(profiler, stream=out).sort_stats("cumulative").print_stats(profile)
         print("\n".join(line for line in out.getvalue().splitlines() if line.strip())[:20000])
-    return {"seeds": n_seeds, "wall_s": run_s + setup_s, "episodes": eps, "loop_s": run_s}
+    return {
+        "seeds": n_seeds,
+        "wall_s": run_s + setup_s,
+        "episodes": eps,
+        "loop_s": run_s,
+        "phases": dict(phase_sums),
+        "frames_per_minibatch": frames / max(ppo_mb / 9, 1),
+    }
 
 
 def main(argv: list[str] | None = None) -> None:
