@@ -29,10 +29,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from train_speed import MAKE_TRAIN
+
 REPO = Path(__file__).resolve().parents[1]
 # The kernels a seed runs on its own operands in the exact path (forward, backward, the penalty's second).
 PER_SEED_KERNELS = ("aten::mm", "aten::addmm", "aten::tanh", "aten::tanh_backward")
-MAIN_JOB = ["task=task1", "algo=magaisil", "demos=suboptimal", "trainer=simulated", "torch_threads=1"]
+MAIN_JOB = [*MAKE_TRAIN, "torch_threads=1"]  # make train's config (train_speed's), one torch thread
 
 
 @contextlib.contextmanager
@@ -160,11 +162,11 @@ def main(argv: list[str] | None = None) -> None:
 
 def train_loops(episodes: int, s: int, overrides: list[str]) -> tuple[dict, dict]:
     """``train_speed.run`` at 1 and at S seeds: the loops' times, phases and minibatch sizes."""
-    import train_speed
+    from train_speed import run
 
     seeds = f"seeds=[{','.join(str(k) for k in range(s))}]"
-    one = train_speed.run(episodes, [*overrides, "torch_threads=1", "seeds=[0]"], 0)
-    many = train_speed.run(episodes, [*overrides, "torch_threads=1", seeds], 0)
+    one = run(episodes, [*overrides, "torch_threads=1", "seeds=[0]"], 0)
+    many = run(episodes, [*overrides, "torch_threads=1", seeds], 0)
     return one, many
 
 
@@ -182,5 +184,4 @@ def loop_floor(episodes: int, s: int, floors: dict[str, float], one: dict, many:
 
 if __name__ == "__main__":
     sys.path.insert(0, str(REPO))
-    sys.path.insert(0, str(REPO / "benchmarks"))
     main()
