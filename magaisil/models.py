@@ -15,7 +15,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import torch
-import torch.nn.functional as F
 from tensordict.nn import TensorDictModule, TensorDictModuleBase, TensorDictSequential
 from torch import nn
 from torchrl.envs.utils import ExplorationType, exploration_type
@@ -122,10 +121,14 @@ class SeedMLP(nn.Module):
         n, d = x.shape[-2], x.shape[-1]
         lead = x.shape[:-2]
         rows = x.reshape(len(seeds), -1, n, d)
-        # The template network's layers, each Linear as its stacked weights split per unit (one unbind, so
-        # the backward stacks the units' gradients once instead of adding one full-size tensor per unit).
+        # The template network's layers, each Linear as its stacked weights transposed and split per unit
+        # (one transpose and one unbind per call, not one per seed; the backward stacks the units' gradients
+        # once instead of adding one full-size tensor per unit).
         layers = [
-            (self.mlp.params[name, "weight"].unbind(0), self.mlp.params[name, "bias"].unbind(0))
+            (
+                self.mlp.params[name, "weight"].transpose(-1, -2).unbind(0),
+                self.mlp.params[name, "bias"].unbind(0),
+            )
             if isinstance(module, nn.Linear)
             else module
             for name, module in self.mlp._empty_net.named_children()
@@ -143,15 +146,17 @@ class SeedMLP(nn.Module):
 
     @staticmethod
     def _layers(layers: list, unit: int, h: torch.Tensor) -> torch.Tensor:
-        """Network ``unit`` of the stack on ``[rows, in_dim]``: one ``addmm`` per Linear, on aligned
-        operands, and the activations."""
+        """Network ``unit`` of the stack on ``[rows, in_dim]``: per Linear the ``addmm(bias, h, weight.t())``
+        that ``F.linear`` makes, on aligned operands, and the activations."""
         h = aligned_input(h)
         for layer in layers:
             if isinstance(layer, nn.Module):
                 h = layer(h)
                 continue
-            w = layer[0][unit]
-            h = F.linear(h, w if w.data_ptr() % ALIGNMENT == 0 else w.clone(), layer[1][unit])
+            w_t = layer[0][unit]  # [in, out]: the unit's weight, transposed (a view, as F.linear's)
+            if w_t.data_ptr() % ALIGNMENT:
+                w_t = w_t.t().clone().t()
+            h = torch.addmm(layer[1][unit], h, w_t)
         return h
 
 

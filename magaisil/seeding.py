@@ -62,16 +62,8 @@ def _aligned(t: torch.Tensor) -> bool:
     return t.is_contiguous() and t.data_ptr() % ALIGNMENT == 0
 
 
-class _AlignedGrad(torch.autograd.Function):
-    """Identity whose backward hands on the gradient contiguous and aligned (copied only if it is not)."""
-
-    @staticmethod
-    def forward(ctx, x: torch.Tensor) -> torch.Tensor:
-        return x.view_as(x)
-
-    @staticmethod
-    def backward(ctx, grad: torch.Tensor) -> torch.Tensor:
-        return grad if _aligned(grad) else grad.clone(memory_format=torch.contiguous_format)
+def _aligned_grad(grad: torch.Tensor) -> torch.Tensor:
+    return grad if _aligned(grad) else grad.clone(memory_format=torch.contiguous_format)
 
 
 def aligned_input(x: torch.Tensor) -> torch.Tensor:
@@ -81,8 +73,11 @@ def aligned_input(x: torch.Tensor) -> torch.Tensor:
 
 
 def aligned_output(y: torch.Tensor) -> torch.Tensor:
-    """``y`` unchanged, whose gradient reaches the matrix products behind it contiguous and aligned."""
-    return _AlignedGrad.apply(y)
+    """``y`` itself, whose gradient reaches the matrix products behind it contiguous and aligned (a hook
+    copies it only if it is not; cheaper than an identity autograd Function, the same bits)."""
+    if y.requires_grad:
+        y.register_hook(_aligned_grad)
+    return y
 
 
 def derived_seed(seed: int, stream: str) -> int:

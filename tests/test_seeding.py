@@ -91,9 +91,11 @@ def test_aligned_operands_are_copied_only_when_needed() -> None:
     assert aligned_input(aligned) is aligned
     x = torch.ones(4, 3, requires_grad=True)
     z = x * 2.0
+    y = aligned_output(z)
+    assert y is z  # no new node: a hook on the tensor itself
     seen: list[torch.Tensor] = []
-    z.register_hook(seen.append)  # the gradient aligned_output hands on
-    (aligned_output(z).t() * torch.arange(4.0)).sum().backward()  # upstream: a transposed gradient
+    z.register_hook(seen.append)  # after aligned_output's hook: the gradient it hands on to z's producer
+    (y.t() * torch.arange(4.0)).sum().backward()  # upstream: a transposed gradient
     assert seen[0].is_contiguous() and seen[0].data_ptr() % ALIGNMENT == 0
     assert seen[0].tolist() == [[0.0] * 3, [1.0] * 3, [2.0] * 3, [3.0] * 3]
     assert x.grad.tolist() == [[0.0] * 3, [2.0] * 3, [4.0] * 3, [6.0] * 3]
