@@ -126,3 +126,37 @@ def test_seeded_categorical_draws_the_softmax_distribution() -> None:
     with set_exploration_type(ExplorationType.DETERMINISTIC):
         greedy = sampler(TensorDict({("g", "logits"): logits[: seeds * 3]}, batch_size=[seeds * 3]))
     assert (greedy["g", "action"] == 2).all()
+
+
+def test_an_exact_seed_network_is_plain_linear_layers_bit_for_bit() -> None:
+    """Seed 1 of a 3-seed exact SeedMLP computes what ``nn.Linear`` + ``tanh`` layers holding its weights
+    compute on its rows alone (``F.linear``'s ``addmm``): the same outputs, input gradients and weight and
+    bias gradients, bit for bit, with the other seeds' rows beside it (the reason a batch's seed is its solo
+    run). Rows of 7 seed-1 samples at a 4-byte offset in the batch, so the aligned copies are exercised."""
+    from magaisil.models import SeedMLP
+
+    torch.manual_seed(3)
+    net = SeedMLP(6, 5, 1, [64, 64], seeds=[0, 1, 2], name="test", share=True)
+    x = torch.randn(3 * 7, 1, 6)
+    x.requires_grad_(True)
+    y = net(x)
+    (y * torch.linspace(-1.0, 1.0, y.numel()).view_as(y)).sum().backward()
+
+    params = net.mlp.params
+    linears = [name for name, m in net.mlp._empty_net.named_children() if isinstance(m, nn.Linear)]
+    layers = []
+    for name in linears:
+        layer = nn.Linear(*reversed(params[name, "weight"].shape[1:]))
+        with torch.no_grad():
+            layer.weight.copy_(params[name, "weight"][1])
+            layer.bias.copy_(params[name, "bias"][1])
+        layers.append(layer)
+    ref = nn.Sequential(layers[0], nn.Tanh(), layers[1], nn.Tanh(), layers[2])
+    rows = x.detach()[7:14, 0].clone().requires_grad_(True)
+    out = ref(rows)
+    (out * torch.linspace(-1.0, 1.0, y.numel()).view_as(y)[7:14, 0]).sum().backward()
+    assert torch.equal(y[7:14, 0], out)
+    assert torch.equal(x.grad[7:14, 0], rows.grad)
+    for name, layer in zip(linears, layers):
+        assert torch.equal(params[name, "weight"].grad[1], layer.weight.grad)
+        assert torch.equal(params[name, "bias"].grad[1], layer.bias.grad)
