@@ -25,16 +25,15 @@ import argparse
 import contextlib
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
-from train_speed import MAKE_TRAIN
+from train_speed import MAKE_TRAIN, main_job
 
 REPO = Path(__file__).resolve().parents[1]
 # The kernels a seed runs on its own operands in the exact path (forward, backward, the penalty's second).
 PER_SEED_KERNELS = ("aten::mm", "aten::addmm", "aten::tanh", "aten::tanh_backward")
-MAIN_JOB = [*MAKE_TRAIN, "torch_threads=1"]  # make train's config (train_speed's), one torch thread
+ONE_THREAD = "torch_threads=1"  # make train's config (train_speed's MAKE_TRAIN) on one torch thread
 
 
 @contextlib.contextmanager
@@ -50,30 +49,12 @@ def quiet_stderr():
             os.close(saved)
 
 
-def build(n_seeds: int, tmp: str, overrides: list[str], minibatch: float | None):
-    """The main job's algorithm for seeds 0..S-1, one collected and relabelled batch of it, and each seed's
-    episodes' worth of it: ``minibatch`` frames an episode, else the loop's own (the demonstrations')."""
-    from hydra import compose, initialize_config_dir
-
-    from magaisil.cli import quiet_libraries
+def build(n_seeds: int, cfg, minibatch: float | None):
+    """The job of ``cfg`` (seeds 0..S-1), one collected and relabelled batch of it, and each seed's episodes'
+    worth of it: ``minibatch`` frames an episode, else the loop's own (the demonstrations')."""
     from magaisil.rundir import seed_configs
-    from magaisil.train import CONF_DIR
     from magaisil.training.build import build_job
 
-    quiet_libraries(False, ("torchrl", "mlflow"))
-    seeds = ",".join(str(k) for k in range(n_seeds))
-    with initialize_config_dir(CONF_DIR, version_base="1.3"):
-        cfg = compose(
-            "train",
-            overrides=[
-                *MAIN_JOB,
-                f"seeds=[{seeds}]",
-                f"run_dir={tmp}/run{n_seeds}",
-                f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db",
-                "progress=false",
-                *overrides,
-            ],
-        )
     job = build_job(seed_configs(cfg))
     batch = next(iter(job.collector))
     job.collector.shutdown()
@@ -84,33 +65,35 @@ def build(n_seeds: int, tmp: str, overrides: list[str], minibatch: float | None)
 
 
 def measure(
-    n_seeds: int, repeats: int, tmp: str, overrides: list[str], minibatch: float | None
+    n_seeds: int, repeats: int, overrides: list[str], minibatch: float | None
 ) -> dict[str, dict[str, float]]:
     """Per update kind: its mean wall time and the per-seed kernels' self CPU time, in seconds."""
     import torch
     from torch.profiler import ProfilerActivity, profile
 
-    job, batch, worth = build(n_seeds, tmp, overrides, minibatch)
-    print(f"  {n_seeds} seed(s): {batch.numel() // n_seeds / worth[0]:.0f} frames a PPO minibatch")
-    algo = job.algorithm
-    updates = {
-        "PPO": lambda: algo.update_policy(batch.clone(), worth),
-        "discriminator": lambda: algo.update_reward_model(batch.clone(), worth),
-    }
-    out: dict[str, dict[str, float]] = {}
-    with torch.random.fork_rng(devices=[]):
-        for name, update in updates.items():
-            update()  # warm-up: allocator, first-call dispatch
-            t = time.perf_counter()
-            for _ in range(repeats):
-                update()
-            wall = (time.perf_counter() - t) / repeats
-            with quiet_stderr(), profile(activities=[ProfilerActivity.CPU]) as prof:
-                update()
-            kernels = sum(e.self_cpu_time_total for e in prof.key_averages() if e.key in PER_SEED_KERNELS)
-            out[name] = {"wall": wall, "kernels": kernels / 1e6}
-    for run in job.runs:
-        run.tracker.end("KILLED")  # a measurement, not a run
+    seeds = ",".join(str(k) for k in range(n_seeds))
+    with main_job([ONE_THREAD, f"seeds=[{seeds}]", *overrides]) as cfg:
+        job, batch, worth = build(n_seeds, cfg, minibatch)
+        print(f"  {n_seeds} seed(s): {batch.numel() // n_seeds / worth[0]:.0f} frames a PPO minibatch")
+        algo = job.algorithm
+        updates = {
+            "PPO": lambda: algo.update_policy(batch.clone(), worth),
+            "discriminator": lambda: algo.update_reward_model(batch.clone(), worth),
+        }
+        out: dict[str, dict[str, float]] = {}
+        with torch.random.fork_rng(devices=[]):
+            for name, update in updates.items():
+                update()  # warm-up: allocator, first-call dispatch
+                t = time.perf_counter()
+                for _ in range(repeats):
+                    update()
+                wall = (time.perf_counter() - t) / repeats
+                with quiet_stderr(), profile(activities=[ProfilerActivity.CPU]) as prof:
+                    update()
+                kernels = sum(e.self_cpu_time_total for e in prof.key_averages() if e.key in PER_SEED_KERNELS)
+                out[name] = {"wall": wall, "kernels": kernels / 1e6}
+        for run in job.runs:
+            run.tracker.end("KILLED")  # a measurement, not a run
     return out
 
 
@@ -138,10 +121,10 @@ def main(argv: list[str] | None = None) -> None:
     s, loops = args.seeds, train_loops(args.loop, args.seeds, args.overrides) if args.loop else None
     minibatch = loops[1]["frames_per_minibatch"] if loops else args.minibatch
     load = os.getloadavg()[0]
-    with tempfile.TemporaryDirectory(prefix="magaisil-floor-") as tmp:
-        solo = measure(1, args.repeats, tmp, args.overrides, minibatch)
-        batch = measure(s, args.repeats, tmp, args.overrides, minibatch)
-    print(f"Exact seed batch, {' '.join(MAIN_JOB)}: one collected batch, {args.repeats} timed updates each")
+    solo = measure(1, args.repeats, args.overrides, minibatch)
+    batch = measure(s, args.repeats, args.overrides, minibatch)
+    job = " ".join([*MAKE_TRAIN, ONE_THREAD])
+    print(f"Exact seed batch, {job}: one collected batch, {args.repeats} timed updates each")
     after = os.getloadavg()[0]
     print(f"  load average (1 min) before/after: {load:.2f} / {after:.2f} on {os.cpu_count()} CPUs")
     head = f"{'1 seed':>8s} {'kernels':>8s} {f'{s} seeds':>9s} {'kernels':>8s} {'floor':>8s}"
@@ -165,8 +148,8 @@ def train_loops(episodes: int, s: int, overrides: list[str]) -> tuple[dict, dict
     from train_speed import run
 
     seeds = f"seeds=[{','.join(str(k) for k in range(s))}]"
-    one = run(episodes, [*overrides, "torch_threads=1", "seeds=[0]"], 0)
-    many = run(episodes, [*overrides, "torch_threads=1", seeds], 0)
+    one = run(episodes, [*overrides, ONE_THREAD, "seeds=[0]"], 0)
+    many = run(episodes, [*overrides, ONE_THREAD, seeds], 0)
     return one, many
 
 

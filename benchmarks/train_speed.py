@@ -15,6 +15,7 @@ under 5 minutes on a 2-core CPU, and the load average is printed because other p
 from __future__ import annotations
 
 import argparse
+import contextlib
 import cProfile
 import functools
 import io
@@ -25,7 +26,7 @@ import sys
 import tempfile
 import time
 from collections import defaultdict
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -62,18 +63,44 @@ def counted(owner: Any, name: str, counts: dict[str, int], key: str) -> None:
     setattr(owner, name, wrapper)
 
 
+@contextlib.contextmanager
+def main_job(overrides: list[str]) -> Iterator[Any]:
+    """``make train``'s config with ``overrides``, its run dir and MLflow store in a temporary folder that is
+    the working directory while this is open (MLflow's artifact root, outputs/mlartifacts, is relative to
+    it), so the repository's outputs/ stays untouched."""
+    from magaisil.cli import quiet_libraries
+    from magaisil.train import CONF_DIR
+
+    quiet_libraries(False, ("torchrl", "mlflow"))  # as the app: their INFO lines are not measurements
+    cwd = Path.cwd()
+    with tempfile.TemporaryDirectory(prefix="magaisil-bench-") as tmp:
+        os.chdir(tmp)
+        try:
+            with initialize_config_dir(CONF_DIR, version_base="1.3"):
+                cfg = compose(
+                    "train",
+                    overrides=[
+                        *MAKE_TRAIN,
+                        f"run_dir={tmp}/run",
+                        f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db",
+                        "progress=false",
+                        *overrides,
+                    ],
+                )
+            yield cfg
+        finally:
+            os.chdir(cwd)
+
+
 def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
     import torch
 
     from magaisil.algorithms.base import Algorithm
-    from magaisil.cli import quiet_libraries
     from magaisil.rundir import seed_configs
-    from magaisil.train import CONF_DIR
     from magaisil.training.loop import TrainingLoop
     from magaisil.training.seedrun import SeedRun
     from magaisil.training.tracking import Tracker
 
-    quiet_libraries(False, ("torchrl", "mlflow"))  # as the app: their INFO lines are not measurements
     totals: dict[str, float] = defaultdict(float)
     counts: dict[str, int] = defaultdict(int)
     phase_sums: dict[str, float] = defaultdict(float)
@@ -95,21 +122,8 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
     timed(Tracker, "__init__", totals, "mlflow_open")
     timed(Algorithm, "warm_start", totals, "warm_start")
 
-    load_before, cwd = os.getloadavg(), Path.cwd()
-    with tempfile.TemporaryDirectory(prefix="magaisil-bench-") as tmp:
-        os.chdir(tmp)  # MLflow's artifact root (outputs/mlartifacts) is relative to the working directory
-        with initialize_config_dir(CONF_DIR, version_base="1.3"):
-            cfg = compose(
-                "train",
-                overrides=[
-                    *MAKE_TRAIN,
-                    f"episodes={episodes}",
-                    f"run_dir={tmp}/run",
-                    f"mlflow.tracking_uri=sqlite:///{tmp}/mlflow.db",
-                    "progress=false",
-                    *overrides,
-                ],
-            )
+    load_before = os.getloadavg()
+    with main_job([f"episodes={episodes}", *overrides]) as cfg:
         t0 = time.perf_counter()
         loop = TrainingLoop(seed_configs(cfg))
         setup_s = time.perf_counter() - t0
@@ -123,7 +137,6 @@ def run(episodes: int, overrides: list[str], profile: int) -> dict[str, float]:
         if profiler:
             profiler.disable()
         run_s = time.perf_counter() - t1
-        os.chdir(cwd)
     load_after = os.getloadavg()
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
