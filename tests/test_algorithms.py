@@ -35,13 +35,18 @@ def make_cfg(*overrides: str) -> DictConfig:
         return compose("train", overrides=[f"num_envs={B}", *overrides])
 
 
-def make_algo(algo: str = "magail", followers: int = 1, *overrides: str) -> tuple[Algorithm, FormationEnv]:
-    """A real algorithm on a real B-environment world with the Task I sub-optimal demonstrations."""
-    cfg = make_cfg(f"algo={algo}", f"env.num_followers={followers}", *overrides)
-    task = task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), "task1")
-    env = FormationEnv(task, env_config(OmegaConf.to_container(cfg.env, resolve=True)), num_envs=B, seed=0)
-    store = DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu")
-    return algorithm_class(algo)([cfg], env, [store], torch.device("cpu")), env
+def make_algo(
+    algo: str = "magail", followers: int = 1, *overrides: str, seeds: tuple[int, ...] | None = None
+) -> tuple[Algorithm, FormationEnv]:
+    """A real algorithm on a real B-environment world with the Task I sub-optimal demonstrations; ``seeds``:
+    a batch of those seeds (B environments each), else one run of the overrides' seed."""
+    per_seed = [(f"seed={k}",) for k in seeds] if seeds else [()]
+    cfgs = [make_cfg(f"algo={algo}", f"env.num_followers={followers}", *overrides, *s) for s in per_seed]
+    task = task_from_dict(OmegaConf.to_container(cfgs[0].task, resolve=True), "task1")
+    env_cfg = env_config(OmegaConf.to_container(cfgs[0].env, resolve=True))
+    env = FormationEnv(task, env_cfg, num_envs=B * len(cfgs), seed=0)
+    stores = [DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu") for _ in cfgs]
+    return algorithm_class(algo)(cfgs, env, stores, torch.device("cpu")), env
 
 
 def solo(algo: Algorithm) -> SeedSlot:

@@ -8,17 +8,11 @@ import copy
 
 import pytest
 import torch
-from omegaconf import OmegaConf
-from test_algorithms import AcceptAll, B, episode, make_algo, make_cfg
+from test_algorithms import AcceptAll, episode, make_algo
 
-from magaisil.algorithms import algorithm_class
 from magaisil.algorithms.pool import JudgedPool, NoPool
 from magaisil.algorithms.seed import SeedSlot
 from magaisil.algorithms.topk import TopKPool
-from magaisil.data.demos import DemoStore, demo_paths
-from magaisil.envs.config import env_config
-from magaisil.envs.geometry import task_from_dict
-from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.judges.desk import OfferDesk
 from magaisil.seeding import derived_seed
 
@@ -117,11 +111,7 @@ def test_a_top_k_slot_round_trips_its_lists_and_refreshes() -> None:
 def test_freezing_a_seed_is_its_slots_state_and_the_update_mask() -> None:
     """A seed at its budget is marked in its own slot; the algorithm's step mask is read from the slots, and
     a frozen seed takes no PPO minibatch and draws nothing from its stream."""
-    cfgs = [make_cfg(f"seed={k}") for k in (0, 1)]
-    task = task_from_dict(OmegaConf.to_container(cfgs[0].task, resolve=True), "task1")
-    env = FormationEnv(task, env_config(OmegaConf.to_container(cfgs[0].env, resolve=True)), num_envs=2 * B)
-    stores = [DemoStore.load(demo_paths("task1", "suboptimal")[0], device="cpu") for _ in cfgs]
-    algo = algorithm_class("magail")(cfgs, env, stores, torch.device("cpu"))
+    algo, _ = make_algo("magail", 1, seeds=(0, 1))
     assert [slot.training for slot in algo.slots] == [True, True]
     algo.freeze(1)
     assert [slot.training for slot in algo.slots] == [True, False]

@@ -132,7 +132,7 @@ def test_an_exact_seed_network_is_plain_linear_layers_bit_for_bit() -> None:
     """Seed 1 of a 3-seed exact SeedMLP computes what ``nn.Linear`` + ``tanh`` layers holding its weights
     compute on its rows alone (``F.linear``'s ``addmm``): the same outputs, input gradients and weight and
     bias gradients, bit for bit, with the other seeds' rows beside it (the reason a batch's seed is its solo
-    run). Rows of 7 seed-1 samples at a 4-byte offset in the batch, so the aligned copies are exercised."""
+    run). Seed 1's 7 rows start 168 bytes into the batch, unaligned, so the aligned copies are exercised."""
     from magaisil.models import SeedMLP
 
     torch.manual_seed(3)
