@@ -1,46 +1,54 @@
-"""Issue 26: what limits the workload study's rows, read from their MLflow runs (seconds)::
+"""Issue 26: what limits the workload study's rows, read from their MLflow runs (~35 s on the 170-run store)::
 
     python benchmarks/workload_pool.py [--db outputs/mlflow.db] [--sweep sweeps/workload]
 
 Per row, the mean over its finished seeds of the last ``judge.accepted`` (trajectories accepted a run, the
 trainer's and the learned judge's), ``pool.swaps`` (the pool's replacements of the demonstrations) and
 ``demos.mean_return_*`` (the demonstrations the run ended with), beside its training return (each seed's
-last 50 ``eval_return`` values, as the report's); then, over every budgeted run, the correlation of a run's
-training return with its swaps and its final demonstrations. The pool swaps only when it holds 2000 accepted
-state-action pairs of a group, so a small budget leaves the sub-optimal demonstrations in place.
+last 50 ``eval_return`` values, read as the report reads them); then, over every budgeted run, the
+correlation of a run's training return with its swaps and its final demonstrations. The pool swaps only when
+it holds 2000 accepted state-action pairs of a group, so a small budget leaves the sub-optimal demonstrations
+in place.
 """
 
 from __future__ import annotations
 
 import argparse
-import sqlite3
+import sys
 from collections import defaultdict
+from pathlib import Path
 
 import numpy as np
 
-LAST = 50  # the report's training return: each seed's last 50 episodes
 AGENTS = ("leader_0", "follower_0")
 KEYS = ("judge.accepted", "pool.swaps", "demos.mean_return_leader", "demos.mean_return_follower")
 
 
-def read(db: sqlite3.Connection, sweep: str) -> dict[str, list[dict[str, float]]]:
-    """Each row's finished runs (row = the job dir under ``sweep/<task>/``), one dict of values per seed."""
-    runs = db.execute(
-        "select run_uuid, name from runs where status = 'FINISHED' and name like ?", (f"{sweep}/%",)
+def read(db: str, sweep: str) -> dict[str, list[dict[str, float]]]:
+    """Each row's finished runs (row = the job dir under ``sweep/<task>/``), one dict of values per seed; the
+    training return as the report computes it (:func:`magaisil.report.runs.metric_series`, its last
+    :data:`~magaisil.report.rows.FINAL_EPISODES` episodes)."""
+    from mlflow.tracking import MlflowClient
+
+    from magaisil.report.rows import FINAL_EPISODES
+    from magaisil.report.runs import metric_series
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{db}")
+    experiments = [e.experiment_id for e in client.search_experiments()]
+    found = client.search_runs(
+        experiments,
+        filter_string=f"attributes.status = 'FINISHED' and attributes.run_name LIKE '{sweep}/%'",
+        max_results=50000,
     )
     rows: dict[str, list[dict[str, float]]] = defaultdict(list)
-    for uuid, name in runs.fetchall():
-        values = {}
-        for agent in AGENTS:
-            q = "select value from metrics where run_uuid = ? and key = ? order by step"
-            series = [v for (v,) in db.execute(q, (uuid, f"eval_return.{agent}"))]
-            values[agent] = float(np.mean(series[-LAST:]))
-        for key in KEYS:
-            hit = db.execute(
-                "select value from latest_metrics where run_uuid = ? and key = ?", (uuid, key)
-            ).fetchone()
-            values[key] = hit[0] if hit else float("nan")
-        rows[name.removeprefix(f"{sweep}/").split("/")[1]].append(values)
+    for run in found:
+        uuid, metrics = run.info.run_id, run.data.metrics
+        values = {
+            a: float(np.nanmean(metric_series(client, uuid, f"eval_return.{a}")[-FINAL_EPISODES:]))
+            for a in AGENTS
+        }
+        values |= {key: metrics.get(key, float("nan")) for key in KEYS}
+        rows[run.info.run_name.removeprefix(f"{sweep}/").split("/")[1]].append(values)
     return rows
 
 
@@ -49,7 +57,7 @@ def main() -> None:
     parser.add_argument("--db", default="outputs/mlflow.db", help="the MLflow sqlite store")
     parser.add_argument("--sweep", default="sweeps/workload", help="run-name prefix of the sweep's runs")
     args = parser.parse_args()
-    rows = read(sqlite3.connect(args.db), args.sweep)
+    rows = read(args.db, args.sweep)
     if not rows:
         raise SystemExit(f"no finished run named {args.sweep}/... in {args.db}")
     print(f"{'row':66s} seeds accepted swaps  final demos L / F   training L / F")
@@ -69,4 +77,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     main()
