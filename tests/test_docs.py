@@ -1,8 +1,9 @@
-"""The docs as a user meets them (issue 25): the README is the front page (at most 200 lines) that links every
-page of ``docs/``; every relative link and anchor resolves; every fenced ``python -m magaisil.<app> ...``
-line composes its config (without running the job); the judge example of docs/extending.md runs as
-written; and the README's layout names every package module, read from the package tree at test time, one
-line each (and no module that does not exist, but those of ``PENDING_MODULES``)."""
+"""The docs as a user meets them: the README is the front page (at most 200 lines, two figures at least) that
+links every page of ``docs/``; every relative link and anchor resolves; every fenced ``python -m
+magaisil.<app> ...`` line composes its config (without running the job); the judge example of
+docs/extending.md runs as written; and docs/architecture.md's layout names every package module, read from
+the package tree at test time, one line each (and no module that does not exist, but those of
+``PENDING_MODULES``)."""
 
 from __future__ import annotations
 
@@ -20,11 +21,12 @@ from omegaconf import OmegaConf
 from magaisil.config import register_configs
 
 register_configs()  # the apps' schemas in Hydra's ConfigStore, as each app registers them on import
-# Modules the README's layout lists that land with issue 25's other branches; the merger empties this set
-# once they are in, and from then on every listed module must exist.
+# Modules the layout lists that land with another branch; the merger empties this set once they are in, and
+# from then on every listed module must exist.
 PENDING_MODULES: set[str] = set()
 REPO = Path(__file__).resolve().parents[1]
 README = REPO / "README.md"
+ARCHITECTURE = REPO / "docs" / "architecture.md"
 PAGES = sorted((REPO / "docs").glob("*.md"))
 DOCS = [README, *PAGES]
 CONF_DIR = str(REPO / "conf")
@@ -226,12 +228,15 @@ def test_the_readme_is_a_front_page() -> None:
     assert len(lines) <= 200, f"README.md has {len(lines)} lines; move a section to docs/"
     setup = fenced(README.read_text())[0][1]  # the set-up: exactly the two commands
     assert [line.split("#")[0].strip() for line in setup.splitlines()] == ["make train", "make test"]
+    figures = [t for t in links(README) if t.endswith(".png")]
+    assert len(figures) >= 2, f"README.md shows {len(figures)} figures; the front page shows at least 2"
 
 
 def layout() -> dict[str, str]:
-    """The README's layout of ``magaisil/``: each listed path (``magaisil/envs/``, ``magaisil/envs/core.py``)
-    with its line. One entry a line, indented two spaces a level under its folder."""
-    section = README.read_text().split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
+    """docs/architecture.md's layout of ``magaisil/``: each listed path (``magaisil/envs/``,
+    ``magaisil/envs/core.py``) with its line. One entry a line, indented two spaces a level under its
+    folder."""
+    section = ARCHITECTURE.read_text().split("\n## Layout\n", 1)[1].split("\n## ", 1)[0]
     block = fenced(section)[0][1].splitlines()
     start = next(n for n, line in enumerate(block) if line.split()[:1] == ["magaisil/"])
     entries = {"magaisil/": block[start]}
@@ -241,11 +246,13 @@ def layout() -> dict[str, str]:
             break  # the next top-level folder
         depth = (len(line) - len(line.lstrip(" "))) // 2
         name = line.split()[0]
-        assert 1 <= depth <= len(folders), f"README's Layout: {line!r} is not under a folder"
-        assert name.endswith(("/", ".py")), f"README's Layout: {line!r} names no module or folder"
+        assert 1 <= depth <= len(folders), f"the layout of architecture.md: {line!r} is not under a folder"
+        assert name.endswith(("/", ".py")), (
+            f"the layout of architecture.md: {line!r} names no module or folder"
+        )
         del folders[depth:]
         path = folders[-1] + name
-        assert path not in entries, f"README's Layout lists {path} twice"
+        assert path not in entries, f"the layout of architecture.md lists {path} twice"
         entries[path] = line
         if name.endswith("/"):
             folders.append(path)
@@ -276,8 +283,10 @@ def stale(listed: dict[str, str], present: set[str], pending: set[str] = PENDING
 def test_the_layout_names_every_package_module() -> None:
     listed, present = layout(), modules()
     assert len(present) >= 70 and "magaisil/training/loop.py" in present  # the walk sees the package
-    assert unlisted(listed, present) == [], "README's Layout does not name these modules"
-    assert stale(listed, present) == [], "README's Layout names modules that do not exist (nor are pending)"
+    assert unlisted(listed, present) == [], "the layout of architecture.md does not name these modules"
+    assert stale(listed, present) == [], (
+        "the layout of architecture.md names modules that do not exist (nor are pending)"
+    )
 
 
 def test_the_layout_check_sees_a_missing_module() -> None:
