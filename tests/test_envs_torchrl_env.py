@@ -37,6 +37,11 @@ def test_keys_and_shapes() -> None:
     assert td["leader", "position"].shape == (3, 1, 2) and td["follower", "heading"].shape == (3, 2)
     assert td["done"].shape == td["terminated"].shape == td["truncated"].shape == (3, 1)
     assert td["success"].shape == td["end_reason"].shape == (3, 1)
+    assert td["follower", "done"].shape == td["follower", "truncated"].shape == (3, 2, 1)
+    assert td["leader", "terminated"].shape == (3, 1, 1) and not td["follower", "done"].any()
+    flags = [(g, f) for g in ("leader", "follower") for f in ("done", "terminated", "truncated")]
+    assert set(env.done_keys) == {"done", "terminated", "truncated", *flags}
+    assert ("follower", "reward") not in env.reward_keys  # opt-in: eval_reward_as_reward
     assert env.group_map == {"leader": ["leader_0"], "follower": ["follower_0", "follower_1"]}
     assert env.end_reasons == END_REASONS
     names = ("turn_left_1", "turn_left_2", "go_straight", "turn_right_1", "turn_right_2")
@@ -64,10 +69,17 @@ def test_done_flags_and_end_reason_through_the_env() -> None:
     assert [END_REASONS[i] for i in nxt["end_reason"].flatten().tolist()] == ["too_close", "running"]
     assert nxt["terminated"].flatten().tolist() == [True, False]
     assert nxt["done"].flatten().tolist() == [True, False]
+    assert nxt["follower", "done"].shape == nxt["follower", "terminated"].shape == (2, 1, 1)
+    for group in ("leader", "follower"):  # each group's flags are the root's, for every agent
+        assert nxt[group, "done"][:, :, 0].tolist() == [[True], [False]]
+        assert nxt[group, "terminated"][:, :, 0].tolist() == [[True], [False]]
+        assert not nxt[group, "truncated"].any()
     td = set_actions(env.step_mdp(td), torch.full((2, 1), GO_STRAIGHT), torch.full((2, 1), GO_STRAIGHT))
     nxt = env.step(td)["next"]  # step 2 = max_steps: env 1 is truncated
     assert END_REASONS[nxt["end_reason"][1].item()] == "truncated"
     assert nxt["truncated"][1].item() and not nxt["terminated"][1].item() and nxt["done"][1].item()
+    assert nxt["leader", "truncated"][1].item() and nxt["follower", "done"][1].item()
+    assert not nxt["follower", "terminated"][1].item()
     assert not nxt["success"].any()
 
 
