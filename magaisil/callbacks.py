@@ -19,13 +19,15 @@ from omegaconf.errors import InterpolationResolutionError, OmegaConfBaseExceptio
 
 from magaisil.cli import refuse
 from magaisil.config import validate_app, validate_train
-from magaisil.resume import ResumeError, plan_resumes
+from magaisil.resume import plan_resumes
 from magaisil.rundir import (
     OutputExistsError,
     existing_run,
     raw_overrides,
     refuse_existing_run,
     seed_configs,
+    set_aside,
+    settle_stale_asides,
     sweeper_arguments,
 )
 from magaisil.training.checkpoint import CheckpointError
@@ -103,6 +105,24 @@ def preflight_resume(cfg: DictConfig, overrides: list[str]) -> None:
         raise SystemExit(0)
 
 
+def preflight_fresh(cfg: DictConfig) -> None:
+    """A fresh job: every check of its settings (:func:`magaisil.preflight.check_fresh_job`), then its
+    run dirs (refused if they hold a run); with ``overwrite=true``, and only once all passed, the old runs
+    are set aside before Hydra writes into their directories (:func:`magaisil.rundir.set_aside`; the job
+    puts them back if it fails before its first checkpoint)."""
+    from magaisil.preflight import check_fresh_job
+
+    one_per_seed = seed_configs(cfg)
+    check_fresh_job(one_per_seed[0])
+    overwrite = bool(cfg.get("overwrite", False))
+    for one in one_per_seed:  # every run dir of a seed batch
+        settle_stale_asides(str(one.run_dir))
+        refuse_existing_run(str(one.run_dir), overwrite, one)
+    if overwrite:
+        for one in one_per_seed:
+            set_aside(str(one.run_dir))
+
+
 class CheckBeforeRun(Callback):
     """Hydra callback (``hydra.callbacks`` of an app's config): the app's config checks
     (:func:`magaisil.config.validate_app`) before Hydra creates the run dir and writes ``.hydra/`` into it,
@@ -174,7 +194,6 @@ class RefuseExistingRuns(Callback):
             if cfg.get("resume"):
                 preflight_resume(cfg, raw_overrides(config.hydra.overrides.task))
             else:
-                for one in seed_configs(cfg):  # every run dir of a seed batch
-                    refuse_existing_run(str(one.run_dir), bool(cfg.get("overwrite", False)), one)
-        except (ValueError, OutputExistsError, ResumeError) as err:
+                preflight_fresh(cfg)
+        except Exception as err:  # a value, a file, a checkpoint, a demonstrations file: one line each
             refuse(err)

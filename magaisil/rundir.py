@@ -3,7 +3,11 @@
 A new run into a directory that already holds one refuses before anything is written (no MLflow run, no
 file), naming what is there and the ways on; ``overwrite=true`` replaces it, ``resume=<dir>`` continues it.
 A run claims its directory by creating ``config.yaml`` exclusively, so two parallel jobs that resolve to
-the same directory cannot both start in it. The checks run before Hydra writes anything, from the
+the same directory cannot both start in it; the claim gives the directory its identity (``run_id``, which
+every checkpoint records). An overwrite is a transaction: the old run is moved aside (a sibling
+``.<name>.replaced-<pid>``) only once every check of the new settings has passed, put back if the new run
+fails before its first checkpoint, and removed once it has one (:func:`set_aside`, :func:`restore_aside`,
+:func:`drop_aside`). The checks run before Hydra writes anything, from the
 training app's callback (:class:`magaisil.callbacks.RefuseExistingRuns`), so this module is cheap to import.
 """
 
@@ -13,19 +17,21 @@ import copy
 import os
 import shutil
 import time
+import uuid
 from pathlib import Path
 from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from magaisil.training.checkpoint import CHECKPOINT_FILES, CHECKPOINT_NAME
+from magaisil.training.checkpoint import CHECKPOINT_FILES, CHECKPOINT_NAME, RUN_ID
 
 CLAIM = "config.yaml"
-# What a run leaves in its directory (the training loop's files and evaluate's default output):
-# ``overwrite=true`` removes exactly these, never anything else a user may have put there.
-RUN_FILES = (*CHECKPOINT_FILES, CLAIM, "decisions.jsonl")
-RUN_DIRS = ("plots", "offers", "eval")
+# What a run leaves in its directory (the training loop's files, Hydra's, and evaluate's default output):
+# ``overwrite=true`` replaces exactly these; anything else a user put there moves into the new run.
+RUN_FILES = (*CHECKPOINT_FILES, CLAIM, RUN_ID, "decisions.jsonl", "train.log")
+RUN_DIRS = ("plots", "offers", "eval", ".hydra")
+ASIDE = ".replaced-"  # an old run moved aside by an overwrite: .<name>.replaced-<pid> beside it
 
 
 def _first_set(*values: Any) -> Any:
@@ -142,20 +148,90 @@ def _budget(config: Any, run_dir: Path) -> str:
     return f" episodes={here}" if here > there else ""
 
 
-def clear_run(run_dir: Path) -> None:
-    """Remove an earlier run's files (``overwrite=true``): a stale decision log or plot must not leak in."""
-    for name in RUN_FILES:
-        (run_dir / name).unlink(missing_ok=True)
-    for name in RUN_DIRS:
-        shutil.rmtree(run_dir / name, ignore_errors=True)
+def aside_path(run_dir: str | Path, pid: int | None = None) -> Path:
+    """Where this process (or ``pid``) keeps the old run of ``run_dir`` while an overwrite is undecided."""
+    run_dir = Path(run_dir)
+    return run_dir.parent / f".{run_dir.name}{ASIDE}{os.getpid() if pid is None else pid}"
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+def settle_stale_asides(run_dir: str | Path) -> None:
+    """An overwrite whose process died (killed) before it decided: its new run without a checkpoint gives
+    the old run back; one with a checkpoint keeps the new run."""
+    run_dir = Path(run_dir)
+    for aside in run_dir.parent.glob(f".{run_dir.name}{ASIDE}*"):
+        pid = aside.name.rpartition(ASIDE)[2]
+        if not pid.isdigit() or int(pid) == os.getpid() or _alive(int(pid)):
+            continue
+        if (run_dir / CHECKPOINT_NAME).is_file():
+            drop_aside(run_dir, int(pid))
+        else:
+            restore_aside(run_dir, int(pid))
+
+
+def set_aside(run_dir: str | Path) -> Path | None:
+    """Move the run in ``run_dir`` aside (``overwrite=true``, every check passed): the whole directory, to a
+    sibling, so that nothing of it changes until :func:`drop_aside` or :func:`restore_aside`. None when
+    there is no run to keep; the path it is kept at otherwise (this process's, if already aside)."""
+    run_dir = Path(run_dir)
+    aside = aside_path(run_dir)
+    if aside.is_dir():
+        return aside
+    if not existing_run(run_dir):
+        return None
+    os.rename(run_dir, aside)
+    return aside
+
+
+def restore_aside(run_dir: str | Path, pid: int | None = None) -> bool:
+    """The new run failed before its first checkpoint: what it created goes, the old run comes back as it
+    was, byte for byte. False when nothing of this process (or ``pid``) was aside."""
+    run_dir, aside = Path(run_dir), aside_path(run_dir, pid)
+    if not aside.is_dir():
+        return False
+    if run_dir.exists():
+        shutil.rmtree(run_dir)  # only the new run's start: the directory was created after the move
+    os.rename(aside, run_dir)
+    return True
+
+
+def restore_asides(run_dirs: list[Any]) -> None:
+    """The old runs this process set aside for ``run_dirs`` (an overwrite) back in place where the new run
+    has no checkpoint yet: a job that fails before its first checkpoint loses nothing."""
+    for run_dir in run_dirs:
+        if not (Path(str(run_dir)) / CHECKPOINT_NAME).is_file():
+            restore_aside(str(run_dir))
+
+
+def drop_aside(run_dir: str | Path, pid: int | None = None) -> None:
+    """The new run has its first checkpoint: the old run's files go, what a user put beside them (not a
+    run's file) moves into the new run's directory."""
+    run_dir, aside = Path(run_dir), aside_path(run_dir, pid)
+    if not aside.is_dir():
+        return
+    for entry in aside.iterdir():
+        if entry.name not in (*RUN_FILES, *RUN_DIRS) and not (run_dir / entry.name).exists():
+            os.rename(entry, run_dir / entry.name)
+    shutil.rmtree(aside)
 
 
 def claim_run_dir(run_dir: str | Path, config_yaml: str, overwrite: bool) -> Path:
-    """Refuse, or clear (overwrite) and claim ``run_dir`` by writing its ``config.yaml`` exclusively."""
+    """Refuse, or set aside (overwrite) and claim ``run_dir`` by writing its ``config.yaml`` exclusively,
+    then its ``run_id`` (the directory's identity, which its checkpoints record)."""
     run_dir = Path(run_dir)
+    settle_stale_asides(run_dir)
     refuse_existing_run(run_dir, overwrite, OmegaConf.create(config_yaml))
     if overwrite:
-        clear_run(run_dir)
+        set_aside(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     try:
         fd = os.open(run_dir / CLAIM, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
@@ -164,6 +240,7 @@ def claim_run_dir(run_dir: str | Path, config_yaml: str, overwrite: bool) -> Pat
         raise
     with os.fdopen(fd, "w") as fh:
         fh.write(config_yaml)
+    (run_dir / RUN_ID).write_text(uuid.uuid4().hex + "\n")
     return run_dir / CLAIM
 
 

@@ -27,8 +27,9 @@ from omegaconf import DictConfig
 from magaisil.callbacks import validate_job
 from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs
+from magaisil.preflight import check_fresh_job
 from magaisil.resume import ResumePlan, plan_resumes, requeued
-from magaisil.rundir import seed_configs
+from magaisil.rundir import restore_asides, seed_configs
 
 register_configs()
 log = logging.getLogger(__name__)
@@ -90,15 +91,21 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> list[dict]:
     cfgs, results = job_configs(cfg, overrides)
     if not cfgs:
         return results
-    if not cfg.resume:  # a user's recording (outputs/datasets/) of these demonstrations
+    if not cfg.resume:
+        check_fresh_job(cfgs[0], demos=False)  # the demonstrations are checked by locate_store below
+    if not cfg.resume:  # the demonstrations of the run's world: a user's recording before the shipped one
         from magaisil.demos import locate_store
 
-        store = locate_store(cfg.task.name, cfg.demos.name, cfg.demos.path)
+        store = locate_store(cfg)
         for c in cfgs:
             if store is not None:
                 c.demos.path = str(store)
-    with StopOnSignals() as stop:  # the build claims fresh run dirs before any MLflow run, or refuses
-        results += TrainingLoop(build_job(cfgs)).run()
+    try:  # an old run an overwrite set aside comes back if this job fails before its first checkpoint
+        with StopOnSignals() as stop:  # the build claims fresh run dirs before any MLflow run, or refuses
+            results += TrainingLoop(build_job(cfgs)).run()
+    except BaseException:
+        restore_asides([c.run_dir for c in cfgs])
+        raise
     stopped = [r for r in results if r["status"] == "INTERRUPTED"]
     if stopped:
         episodes = ", ".join(str(r["episodes"]) for r in stopped)

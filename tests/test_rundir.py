@@ -1,6 +1,6 @@
 """Run directories are never reused by accident: a run claims a fresh directory by writing its config.yaml
-exclusively, refuses an occupied one in one line naming the way on, clears only a run's own files on
-overwrite, and gives an unstarted directory back when it fails before its first checkpoint."""
+exclusively, refuses an occupied one in one line naming the way on, replaces only a run's own files
+on overwrite, and gives an unstarted directory back when it fails before its first checkpoint."""
 
 from __future__ import annotations
 
@@ -9,15 +9,17 @@ from pathlib import Path
 import pytest
 from omegaconf import OmegaConf
 
+from magaisil import rundir
 from magaisil.rundir import (
     CLAIM,
     OutputExistsError,
     claim_run_dir,
+    drop_aside,
     refuse_existing_output,
     release_claim,
     seed_configs,
 )
-from magaisil.training.checkpoint import CHECKPOINT_NAME
+from magaisil.training.checkpoint import CHECKPOINT_NAME, RUN_ID
 
 CONFIG = "seed: 0\nepisodes: 10\n"
 
@@ -33,7 +35,27 @@ def test_claims_a_fresh_directory_by_writing_its_config(tmp_path: Path) -> None:
     claim = claim_run_dir(run, CONFIG, overwrite=False)
     assert claim == run / CLAIM == run / "config.yaml"
     assert claim.read_text() == CONFIG
-    assert [p.name for p in run.iterdir()] == ["config.yaml"]
+    assert sorted(p.name for p in run.iterdir()) == ["config.yaml", RUN_ID]
+    assert len((run / RUN_ID).read_text().strip()) == 32  # the directory's identity, a fresh uuid
+
+
+def test_a_job_that_claims_between_the_check_and_the_create_wins(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The race of two parallel jobs: the other job's claim lands after this job's existence check passed;
+    the exclusive create makes this job refuse, and the other job's config.yaml stays as it wrote it."""
+    run = tmp_path / "a"
+    check = rundir.refuse_existing_run
+
+    def check_then_the_other_job_claims(run_dir, overwrite, config=None):
+        check(run_dir, overwrite, config)
+        Path(run_dir).mkdir(parents=True, exist_ok=True)
+        (Path(run_dir) / CLAIM).write_text("the other job\n")
+
+    monkeypatch.setattr(rundir, "refuse_existing_run", check_then_the_other_job_claims)
+    with pytest.raises(FileExistsError):
+        claim_run_dir(run, CONFIG, overwrite=False)
+    assert (run / CLAIM).read_text() == "the other job\n" and not (run / RUN_ID).exists()
 
 
 def test_refuses_an_occupied_directory_in_one_line(tmp_path: Path) -> None:
@@ -64,7 +86,7 @@ def test_refuses_an_occupied_directory_in_one_line(tmp_path: Path) -> None:
     assert (run / CLAIM).read_text() == CONFIG  # nothing was touched
 
 
-def test_overwrite_removes_the_run_files_only_and_claims_again(tmp_path: Path) -> None:
+def test_overwrite_replaces_the_run_files_only_and_claims_again(tmp_path: Path) -> None:
     run = tmp_path / "a"
     claim_run_dir(run, CONFIG, overwrite=False)
     for name in (CHECKPOINT_NAME, CHECKPOINT_NAME + ".tmp", "decisions.jsonl", "notes.txt"):
@@ -73,7 +95,11 @@ def test_overwrite_removes_the_run_files_only_and_claims_again(tmp_path: Path) -
     (run / "plots" / "curve.png").write_bytes(b"png")
     claim = claim_run_dir(run, "seed: 1\nepisodes: 10\n", overwrite=True)
     assert claim.read_text() == "seed: 1\nepisodes: 10\n"
-    assert sorted(p.name for p in run.iterdir()) == ["config.yaml", "notes.txt"]  # a user's file stays
+    assert sorted(p.name for p in run.iterdir()) == ["config.yaml", RUN_ID]  # the old run is aside
+    (run / CHECKPOINT_NAME).write_text("the new run's first")
+    drop_aside(run)  # the new run has its first checkpoint
+    assert sorted(p.name for p in run.iterdir()) == [CHECKPOINT_NAME, "config.yaml", "notes.txt", RUN_ID]
+    assert (run / CHECKPOINT_NAME).read_text() == "the new run's first"  # a user's file stays
 
 
 def test_release_frees_a_directory_without_checkpoint_only(tmp_path: Path) -> None:

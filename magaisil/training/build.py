@@ -31,7 +31,7 @@ from magaisil.envs.geometry import Task, task_from_dict
 from magaisil.envs.torchrl_env import FormationEnv
 from magaisil.judges import OfferDesk, make_judge, score_for, split_trainer_config
 from magaisil.plotting.worker import PlotWorker, draw_episode_panel
-from magaisil.rundir import claim_run_dir, release_claim, write_config
+from magaisil.rundir import claim_run_dir, drop_aside, release_claim, restore_asides, write_config
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 from magaisil.training.seedrun import SeedRun
 from magaisil.training.tracking import Tracker, default_run_name
@@ -72,19 +72,21 @@ def check_batch(cfgs: list[DictConfig]) -> None:
 def build_job(cfgs: list[DictConfig]) -> Job:
     """The job of ``cfgs``: one config per seed (:func:`magaisil.rundir.seed_configs` of a job's; a resumed
     batch's each from its own checkpoint, ``resume`` set to its run directory). A solo run is a list of one.
-    A fresh run's directory is claimed here (refused if it holds a run, cleared with ``overwrite=true``)."""
+    A fresh run's directory is claimed here (refused if it holds a run; with ``overwrite=true`` the old run
+    is set aside, put back if the build fails, and dropped once the new run has its start checkpoint)."""
     check_batch(cfgs)
-    claims = [
-        claim_run_dir(c.run_dir, OmegaConf.to_yaml(c, resolve=True), bool(c.overwrite))
-        for c in cfgs
-        if not c.resume
-    ]
+    fresh = [c for c in cfgs if not c.resume]
+    claims = [claim_run_dir(c.run_dir, OmegaConf.to_yaml(c, resolve=True), bool(c.overwrite)) for c in fresh]
     try:
-        return _build(cfgs)
+        job = _build(cfgs)
     except BaseException:
         for claim in claims:
             release_claim(claim)
+        restore_asides([c.run_dir for c in fresh])
         raise
+    for c in fresh:  # each fresh run has its start checkpoint now
+        drop_aside(c.run_dir)
+    return job
 
 
 def _build(cfgs: list[DictConfig]) -> Job:
@@ -116,8 +118,13 @@ def _build(cfgs: list[DictConfig]) -> Job:
     # here: a short run (most of the test suite) then never pays for the child's matplotlib imports.
     plots = PlotWorker()
     job = Job(cfgs, task, env, algorithm, collector, [], plots)
-    for slot, start, warmed in zip(algorithm.slots, env_starts, warm):
-        job.runs.append(open_run(job, slot, start, reference, warmed))
+    try:
+        for slot, start, warmed in zip(algorithm.slots, env_starts, warm):
+            job.runs.append(open_run(job, slot, start, reference, warmed))
+    except BaseException:  # the MLflow runs already opened for the other seeds end FAILED, not RUNNING
+        for run in job.runs:
+            run.tracker.end("FAILED")
+        raise
     if resumed:
         collector.reset()
     return job
@@ -152,6 +159,24 @@ def open_run(
         c.mlflow.run_name or default_run_name(run_dir),
         run_id=state["mlflow_run_id"] if state else None,
     )
+    try:
+        return _open_run(job, slot, env_start, reference, warmed, tracker, state)
+    except BaseException:  # a run that failed to start is not left RUNNING in MLflow
+        tracker.end("FAILED")
+        raise
+
+
+def _open_run(
+    job: Job,
+    slot: SeedSlot,
+    env_start: torch.Tensor,
+    reference: Episode | None,
+    warmed: dict[str, float],
+    tracker: Tracker,
+    state: dict[str, Any] | None,
+) -> SeedRun:
+    c, algorithm = slot.cfg, job.algorithm
+    run_dir = Path(c.run_dir)
     episode_tracker = EpisodeTracker(job.task.name, job.env.group_map, c.num_envs, job.env.cfg.sonar.sectors)
     desk = open_desk(job, slot, reference) if algorithm.uses_judge else None
     run = SeedRun(

@@ -17,6 +17,11 @@ CHECKPOINT_NAME = "checkpoint.pt"
 # save_checkpoint writes here first and renames: a run directory may hold it after a crash mid-write.
 TMP_SUFFIX = ".tmp"
 CHECKPOINT_FILES = (CHECKPOINT_NAME, CHECKPOINT_NAME + TMP_SUFFIX)
+# The run dir's identity, written once by its exclusive claim (magaisil.rundir.claim_run_dir) and recorded
+# in every checkpoint with the directory it was saved in, so that a resume can tell a copied directory
+# (``cp -r A B``) or a checkpoint copied into another run's directory from the run itself.
+RUN_ID = "run_id"
+IDENTITY = "run_dir_identity"
 
 # 2: offer bookkeeping under "desk" (no longer in the algorithm's state), CUDA RNG states under "rng".
 # 3: seed batching: networks and optimiser moments in the seed-stacked layout (one seed's slice), every
@@ -28,14 +33,26 @@ class CheckpointError(RuntimeError):
     """A checkpoint that is missing, damaged or from another format version."""
 
 
+def run_identity(run_dir: str | Path) -> dict[str, str] | None:
+    """What a checkpoint saved in ``run_dir`` records of it: its claim's run id and its resolved path (None
+    for a directory claimed before run ids)."""
+    run_dir = Path(run_dir)
+    try:
+        run_id = (run_dir / RUN_ID).read_text().strip()
+    except OSError:
+        return None
+    return {"run_id": run_id, "dir": str(run_dir.resolve())}
+
+
 def save_checkpoint(path: str | Path, state: dict[str, Any]) -> Path:
-    """Write to a temporary file and rename it, so a crash mid-write leaves the previous checkpoint intact."""
+    """Write to a temporary file and rename it, so a crash mid-write leaves the previous checkpoint intact;
+    the run dir's identity (:func:`run_identity`) goes in with the state."""
     import torch
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + TMP_SUFFIX)
-    torch.save({"format_version": FORMAT_VERSION, **state}, tmp)
+    torch.save({"format_version": FORMAT_VERSION, **state, IDENTITY: run_identity(path.parent)}, tmp)
     os.replace(tmp, path)
     return path
 
