@@ -11,8 +11,10 @@ num_envs: 20          # episodes recorded in parallel
 seed: 0
 device: cpu
 # A user's recordings go under outputs/ (never into the tracked datasets/, whose six shipped stores only
-# `make demos` re-records, passing out=datasets/...); training finds them there by task and demos name.
-out: outputs/datasets/${task.name}_${expert.name}.pt
+# `make demos` re-records, passing out=datasets/...); the name says the task, expert, vehicle model and
+# formation (task1_suboptimal, task1_suboptimal_manoeuvring, task1_suboptimal-2followers), and training
+# finds a run's there, before the shipped one of that name (magaisil/demos.py: locate_store).
+out: outputs/datasets/${magaisil.dataset_name:${task.name},${expert.name},${env.dynamics.model},${env.num_followers}}.pt
 plots: 3              # episodes drawn into <out>_plots/ (0: none)
 overwrite: false      # true: replace an existing store (the shipped datasets/ included); default: refuse
 

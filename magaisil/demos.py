@@ -1,18 +1,26 @@
 """Record demonstrations: ``python -m magaisil.demos task=task1 expert=suboptimal episodes=10``.
 
-Writes the demonstration store (``outputs/datasets/<task>_<expert>.pt``; the six shipped ones in
-``datasets/`` are re-recorded by ``make demos``), a few reference episodes with
-positions for plots (``..._episodes.npz``) and PNG plots beside them (``..._plots/``): each recording's
-files live together, and none of them is replaced without ``overwrite=true``. All six shipped
-datasets: ``make demos`` (``out=datasets/...``; an existing store is only replaced with
-``overwrite=true``). A task file of your own:
-``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml``. The manoeuvring vehicle's, with its retuned
-experts: ``python -m magaisil.demos env=manoeuvring expert=optimal_manoeuvring`` (the file name ends in
-``_manoeuvring``; the store records the dynamics that made it).
+Writes the demonstration store (``outputs/datasets/<name>.pt``), a few reference episodes with positions
+for plots (``..._episodes.npz``) and PNG plots beside them (``..._plots/``): each recording's files live
+together, and none of them is replaced without ``overwrite=true``. The name says what the store holds, as a
+run dir does (:func:`magaisil.data.names.dataset_name`): ``task1_suboptimal`` for the default world,
+``task1_suboptimal_manoeuvring`` for ``env=manoeuvring`` (with its retuned experts:
+``expert=optimal_manoeuvring``), ``task1_suboptimal-2followers`` for ``env.num_followers=2``; the store
+also records its dynamics and formation, and training refuses a store of another world than its run's, in
+one line naming both. All six shipped datasets in ``datasets/``: ``make demos`` (``out=datasets/...``;
+an existing store is only replaced with ``overwrite=true``). A task file of your own:
+``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml``.
+
+Which store a training run uses (:func:`locate_store`): ``demos.path`` when given; else **the user's
+recording** under ``outputs/datasets/`` with the run's dataset name, **before** the shipped one of that
+name in ``datasets/``. A user who re-records ``task1_suboptimal`` means it to be used; the run says so in a
+log line naming the shipped file it stands in for (``demos.path=datasets/...`` goes back to that one), and
+its ``config.yaml`` records the file as ``demos.path``, so a resume keeps it.
 """
 
 from __future__ import annotations
 
+import logging
 import shutil
 from pathlib import Path
 
@@ -22,29 +30,45 @@ from omegaconf import DictConfig, OmegaConf
 
 from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs, validate_app
+from magaisil.data.names import dataset_name, record_command
 from magaisil.rundir import refuse_existing_output
 
 register_configs()
 USER_DATASETS = Path("outputs") / "datasets"  # where a user's recordings go (conf/demos_app.yaml: out)
+log = logging.getLogger(__name__)
+_ANNOUNCED: set[Path] = set()  # the user's recordings this process has said it trains on
 
 
-def locate_store(task_name: str, demos_name: str, path: str | None) -> Path | None:
-    """The demonstration store a training run uses: ``path``, else the shipped one (None), else a user's
-    recording under :data:`USER_DATASETS`; missing, the error names the command that records it."""
-    from magaisil.data.demos import demo_paths
+def locate_store(cfg: DictConfig) -> Path | None:
+    """The demonstration store a training run of ``cfg`` uses: ``demos.path``, else the user's recording
+    of the run's dataset name (:data:`USER_DATASETS`), else the shipped one (None: the default path the
+    job builds). Checked here, before any run dir exists: a missing store names the command that records
+    it, a store of another task, vehicle model or formation is refused naming both."""
+    from magaisil.data.demofile import read_demo_file
+    from magaisil.data.demos import demo_dynamics, demo_paths
 
-    shipped = demo_paths(task_name, demos_name)[0]
-    user = USER_DATASETS / shipped.name
-    if path and Path(path).is_file() or not path and shipped.is_file():
-        return None
-    if not path and user.is_file():
-        return user
-    stores = [p for d in (shipped.parent, USER_DATASETS) for p in sorted(d.glob("*.pt"))]
-    raise FileNotFoundError(
-        f"demos: no {demos_name} demonstrations for {task_name} at {path or f'{shipped} or {user}'}: "
-        f"`python -m magaisil.demos task={task_name} expert={demos_name}` records them (into {user}); "
-        f"demonstration files here: {', '.join(str(p) for p in stores) or 'none'}"
-    )
+    task, demos, followers = cfg.task.name, cfg.demos.name, int(cfg.env.num_followers)
+    dynamics = demo_dynamics(cfg.env.dynamics.model, cfg.demos.get("dynamics"))
+    shipped = demo_paths(task, demos, None, dynamics, followers)[0]
+    user = demo_paths(task, demos, None, dynamics, followers, root=USER_DATASETS)[0]
+    if cfg.demos.path:
+        chosen = Path(cfg.demos.path)
+    else:
+        chosen = next((p for p in (user, shipped) if p.is_file()), user)
+    if not chosen.is_file():
+        stores = [p for d in (shipped.parent, USER_DATASETS) for p in sorted(d.glob("*.pt"))]
+        raise FileNotFoundError(
+            f"demos: no {demos} demonstrations for {task} at {cfg.demos.path or f'{user} or {shipped}'}: "
+            f"`{record_command(task, demos, dynamics, followers)}` records them (into {user}); "
+            f"demonstration files here: {', '.join(str(p) for p in stores) or 'none'}"
+        )
+    read_demo_file(chosen, {"task": task, "dynamics": dynamics, "num_followers": followers})
+    if chosen == user and shipped.is_file() and not cfg.demos.path and user.resolve() not in _ANNOUNCED:
+        _ANNOUNCED.add(user.resolve())  # once a process: Hydra's callback and the job both locate it
+        log.info(
+            "demos: your recording %s, not the shipped %s (demos.path=%s for that)", user, shipped, shipped
+        )
+    return None if chosen == demo_paths(task, demos, None, dynamics)[0] else chosen
 
 
 def plots_dir(store_path: Path) -> Path:
@@ -70,8 +94,10 @@ def record(cfg: DictConfig) -> dict[str, float]:
         OmegaConf.merge(OmegaConf.structured(ExpertConfig), cfg.expert)
     )
     env_overrides = OmegaConf.to_container(cfg.env, resolve=True)
-    dynamics = env_config(env_overrides).dynamics.model
-    store_path, episodes_path = demo_paths(task.name, expert.name, cfg.out, dynamics)
+    world = env_config(env_overrides)
+    dynamics, followers = world.dynamics.model, world.num_followers
+    default = USER_DATASETS / f"{dataset_name(task.name, expert.name, dynamics, followers)}.pt"
+    store_path, episodes_path = demo_paths(task.name, expert.name, cfg.out or default)
     out_dir = plots_dir(store_path)
     for path in (store_path, episodes_path, out_dir):  # before minutes of recording
         refuse_existing_output(path, "out", cfg.overwrite)
@@ -93,6 +119,7 @@ def record(cfg: DictConfig) -> dict[str, float]:
     )
     store.metadata["expert_success_rate"] = success_rate
     store.metadata["dynamics"] = dynamics  # training refuses demonstrations of another model unless asked
+    store.metadata["num_followers"] = followers  # ... and of another formation
     store.save(store_path)
     save_episodes(episodes_path, episodes[: max(1, cfg.plots)])
     shutil.rmtree(out_dir, ignore_errors=True)  # overwrite=true: an earlier recording's plots go with it
@@ -105,11 +132,15 @@ def record(cfg: DictConfig) -> dict[str, float]:
             save_figure(plot_episode_panel(task, ep), out_dir / f"episode_{ep.episode:03d}.png")
     returns = {g: store.mean_episode_return(g) for g in store.groups}
     lengths = [ep.length for ep in episodes]
+    shipped = demo_paths(task.name, expert.name, None, dynamics, followers)[0]
+    stands_in = store_path == default and shipped.is_file()  # training takes it before the shipped one
     print(
         f"{task.name} {expert.name}: {len(episodes)} completed episodes (expert success rate "
         f"{success_rate:.0%}), mean length {np.mean(lengths):.0f} steps, "
         f"mean eval return leader {returns['leader']:.1f} follower {returns['follower']:.1f}\n"
-        f"  store: {store_path}\n" + (f"  plots: {out_dir}" if cfg.plots else "  plots: none (plots=0)")
+        f"  store: {store_path}\n"
+        + (f"  training uses it, not the shipped {shipped} (demos.path=... for that)\n" if stands_in else "")
+        + (f"  plots: {out_dir}" if cfg.plots else "  plots: none (plots=0)")
     )
     return returns
 

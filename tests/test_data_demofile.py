@@ -8,7 +8,14 @@ from pathlib import Path
 import pytest
 import torch
 
-from magaisil.data.demofile import FORMAT_VERSION, MAGIC, DemoStoreError, read_demo_file, write_demo_file
+from magaisil.data.demofile import (
+    FORMAT_VERSION,
+    MAGIC,
+    DemoStoreError,
+    formation,
+    read_demo_file,
+    write_demo_file,
+)
 
 METADATA = {
     "task": "task1",
@@ -82,3 +89,50 @@ def test_read_rejects_other_format_version(tmp_path: Path) -> None:
     path = write_demo_file(tmp_path / "future.pt", payload(format_version=99))
     with pytest.raises(DemoStoreError, match="format_version is 99, this code reads 1"):
         read_demo_file(path)
+
+
+def formation_payload(followers: int, **metadata: object) -> dict:
+    """Two episodes (0 and 1) of a leader and ``followers`` followers, trajectory ids ``episode * 100 +
+    agent index`` as the store numbers them; each trajectory two steps long."""
+    ids = {
+        "leader": [e * 100 for e in (0, 1) for _ in range(2)],
+        "follower": [e * 100 + i for e in (0, 1) for i in range(1, followers + 1) for _ in range(2)],
+    }
+    return {
+        "metadata": {**METADATA, **metadata},
+        "groups": {g: {"episode": torch.tensor(v)} for g, v in ids.items()},
+        "episode_returns": {g: {i: 1.0 for i in set(v)} for g, v in ids.items()},
+    }
+
+
+def test_a_file_of_another_formation_is_refused_naming_both(tmp_path: Path) -> None:
+    path = write_demo_file(tmp_path / "pair.pt", formation_payload(1, num_followers=1))
+    assert formation(read_demo_file(path, expect={"num_followers": 1})) == 1
+    with pytest.raises(DemoStoreError) as err:
+        read_demo_file(path, expect={"num_followers": 2})
+    assert str(err.value) == (
+        f"demonstration file {path} holds a formation of 1 follower(s), this run has 2: "
+        "`python -m magaisil.demos task=task1 expert=suboptimal env.num_followers=2` records theirs"
+    )
+    manoeuvring = write_demo_file(
+        tmp_path / "m.pt", formation_payload(2, num_followers=2, dynamics="manoeuvring")
+    )
+    with pytest.raises(
+        DemoStoreError,
+        match=r"formation of 2 follower\(s\), this run has 1: `python -m "
+        r"magaisil\.demos task=task1 env=manoeuvring expert=suboptimal_manoeuvring` records",
+    ):
+        read_demo_file(manoeuvring, expect={"num_followers": 1})
+
+
+@pytest.mark.parametrize("followers", [1, 2, 3])
+def test_a_file_from_before_the_field_is_counted_by_its_trajectories(tmp_path: Path, followers: int) -> None:
+    # A recording made before "num_followers" was written (the shipped six; a user's 2-follower one)
+    path = write_demo_file(tmp_path / "old.pt", formation_payload(followers))
+    state = read_demo_file(path, expect={"num_followers": followers})
+    assert "num_followers" not in state["metadata"] and formation(state) == followers
+    other = 1 if followers > 1 else 2
+    with pytest.raises(
+        DemoStoreError, match=rf"formation of {followers} follower\(s\), this run has {other}"
+    ):
+        read_demo_file(path, expect={"num_followers": other})

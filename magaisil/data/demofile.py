@@ -18,12 +18,16 @@ from typing import Any
 
 import torch
 
+from magaisil.data.names import DEFAULT_DYNAMICS, record_command
+
 FORMAT_VERSION = 1
 MAGIC = b"MAGAISIL-DEMOS\n"
 _HEADER = len(MAGIC) + 64 + 1  # magic, hex sha256, newline
 METADATA_KEYS = ("task", "expert", "obs_dims", "n_actions", "format_version", "num_episodes", "created")
-# Optional metadata and the value a file without it has: the six shipped Nomoto datasets predate "dynamics".
-OPTIONAL_METADATA = {"dynamics": "nomoto"}
+# Optional metadata and the value a file without it has: the six shipped Nomoto datasets predate "dynamics"
+# and "num_followers" (a file without the latter holds as many follower trajectories per leader's as it has
+# followers: :func:`formation`).
+OPTIONAL_METADATA = {"dynamics": DEFAULT_DYNAMICS, "num_followers": None}
 
 
 class DemoStoreError(ValueError):
@@ -74,22 +78,43 @@ def read_demo_file(path: str | Path, expect: Mapping[str, Any] | None = None) ->
             f"demonstration file {path}: format_version is {version!r}, this code reads {FORMAT_VERSION}"
         )
     for key, wanted in (expect or {}).items():
-        check_expected(path, metadata, key, wanted)
+        check_expected(path, state, key, wanted)
     return state
 
 
-def check_expected(path: Path, metadata: Mapping[str, Any], key: str, wanted: Any) -> None:
-    """The file's metadata ``key`` is ``wanted`` (a missing optional field has its default value)."""
+def formation(state: Mapping[str, Any]) -> int:
+    """How many followers the recorded formation had: the ``num_followers`` metadata, else (a file from
+    before the field) the follower trajectories per leader trajectory, each counted by its id."""
+    found = state["metadata"].get("num_followers")
+    if found is not None:
+        return int(found)
+    groups = state.get("groups", {})
+    ids = {g: len(set(groups[g]["episode"].tolist())) if g in groups else 0 for g in ("leader", "follower")}
+    return round(ids["follower"] / ids["leader"]) if ids["leader"] else 0
+
+
+def check_expected(path: Path, state: Mapping[str, Any], key: str, wanted: Any) -> None:
+    """The file's metadata ``key`` is ``wanted`` (a missing optional field has its default value). The
+    one check of what a file holds against what a run needs: the vehicle model and the formation each
+    refused in one line naming both and the way on."""
     if key not in METADATA_KEYS and key not in OPTIONAL_METADATA:
         raise DemoStoreError(
             f"demonstration file {path}: cannot check unknown field {key!r}; "
             f"fields: {list(METADATA_KEYS) + list(OPTIONAL_METADATA)}"
         )
-    found = metadata.get(key, OPTIONAL_METADATA.get(key))
+    metadata = state["metadata"]
+    found = formation(state) if key == "num_followers" else metadata.get(key, OPTIONAL_METADATA.get(key))
     if key == "dynamics" and wanted != found:
         raise DemoStoreError(
             f"demonstration file {path} was made with {found} dynamics, this run uses {wanted}; "
             f"set demos.dynamics={found} to train on them anyway (a transfer study)"
+        )
+    if key == "num_followers" and int(wanted) != found:
+        dynamics = metadata.get("dynamics", DEFAULT_DYNAMICS)
+        command = record_command(metadata.get("task"), metadata.get("expert"), dynamics, wanted)
+        raise DemoStoreError(
+            f"demonstration file {path} holds a formation of {found} follower(s), this run has {wanted}: "
+            f"`{command}` records theirs"
         )
     if _plain(wanted) != found:
         raise DemoStoreError(

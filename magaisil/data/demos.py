@@ -26,12 +26,12 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer
 from magaisil.data.demofile import (
     FORMAT_VERSION,
     METADATA_KEYS,
-    OPTIONAL_METADATA,
     DemoStoreError,
     read_demo_file,
     write_demo_file,
 )
 from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.data.names import DEFAULT_DYNAMICS, DEFAULT_FOLLOWERS, dataset_name
 from magaisil.envs.geometry import CONF_DIR
 
 DATASET_DIR = CONF_DIR.parent / "datasets"  # the shipped demonstrations, rebuilt by `make demos`
@@ -43,18 +43,23 @@ FIELDS = {
     "episode": torch.int64,
     "step": torch.int64,
 }
-DEFAULT_DYNAMICS = OPTIONAL_METADATA["dynamics"]
 
 
 def demo_paths(
-    task_name: str, demos_name: str, path: str | None = None, dynamics: str = DEFAULT_DYNAMICS
+    task_name: str,
+    demos_name: str,
+    path: str | Path | None = None,
+    dynamics: str = DEFAULT_DYNAMICS,
+    followers: int = DEFAULT_FOLLOWERS,
+    root: Path = DATASET_DIR,
 ) -> tuple[Path, Path]:
     """The demonstration store file and its reference episodes (for plots) of a task and expert.
 
-    Default: ``datasets/<task>_<demos>.pt`` for the default dynamics, ``..._<dynamics>.pt`` for another.
+    Default: ``<root>/<name>.pt``, the name saying the dynamics and formation when they are not the
+    default ones (:func:`magaisil.data.names.dataset_name`: ``task1_optimal_manoeuvring``,
+    ``task1_suboptimal-2followers``); ``root``: the shipped ``datasets/``, or where a user's recordings go.
     """
-    suffix = "" if dynamics == DEFAULT_DYNAMICS else f"_{dynamics}"
-    store = Path(path) if path else DATASET_DIR / f"{task_name}_{demos_name}{suffix}.pt"
+    store = Path(path) if path else root / f"{dataset_name(task_name, demos_name, dynamics, followers)}.pt"
     return store, store.with_name(store.stem + "_episodes.npz")
 
 
