@@ -63,10 +63,23 @@ class Missing:
 def metric_series(
     client: MlflowClient, run_id: str, key: str, index: Mapping[int, int] | None = None
 ) -> np.ndarray:
-    """A metric's history as an array indexed by step (or by ``index[step]``); the last value logged wins,
-    NaN where none was."""
+    """A metric's history as an array indexed by ``index[step]``, or without ``index`` by training episode;
+    the last value logged wins, NaN where none was.
+
+    A run logs its episodes' metrics at the frame each ended, with the episodes finished by then beside
+    them (``progress.episodes``): every step of such a metric is a step of that count, and the episode is
+    the count less one. Runs from before logged them at the episode number itself, from 0 (a step no count
+    has: the first count is at a batch's frames), and are read as they are.
+    """
+    history = sorted(client.get_metric_history(run_id, key), key=lambda m: (m.step, m.timestamp))
+    if index is None and history and history[0].step > 0:
+        counts = {
+            m.step: int(m.value) - 1 for m in client.get_metric_history(run_id, EPISODES_AT.replace("/", "."))
+        }
+        if all(m.step in counts for m in history):
+            index = counts
     values: dict[int, float] = {}
-    for m in sorted(client.get_metric_history(run_id, key), key=lambda m: (m.step, m.timestamp)):
+    for m in history:
         at = m.step if index is None else index.get(m.step)
         if at is not None:
             values[at] = m.value

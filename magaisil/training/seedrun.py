@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 from omegaconf import OmegaConf
+from tensordict import TensorDictBase
 
 from magaisil.algorithms import SeedSlot
 from magaisil.data.demos import DemoStore
@@ -36,6 +37,45 @@ from magaisil.training.tracking import (
 )
 
 BATCH_MARKER = "time/wall_s"  # a metric every batch logs exactly once
+# How a checkpoint's run logs its episodes' metrics (the checkpoint's "metrics_step"): at the frame each
+# episode ended, like every other metric; runs started before that log them at their episode number, and
+# keep doing so when resumed (one run, one axis).
+FRAMES, EPISODES = "frames", "episodes"
+
+
+def metrics_step(state: dict[str, Any]) -> int:
+    """The step a point about checkpoint ``state`` (its evaluation) is logged at: its frames, or its
+    episodes for a run that logs episodes at their number."""
+    return int(state["counters"]["frames" if state.get("metrics_step") == FRAMES else "episodes"])
+
+
+class FramedEpisodeTracker(EpisodeTracker):
+    """An :class:`EpisodeTracker` that also notes, for each episode a batch finishes, the frame of the batch
+    it ended at: env b's step t of a [B, T] batch is frame t B + b + 1, counted step by step as the
+    collector steps the B envs together. The tracker returns episodes in that order, (t, b)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.end_frames: list[int] = []
+
+    @classmethod
+    def of(cls, tracker: EpisodeTracker) -> FramedEpisodeTracker:
+        """``tracker`` framed: the same task, groups, envs and sectors, its unfinished parts and count."""
+        if isinstance(tracker, cls):
+            return tracker
+        framed = cls(tracker.task, tracker.group_map, tracker.num_envs, tracker.sectors)
+        framed.__dict__.update(vars(tracker))
+        return framed
+
+    def process(self, td: TensorDictBase) -> list[Episode]:
+        done = td.get(("next", "done")).reshape(self.num_envs, -1).cpu()
+        b, t = done.nonzero(as_tuple=True)
+        self.end_frames = sorted((t * self.num_envs + b + 1).tolist())
+        return super().process(td)
+
+    def end_frame(self, ep: Episode) -> int:
+        """The frame of the last batch that ``ep`` (one of the episodes it returned) ended at."""
+        return self.end_frames[ep.episode - self.finished + len(self.end_frames)]
 
 
 class SeedRun:
@@ -62,7 +102,10 @@ class SeedRun:
         self.run_dir = Path(self.cfg.run_dir)
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.agents, self.reference = agents, reference
-        self.tracker, self.episode_tracker, self.generator = tracker, episode_tracker, generator
+        self.tracker, self.generator = tracker, generator
+        self.episode_tracker = FramedEpisodeTracker.of(episode_tracker)
+        # A fresh run logs its episodes at frames; a resumed one on the axis it started on.
+        self.metrics_step = FRAMES if state is None else state.get("metrics_step", EPISODES)
         self.desk = desk
         self.judge: Any = desk.judge if desk is not None else None
         self.batches = self.episodes = self.frames = 0
@@ -85,9 +128,10 @@ class SeedRun:
         self.demo_length = float(store.size("leader")) / max(1, len(store.episode_returns("leader")))
         if state is not None:
             self.load_bookkeeping(state)
-        # What a crash between the metrics write and the checkpoint left in MLflow: the last episode and the
-        # number of batches logged (one time/wall_s point each), skipped when the resumed run redoes them.
-        self.logged_upto = tracker.last_step("episode/length")
+        # What a crash between the metrics write and the checkpoint left in MLflow: the last episode (one
+        # episode/length point each) and the number of batches logged (one time/wall_s point each),
+        # skipped when the resumed run redoes them.
+        self.logged_upto = tracker.points("episode/length") - 1
         self.batches_logged = tracker.points(BATCH_MARKER)
 
     @property
@@ -132,6 +176,8 @@ class SeedRun:
         return frames / mean_len
 
     def record_episode(self, ep: Episode) -> None:
+        """Queue a finished episode's metrics at the frame it ended (the seed's frames before this batch
+        plus its frame in the batch), with the episodes finished by then (``progress/episodes``)."""
         row: dict[str, float] = {}
         for name, traj in ep.agents.items():
             row[f"eval_return/{name}"] = traj.eval_return
@@ -145,7 +191,11 @@ class SeedRun:
         # the counts' steps say exactly which episode ended how, see magaisil.report.runs).
         row |= {f"end/{r}": float(n) for r, n in self.end_reasons.items()}
         self.recent_lengths.append(ep.length)
-        for step, part in self.state_series.thin(ep.episode, row):
+        at = ep.episode
+        if self.metrics_step == FRAMES:
+            row[EPISODES_AT] = float(ep.episode + 1)
+            at = self.frames + self.episode_tracker.end_frame(ep)
+        for step, part in self.state_series.thin(at, row):
             self.pending_rows.append((step, part, ep.episode, None))
         self.episodes += 1
 
@@ -195,6 +245,7 @@ class SeedRun:
             "recent_lengths": self.recent_lengths[-100:],
             "mlflow_run_id": self.tracker.run_id,
             "state_series": self.state_series.held,
+            "metrics_step": self.metrics_step,
         }
 
     def load_bookkeeping(self, state: dict[str, Any]) -> None:

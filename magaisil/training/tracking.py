@@ -1,13 +1,13 @@
 """MLflow logging for one training job: one run, metrics in batches, artifacts, safe under parallel sweeps.
 
-What a run's metrics are logged against (MLflow's ``step``): a finished episode's metrics (``eval_return.*``,
-``episode.length``, ``episode.success``, the end-reason counts ``end.<reason>``) against its episode number;
-everything a collector batch logs (``ppo.*``, ``disc.*``, ``time.*``, ``judge.*``, ``pool.*``, ``demos.*``)
-against the seed's frames so far (env steps, the batch included), which every batch advances, with the
-episodes finished by then as ``progress.episodes`` at the same step (a report maps frames to episodes
-through it). ``budget.episodes`` (the episode budget, at frame 0 and at each extension) and
-``warmstart.loss_<group>`` (the behaviour-cloning warm start's last losses, at frame 0) are on the frames
-axis too.
+What a run's metrics are logged against (MLflow's ``step``): one axis, the seed's frames (env steps). A
+finished episode's metrics (``eval_return.*``, ``episode.length``, ``episode.success``, the end-reason counts
+``end.<reason>``) at the frame it ended; everything a collector batch logs (``ppo.*``, ``disc.*``, ``time.*``,
+``judge.*``, ``pool.*``, ``demos.*``) at the frames so far, the batch included; both with the episodes
+finished by then as ``progress.episodes`` at the same step (a report maps frames to episodes through it;
+runs started before log their episodes' metrics at the episode number, and keep doing so when resumed).
+``budget.episodes`` (the episode budget, at frame 0 and at each extension) and ``warmstart.loss_<group>``
+(the behaviour-cloning warm start's last losses, at frame 0) are on the frames axis too.
 
 Parallel jobs of a sweep share one local sqlite store, whose writers would race on schema creation and
 lock each other; every write here takes an exclusive file lock beside the database and retries on a
@@ -63,7 +63,7 @@ def flatten(cfg: Mapping[str, Any], prefix: str = "") -> dict[str, str]:
 # episode), the offer desk's counts, the pool's fill and swaps, the demonstrations' mean return (per batch).
 # Most of them do not change from one row to the next, so :class:`StateSeries` writes each as a step function.
 STATE_PREFIXES = ("end/", "judge/", "pool/fill_", "pool/swaps", "demos/")
-EPISODES_AT = "progress/episodes"  # per batch: the episodes finished by its frames step
+EPISODES_AT = "progress/episodes"  # per batch and episode row: the episodes finished by its frames step
 BUDGET = "budget/episodes"  # the budget from frame 0 on; an extension (resume=... episodes=N) adds a point
 
 
