@@ -165,10 +165,11 @@ def write_plots(
 
 
 def log_to_run(state: dict[str, Any], task_name: str, metrics: dict[str, Any], out_dir: Path) -> str | None:
-    """The evaluation into the evaluated run's MLflow record: ``eval.<task>.*`` metrics at the step of the
-    episodes it was trained for, and ``metrics.json`` and the plots as artifacts under ``eval/<task>``.
-    A point already there (the same evaluation again, ``overwrite=true``) is not logged twice. Returns why
-    nothing was logged, or None."""
+    """The evaluation into the evaluated run's MLflow record: ``eval.<task>.*`` metrics at the frames it was
+    trained for (the run's one x-axis; episodes for a run logged before), and ``metrics.json`` and the
+    plots as artifacts under ``eval/<task>``. A point already there (the same evaluation again,
+    ``overwrite=true``) is not logged twice. Returns why nothing was logged, or None."""
+    from magaisil.training.seedrun import metrics_step
     from magaisil.training.tracking import Tracker
 
     train_cfg, run_id = state["config"], state.get("mlflow_run_id")
@@ -177,7 +178,7 @@ def log_to_run(state: dict[str, Any], task_name: str, metrics: dict[str, Any], o
         return f"MLflow store {uri} not found from here: the evaluation is only in {out_dir}"
     experiment = train_cfg["mlflow"]["experiment"] or train_cfg["task"]["name"]
     tracker = Tracker(uri, experiment, "", run_id=run_id, reopen=False)
-    step = int(state["counters"]["episodes"])
+    step = metrics_step(state)  # the run's frames trained (its episodes for a run logged before)
     values = {"success_rate": metrics["success_rate"], "mean_length": metrics["mean_length"]}
     values |= {f"mean_eval_return/{a}": r for a, r in metrics["mean_eval_return"].items()}
     row = {
