@@ -67,6 +67,8 @@ def test_decide_is_the_protocols_rule() -> None:
     assert decide("helps", "helps", "no measurable difference") == FRAGILE
     assert decide("inconclusive", "yes", "yes") == "inconclusive"  # halves cannot decide what all leave open
     assert decide("yes", "not judged", "yes") == "yes (unreplicated)"
+    assert decide("yes", "needs >= 2 seeds", "yes") == "yes (unreplicated)"
+    assert decide("needs >= 2 seeds", "yes", "yes") == "needs >= 2 seeds"
 
 
 def test_agreeing_halves_decide_and_disagreeing_halves_are_fragile() -> None:
@@ -137,18 +139,60 @@ def test_too_few_seeds_are_unreplicated() -> None:
 
 
 def test_the_split_config_is_validated(tmp_path: Path) -> None:
-    assert load_split() == Split("halves")
+    """The committed config names the held-out seeds 30-39 and the tuning seed 0, never held out."""
+    assert load_split() == Split("halves", tuple(range(30, 40)), (0,))
     path = tmp_path / "replication.yaml"
     path.write_text("how: held_out\nheld_out: [7, 8, 9]\n")
     assert load_split(path) == Split("held_out", (7, 8, 9))
+    path.write_text("how: parity\nheld_out: [1]\ntuning_seeds: [2]\n")
+    assert load_split(path) == Split("parity", (1,), (2,))
     for text, message in (
         ("how: random\n", "replication.how must be one of halves, parity, held_out, got 'random'"),
-        ("how: held_out\n", "replication.held_out: a list of seeds with how=held_out"),
-        ("how: parity\nheld_out: [1]\n", "replication.held_out: a list of seeds with how=held_out"),
+        ("how: held_out\n", "replication.held_out: how=held_out needs a list of seeds, got none"),
         ("how: held_out\nheld_out: [1, 1]\n", "replication.held_out: seeds repeat in [1, 1]"),
         ("how: held_out\nheld_out: [a]\n", "held_out must be a list of integer seeds"),
-        ("split: parity\n", "unknown key(s) ['split']; allowed: how, held_out"),
+        (
+            "held_out: [0, 30]\n",
+            "replication.held_out: [0] tuned the settings (tuning_seeds): never held out",
+        ),
+        ("held_out: [3]\ntuning_seeds: [3]\n", "[3] tuned the settings"),
+        ("split: parity\n", "unknown key(s) ['split']; allowed: how, held_out, tuning_seeds"),
     ):
         path.write_text(text)
         with pytest.raises(ValueError, match=re.escape(message)):
             load_split(path)
+
+
+def test_held_out_seeds_are_judged_apart_and_disagreement_is_said() -> None:
+    """Seeds 0-29 main, 30-39 held out (named before the run). Claim 1 (above 150 / 140): all 40 seeds far
+    above it agree; held-out followers near the level make the held-out verdict inconclusive while the main
+    seeds, their halves and the verdict stay yes, and the report says they disagree. Seed 0 is main."""
+    split = Split("halves", tuple(range(30, 40)))
+    assert split_seeds(range(40), split) == (tuple(range(15)), tuple(range(15, 30)))
+    leader = [160.0 + k % 7 for k in range(40)]
+    high = [155.0 + k % 5 for k in range(40)]
+    agree = replicate(judge, [row(SIL, leader, high)], split)[0]
+    assert (agree.whole.verdict, agree.verdict, agree.held.verdict) == ("yes", "yes", "yes")
+    assert agree.held_seeds == tuple(range(30, 40)) and agree.disagreement == ""
+    assert agree.whole.seeds.endswith("demos 30") and agree.held.seeds.endswith("demos 10")
+    near = high[:30] + [136.0, 138.0, 140.0, 142.0, 144.0, 137.0, 139.0, 141.0, 143.0, 145.0]
+    found = replicate(judge, [row(SIL, leader, near)], split)
+    one = found[0]
+    assert (one.whole.verdict, one.verdict, one.held.verdict) == ("yes", "yes", "inconclusive")
+    assert one.disagreement == "held-out seeds 30-39: inconclusive, main seeds: yes"
+    text = one.line()
+    assert (
+        "Main seeds: yes; half A (seeds 0-14): yes; half B (seeds 15-29): yes; held-out seeds 30-39: " in text
+    )
+    assert "**They disagree**: held-out seeds 30-39: inconclusive, main seeds: yes." in text
+    assert "  - Held-out (seeds 30-39): " in text and "follower_0 greedy 140.5 [" in text
+    lines = table(found, split)
+    assert (
+        "| Claim | Main seeds | Half A (seeds 0-14) | Half B (seeds 15-29) | Held-out (seeds 30-39) |"
+        in (lines[2])
+    )
+    assert lines[4].endswith("| **yes** (held-out disagrees: inconclusive) |")
+    # a sweep of seeds 0-9 ran none of the held-out seeds: judged on all its seeds, no held-out column
+    plain = replicate(judge, [row(SIL, leader[:10], high[:10])], split)[0]
+    assert plain.held is None and plain.seeds == ((0, 1, 2, 3, 4), (5, 6, 7, 8, 9))
+    assert "Held-out" not in "\n".join(table([plain], split)) and "All seeds: yes" in plain.line()

@@ -45,7 +45,7 @@ def test_claims_read_the_training_tasks_rows_and_levels() -> None:
     # Task I's judgement of the same sweep reads the Task I rows (the greedy test on Task I), not Task III's
     assert claims(rows, task1, "task1")[0].verdict == "no" and "greedy 100.0" in claims(rows, task1)[0].line()
     transfer = claims([*rows, row(SIL_OPT, sil, "task1"), row(SIL_OPT, sil, "task2")], task3, "task3")[4]
-    assert transfer.title.startswith("Claim 5: MAGAISIL's Task III policies succeed on Task I and Task II")
+    assert transfer.title.startswith("Claim 5: MAGAISIL's Task III policies transfer to Task I and Task II")
     assert "no evaluated run of MAGAISIL, sub-optimal demos on Task II" in transfer.line()
 
 
@@ -96,14 +96,26 @@ def test_claim_2_reaching_95_percent_of_magail_optimal() -> None:
 
 
 @pytest.mark.usefixtures("percentile_intervals")
-def test_claim_3_magail_suboptimal_stays_at_their_level() -> None:
-    """At most 5 % above 150 / 140 (157.5 / 147): yes; wholly above: no; in between: inconclusive."""
+def test_claim_3_magail_suboptimal_stays_at_their_level_two_sided() -> None:
+    """Within ±5 % of 150 / 140 (142.5-157.5 / 133-147): yes; wholly above the band: no, above; wholly below
+    it (the committed 1500-episode row: 131.2 [123.3, 139.0] against 148.7): no, below; across an edge:
+    inconclusive."""
     at = synthetic(SIL_SUB, [148.0, 150.0, 152.0], [138.0, 140.0, 142.0])
     v = verdict_of([at], 3)
-    assert v.verdict == "yes" and "(+5%: 157.5;" in v.line()
-    assert verdict_of([synthetic(SIL_SUB, [170.0, 171.0, 172.0], [138.0, 140.0, 142.0])], 3).verdict == "no"
+    assert v.verdict == "yes" and "(±5%: 142.5-157.5;" in v.line() and "neither below nor above" in v.title
+    above = synthetic(SIL_SUB, [170.0, 171.0, 172.0], [138.0, 140.0, 142.0])
+    v = verdict_of([above], 3)
+    assert v.verdict == "no, above" and "leader_0: greedy 171.0 [170.0, 172.0] -> no, above" in v.line()
+    below = synthetic(SIL_SUB, [130.0, 131.0, 132.0], [138.0, 140.0, 142.0])
+    assert verdict_of([below], 3).verdict == "no, below"
+    # between the level and 5 % below it is "at the level" (the old one-sided rule said yes below it too)
+    assert verdict_of([synthetic(SIL_SUB, [143.0, 144.0, 145.0], [134.0, 135.0, 136.0])], 3).verdict == "yes"
+    both = synthetic(SIL_SUB, [170.0, 171.0, 172.0], [120.0, 121.0, 122.0])
+    assert verdict_of([both], 3).verdict == "no, below and above"
     wide = synthetic(SIL_SUB, [140.0, 160.0, 150.0], [138.0, 140.0, 142.0])
     assert verdict_of([wide], 3).verdict == "inconclusive"
+    low_edge = synthetic(SIL_SUB, [138.0, 146.0, 142.0], [138.0, 140.0, 142.0])  # straddles 142.5
+    assert verdict_of([low_edge], 3).verdict == "inconclusive"
     assert verdict_of([], 3).verdict == "not judged"
 
 
@@ -123,17 +135,17 @@ def test_claim_4_magail_optimal_reaches_the_optimal_demos() -> None:
 def test_claim_5_transfer_to_tasks_2_and_3() -> None:
     """Success on both tasks, and each agent within 5 % of MAGAIL-optimal's return there."""
 
-    def rows(sil: tuple[list[float], list[float]], success: float = 1.0) -> list[Row]:
+    def rows(sil: tuple[list[float], list[float]], success: float = 1.0, ref: float = 1.0) -> list[Row]:
         out = []
         for task in ("task2", "task3"):
             out += [
                 synthetic(SIL, *sil, task=task, success=success),
-                synthetic(SIL_OPT, *GOOD_OPT, task=task),
+                synthetic(SIL_OPT, *GOOD_OPT, task=task, success=ref),
             ]
         return out
 
     v = verdict_of(rows(([192.0, 193.0, 194.0], [178.0, 179.0, 180.0])), 5)
-    assert v.verdict == "yes" and "Task II success 100% of 3 -> yes" in v.line()
+    assert v.verdict == "yes" and "Task II success 100% of 3 vs 100% of 3 -> yes" in v.line()
     assert verdict_of(rows(GOOD_OPT, success=0.5), 5).verdict == "no"
     assert verdict_of(rows(([150.0, 151.0, 152.0], GOOD_OPT[1])), 5).verdict == "no"  # disjoint, 25 % below
     wide = ([150.0, 200.0, 175.0], GOOD_OPT[1])  # 12.5 % below with an interval reaching 200
@@ -166,7 +178,64 @@ def test_contributions_help_hurt_or_make_no_difference() -> None:
     assert found["BC warm start alone"].verdict == "not judged"  # the row may be absent
     assert "MAGAISIL + BC warm start on Task I" in found["BC warm start alone"].line()
     gail = found["GAIL + PPO over filtered BC"]
-    assert gail.verdict == "not judged" and "an interval needs 2 each" in gail.line()
+    assert (
+        gail.verdict == "needs >= 2 seeds"
+        and "Filtered BC (accepted pool) 1: an interval needs 2" in gail.line()
+    )
+
+
+def seeded(label: str, task: str, won: list[int], of: int = 1) -> Row:
+    """A row of len(won) seeds at GOOD_OPT-like returns whose seed k won ``won[k]`` of ``of`` episodes."""
+    n = len(won)
+    r = synthetic(label, [200.0 + k % 3 for k in range(n)], [180.0 + k % 3 for k in range(n)], task=task)
+    r.success_by_seed = {k: (w, of) for k, w in enumerate(won)}
+    r.success_rate, r.episodes = sum(won) / (of * n), of * n
+    return r
+
+
+def test_claim_5_compares_success_with_the_reference_rows_own() -> None:
+    """The committed 30-seed Task II: MAGAISIL 97 % (29 of 30 seeds) against MAGAIL-optimal's own 87 %
+    (26 of 30): as well as it, yes (the old rule held it to a fixed 100 % and said no). Far below the
+    reference with disjoint per-seed intervals: no; below it with overlapping ones: inconclusive."""
+    ok = [1] * 29 + [0]
+
+    def judged(sil2: list[int], opt2: list[int]) -> Verdict:
+        rows = [seeded(SIL, "task2", sil2), seeded(SIL_OPT, "task2", opt2)]
+        rows += [seeded(SIL, "task3", [1] * 30), seeded(SIL_OPT, "task3", [1] * 30)]
+        return verdict_of(rows, 5)
+
+    v = judged(ok, [1] * 26 + [0] * 4)
+    assert v.verdict == "yes" and "Task II success 97% of 30 vs 87% of 30 -> yes" in v.line()
+    assert "within 5% points of MAGAIL-optimal's own" in v.line()
+    assert judged([1] * 5 + [0] * 25, [1] * 30).verdict == "no"  # 17 % against 100 %
+    assert judged([1] * 25 + [0] * 5, [1] * 28 + [0] * 2).verdict == "inconclusive"  # 83 % against 93 %
+    assert judged([1] * 26 + [0] * 4, [1] * 30).verdict == "no"  # 87 % [74, 99.6] below a flat 100 %
+    # two-seed rows of one episode each: 0 % against 100 % is no, not a 0.0 +- 0.0 interval
+    assert judged([0, 0], [1, 1]).verdict == "no"
+
+
+def test_one_seed_rows_get_no_interval_and_no_verdict() -> None:
+    """Issue 31, point 6: a row of one seed shows its value with "needs >= 2 seeds" instead of an interval
+    (never "x ± 0.0" or "[x, x]"), and every claim resting on it says "needs >= 2 seeds"."""
+    from magaisil.report.markdown import results_table
+    from magaisil.report.replication import replicate
+    from magaisil.report.verdicts import fmt, interval
+
+    one = [
+        synthetic(label, [20.2], [10.1], task=task)
+        for label in (SIL, SIL_SUB, SIL_OPT)
+        for task in ("task1", "task2", "task3")
+    ]
+    assert fmt(one[0].returns["leader_0"]) == "20.2 (needs >= 2 seeds)"
+    assert interval(one[0].final["follower_0"]) == "10.1 (needs >= 2 seeds)"
+    table = "\n".join(results_table(one, LEVELS))
+    assert "20.2 (needs >= 2 seeds)" in table and "±" not in table
+    found = replicate(lambda r: claims(r, LEVELS), one)
+    assert [f.verdict for f in found] == ["needs >= 2 seeds"] * 5
+    text = "\n".join(line for f in found for line in (f.line(), *f.cells()))
+    for bad in ("± 0.0", "[20.2, 20.2]", "unreplicated", "**yes", "**no"):
+        assert bad not in text, bad
+    assert "seeds: MAGAISIL, sub-optimal demos 1: an interval needs 2" in found[0].line()
 
 
 @pytest.mark.usefixtures("percentile_intervals")

@@ -303,12 +303,13 @@ def test_sentences_say_by_how_much_no_budget_keeps_claim_1():
     assert miss > 0 and agent == "follower_0"  # the follower ends 10 below the leader: 136 against 140
     assert "without the learned judge, no row met claim 1" in first
     assert (
-        f"the closest, {closest.asked.mean:.0f} answers (random selector, budget 150), misses it by "
+        f"the closest, {closest.asked.mean:.0f} answers (random selector, budget 150; no), misses it by "
         f"{miss:.1f}: follower_0 ends at {closest.final[agent].mean:.1f}" in first
     )
     assert f"against {LEVELS['suboptimal']['follower']:.1f}" in first
     assert (
-        "; with it, no row met claim 1 at any number of answers tried (50 per run); the closest, 50" in first
+        "; with it, no row met claim 1 at any number of answers tried (50 per run; claim 1 no at 50); the "
+        "closest, 50" in first
     )
     assert "the largest number of answers tried (150)" in sentences(pts, ASSUME)[2]
     ablation = sim(50, "random") | {"learned": LEARNED_CFG | {"decide": False}}
@@ -327,7 +328,7 @@ def test_claim_1_needs_names_the_fewest_row_both_halves_keep():
     runs += [run("b50-disc", s, f, 50, sim(50, "discriminator")) for s, f in enumerate(finals)]
     pts = {p.label: p for p in points(runs, LEVELS)}
     b50, b500 = pts["b50-disc"], pts["b500-disc"]
-    assert b50.claim1 and b50.claim1_halves == ("no", "yes") and b50.claim1_verdict == "fragile"
+    assert b50.claim1 and b50.claim1_halves == ("inconclusive", "yes") and b50.claim1_verdict == "fragile"
     assert b500.claim1_verdict == "yes"
     first = sentences(list(pts.values()), ASSUME)[0]
     assert f"about {b50.asked.mean:.0f} answers per run suffice" in first
@@ -424,3 +425,23 @@ def test_as_good_as_unlimited_names_the_fewest_answers_within_its_intervals():
     section = markdown(points(runs, LEVELS), ASSUME, None, Path("."))
     assert section[5] == text  # after the title and the three sentences
     assert near_unlimited([p for p in points(study(), LEVELS) if p.budget is not None]) is None
+
+
+def test_claim_1_of_a_row_follows_the_main_reports_rule_and_seed_counts_are_said():
+    """An interval straddling the sub-optimal level is inconclusive, never no (the committed unlimited row's
+    "no: fragile" was this case); a sentence over rows of different seed counts names each row's count."""
+    # follower ends at final - 10 with seed-to-seed spread: 128-152 around the 140 level: straddles
+    runs = [run("magaisil-suboptimal", s, f, 1000, sim(None)) for s, f in enumerate((138.0, 150.0, 162.0))]
+    runs += [run("b50-random", s, 120.0, 50, sim(50, "random")) for s in range(5)]
+    pts = {p.label: p for p in points(runs, LEVELS)}
+    unlimited, b50 = pts["magaisil-suboptimal"], pts["b50-random"]
+    assert (unlimited.claim1_whole, unlimited.claim1, b50.claim1_whole) == ("inconclusive", False, "no")
+    assert unlimited.claim1_verdict == "inconclusive"  # the protocol keeps an undecided whole undecided
+    first = sentences(list(pts.values()), ASSUME)[0]
+    assert "(52 (5 seeds), 1001 (3 seeds) per run; claim 1 no at 52; inconclusive at 1001)" in first
+    assert "budget unlimited; inconclusive), misses it by" in first
+    section = "\n".join(markdown(list(pts.values()), ASSUME, None, Path(".")))
+    row = next(line for line in section.splitlines() if line.startswith("| `magaisil-suboptimal`"))
+    assert "| inconclusive |" in row and "| no" not in row
+    one = points([run("b50-random", 0, 170.0, 50, sim(50, "random"))], LEVELS)[0]
+    assert one.claim1_whole == one.claim1_verdict == "needs >= 2 seeds" and not one.claim1

@@ -4,11 +4,12 @@ from MLflow, greedy tests), :mod:`.labels` (rows and titles), :mod:`.rows` (aggr
 :mod:`.cli` (``python -m magaisil.report outputs/sweeps/paper``)."""
 
 from magaisil.report.cli import main, report
+from magaisil.report.contributions import contributions
 from magaisil.report.jobs import Job, find_jobs, job_from_dir, planned_overrides
 from magaisil.report.labels import ORDER, TITLES, title
 from magaisil.report.rows import Row, Summary, aggregate, difference, first_reached, stack_curves, summarize
 from magaisil.report.runs import Missing, Run, demo_levels, load_runs
-from magaisil.report.verdicts import Verdict, claims, contributions
+from magaisil.report.verdicts import Verdict, claims
 
 __all__ = [
     "ORDER",

@@ -13,11 +13,12 @@ import numpy as np
 from magaisil.envs.core import group_of
 from magaisil.plotting import moving_average, save_figure
 from magaisil.plotting.common import PALETTE, REFERENCE_COLOR, cycle, new_figure
+from magaisil.report.contributions import CONTRIBUTIONS
 from magaisil.report.labels import GROUPS, SIL, SIL_OPT, SIL_SUB, TASK_LABELS, curve_figures, title
 from magaisil.report.robust import REPS, Estimate, interval_name, iqm_curve, probability_of_improvement
 from magaisil.report.rows import WINDOW, Row, by_label, stack_curves
 from magaisil.report.runs import Run
-from magaisil.report.verdicts import CONTRIBUTIONS
+from magaisil.report.verdicts import MIN_SEEDS, interval
 
 # (what is compared, row a, row b): P(a seed of a beats a seed of b).
 COMPARISONS = (
@@ -76,7 +77,7 @@ def section(rows: Sequence[Row], figures: Sequence[Path], out: Path) -> list[str
                 cells += (
                     ["n/a", "n/a"]
                     if s is None
-                    else [s.iqm.text(), f"{s.mean:.1f} [{s.low:.1f}, {s.high:.1f}]"]
+                    else [s.iqm.text() if s.n >= MIN_SEEDS else interval(s), interval(s)]
                 )
         lines.append("| " + " | ".join(cells) + " |")
     lines += [

@@ -62,7 +62,7 @@ def report(
     levels = judged_scope(runs, demo_levels("task1"))[1] or demo_levels("task1")
     rows = aggregate(runs, tasks)
     out.mkdir(parents=True, exist_ok=True)
-    write_seed_table(rows, out / "seeds.csv")
+    write_seed_table(rows, out / "seeds.csv", runs)
     curves = write_learning_curves(runs, levels, out)
     task_figures = write_task_figures(runs, out, tasks)
     robust = aggregates.section(rows, aggregates.write_figures(runs, rows, levels, out), out)

@@ -22,11 +22,12 @@ from matplotlib.figure import Figure
 
 from magaisil.envs.core import END_REASONS, group_of
 from magaisil.plotting import save_figure
+from magaisil.report.contributions import RULE_POI, contributions
 from magaisil.report.labels import GROUPS, SIL_OPT, SUBOPTIMAL_EXPERTS, demos_title, row_label, title
 from magaisil.report.replication import load_split, replicate
 from magaisil.report.rows import FINAL_EPISODES, Row, by_label, summarize
 from magaisil.report.runs import Run
-from magaisil.report.verdicts import RULE_POI, contributions, expert_claims
+from magaisil.report.verdicts import expert_claims
 
 EXPERT_RUNS = 200  # fresh runs of each expert for its success rate (seed 0, its recording epsilon)
 RECENT = 100  # training episodes (the last ones) for the training success and how episodes end

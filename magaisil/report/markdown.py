@@ -15,6 +15,7 @@ from omegaconf import OmegaConf
 
 from magaisil.data.demos import DemoStoreError
 from magaisil.envs.core import END_REASONS
+from magaisil.report.contributions import contributions
 from magaisil.report.labels import DEMOS, DESCRIPTIONS, FEATURED, GROUPS, TASK_LABELS, title
 from magaisil.report.replication import FRAGILE, Split, load_split, replicate, table
 from magaisil.report.robust import interval_name
@@ -32,7 +33,7 @@ from magaisil.report.rows import (
     training_summary,
 )
 from magaisil.report.runs import Missing, Run
-from magaisil.report.verdicts import CLOSE, SHARE, claims, contributions, fmt
+from magaisil.report.verdicts import CLOSE, MIN_SEEDS, NEEDS, SHARE, claims, fmt
 
 Levels = Mapping[str, Mapping[str, float]]
 
@@ -48,6 +49,8 @@ def _firsts(firsts: Mapping[str, int | None]) -> str:
 def _duration(s: Summary) -> str:
     if math.isnan(s.mean):
         return "n/a"
+    if s.n < MIN_SEEDS:
+        return f"{s.mean:.0f} s ({NEEDS})" if s.mean < 120 else f"{s.mean / 60:.1f} min ({NEEDS})"
     if s.mean < 120:
         return f"{s.mean:.0f} ± {s.half:.0f} s"
     return f"{s.mean / 60:.1f} ± {s.half / 60:.1f} min"
@@ -244,14 +247,20 @@ def write_markdown(
         "for every agent: **yes** when every interval lies on the claimed side of its threshold, **no** when "
         "one lies on the other side, **inconclusive** when one straddles it, *not judged* when a row is "
         f"missing. *Reaches {SHARE:.0%} of a row*: the interval of (row - {SHARE:.0%} x reference) "
-        f"at or above 0. *Stays at the level*: the interval does not reach more than {CLOSE:.0%} above it. "
-        f"*As well as* (transfer): mean within {CLOSE:.0%} of the reference's or better; below it with "
-        "overlapping intervals: inconclusive. Episodes until a level: the seed-mean of the "
+        f"at or above 0. *Stays at the level* (claim 3, two-sided): the interval lies within {CLOSE:.0%} of "
+        "it; wholly below or above that band: *no, below* / *no, above*. *As well as* (transfer): per task, "
+        f"the greedy success rate within {CLOSE:.0%} points of the reference row's own and the mean return "
+        f"within {CLOSE:.0%} of its own or better; below it with overlapping intervals: inconclusive. A row "
+        f"of one seed has no interval: its cells and every claim resting on it say *{NEEDS}*. Episodes "
+        "until a level: the seed-mean of the "
         f"{WINDOW}-episode training mean. "
         "**Replication**: each claim is judged on all seeds and again on each of two disjoint halves of "
         "them; a yes or no is *decided* only where both halves reach it too, else it is "
         f"**{FRAGILE}** (a fresh set of seeds may overturn it), with both halves' numbers; an "
-        "inconclusive whole stays inconclusive; with fewer than two seeds in a half, *unreplicated*.",
+        "inconclusive whole stays inconclusive; with fewer than two seeds in a half, *unreplicated*. "
+        "**Held-out seeds** (named in `conf/report/replication.yaml` before anything ran, never the tuning "
+        "seed): where the sweep ran them, all seeds means the main seeds, and the held-out seeds are "
+        "judged apart; the verdict cell says where they disagree.",
         "",
         *claim_lines,
         "",

@@ -10,6 +10,12 @@ numbers. An undecided whole (inconclusive, no measurable difference, not judged)
 halves, with fewer seeds each, cannot decide what all of them leave open. With fewer than
 :data:`MIN_HALF` seeds in a half (or a row absent from one) nothing can be replicated, and the verdict says
 *unreplicated*.
+
+Held-out seeds (``held_out`` with ``how: halves`` or ``parity``; issue 32, point 7): a preset names them
+before anything runs, never the tuning seed. The claims are then judged on the main seeds (the others),
+on the main seeds' two halves (the protocol above) and, apart, on the held-out seeds alone; the report
+says where the held-out verdict differs from the main one. A sweep that ran none of them is judged as
+before.
 """
 
 from __future__ import annotations
@@ -21,12 +27,12 @@ from pathlib import Path
 import yaml
 
 from magaisil.report.rows import Row, Summary, summarize
-from magaisil.report.verdicts import NOT_JUDGED, Verdict
+from magaisil.report.verdicts import NEEDS, NOT_JUDGED, Verdict
 
 CONF = Path(__file__).resolve().parents[2] / "conf" / "report" / "replication.yaml"
 HOW = ("halves", "parity", "held_out")
 MIN_HALF = 2  # seeds per half: an interval needs two
-UNDECIDED = ("inconclusive", "no measurable difference", NOT_JUDGED)
+UNDECIDED = ("inconclusive", "no measurable difference", NOT_JUDGED, NEEDS)
 FRAGILE = "fragile"
 UNREPLICATED = "unreplicated"
 
@@ -36,27 +42,33 @@ class Split:
     """How the seeds are halved. ``halves``: the first and the second half of the sorted seeds (the seeds
     run first against the fresh ones, as a reviewer's rerun on new seeds); ``parity``: even against odd
     seeds; ``held_out``: the seeds named in ``held_out`` (chosen before the run, never used for tuning)
-    against the rest, the discovery set."""
+    against the rest, the discovery set. With ``halves`` or ``parity``, ``held_out`` names seeds kept out
+    of the main sample and judged apart (:func:`main_and_held`). ``tuning``: the seeds the settings were
+    tuned on, which can never be held out."""
 
     how: str = "halves"
     held_out: tuple[int, ...] = ()
+    tuning: tuple[int, ...] = (0,)
 
     def __post_init__(self) -> None:
         if self.how not in HOW:
             raise ValueError(f"replication.how must be one of {', '.join(HOW)}, got {self.how!r}")
-        if (self.how == "held_out") != bool(self.held_out):
-            raise ValueError(
-                "replication.held_out: a list of seeds with how=held_out (and only then), "
-                f"got how={self.how!r}, held_out={list(self.held_out)}"
-            )
+        if self.how == "held_out" and not self.held_out:
+            raise ValueError("replication.held_out: how=held_out needs a list of seeds, got none")
         if len(set(self.held_out)) != len(self.held_out):
             raise ValueError(f"replication.held_out: seeds repeat in {list(self.held_out)}")
+        tuned = sorted(set(self.held_out) & set(self.tuning))
+        if tuned:
+            raise ValueError(
+                f"replication.held_out: {tuned} tuned the settings (tuning_seeds): never held out"
+            )
 
     @property
     def text(self) -> str:
+        held = f"; held-out seeds {_seeds(self.held_out)} judged apart" if self.held_out else ""
         return {
-            "halves": "the first and the second half of the sorted seeds",
-            "parity": "even and odd seeds",
+            "halves": f"the first and the second half of the sorted main seeds{held}",
+            "parity": f"even and odd main seeds{held}",
             "held_out": f"the discovery seeds and the held-out seeds {list(self.held_out)}",
         }[self.how]
 
@@ -64,18 +76,30 @@ class Split:
 def load_split(path: Path = CONF) -> Split:
     """The report's :class:`Split` from ``conf/report/replication.yaml`` (a preset may name its own)."""
     cfg = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
-    unknown = set(cfg) - {"how", "held_out"}
+    unknown = set(cfg) - {"how", "held_out", "tuning_seeds"}
     if unknown:
-        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}; allowed: how, held_out")
-    held = cfg.get("held_out") or ()
-    if not all(isinstance(s, int) and not isinstance(s, bool) for s in held):
-        raise ValueError(f"{path}: held_out must be a list of integer seeds, got {held!r}")
-    return Split(str(cfg.get("how", "halves")), tuple(held))
+        raise ValueError(f"{path}: unknown key(s) {sorted(unknown)}; allowed: how, held_out, tuning_seeds")
+    lists = {"held_out": cfg.get("held_out") or (), "tuning_seeds": cfg.get("tuning_seeds", [0]) or ()}
+    for key, seeds in lists.items():
+        if not all(isinstance(s, int) and not isinstance(s, bool) for s in seeds):
+            raise ValueError(f"{path}: {key} must be a list of integer seeds, got {seeds!r}")
+    return Split(str(cfg.get("how", "halves")), tuple(lists["held_out"]), tuple(lists["tuning_seeds"]))
+
+
+def main_and_held(seeds: Iterable[int], split: Split) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """(the main seeds, the held-out seeds judged apart) of ``seeds``: with ``how: held_out`` the held-out
+    seeds are a half of the protocol instead, so none are apart."""
+    ordered = sorted(set(int(s) for s in seeds))
+    if split.how == "held_out":
+        return tuple(ordered), ()
+    held = set(split.held_out)
+    return tuple(s for s in ordered if s not in held), tuple(s for s in ordered if s in held)
 
 
 def split_seeds(seeds: Iterable[int], split: Split) -> tuple[tuple[int, ...], tuple[int, ...]]:
-    """The two disjoint halves (A, B) of ``seeds``; held-out seeds the sweep did not run are left out."""
-    ordered = sorted(set(int(s) for s in seeds))
+    """The two disjoint halves (A, B) of the main ``seeds`` (held-out ones judged apart are left out);
+    held-out seeds the sweep did not run are left out."""
+    ordered = list(main_and_held(seeds, split)[0])
     if split.how == "halves":
         cut = len(ordered) // 2
         return tuple(ordered[:cut]), tuple(ordered[cut:])
@@ -129,19 +153,31 @@ def decide(whole: str, a: str, b: str) -> str:
     """The protocol's verdict from the whole set's and the two halves' (see the module docstring)."""
     if whole in UNDECIDED:
         return whole
-    if NOT_JUDGED in (a, b):
+    if NOT_JUDGED in (a, b) or NEEDS in (a, b):
         return f"{whole} ({UNREPLICATED})"
     return whole if a == b == whole else FRAGILE
 
 
 @dataclass
 class Replicated:
-    """A verdict on all seeds, on each half, and the protocol's verdict from the three."""
+    """A verdict on all (main) seeds, on each half, the protocol's verdict from the three, and the verdict
+    of the held-out seeds judged apart (None: the sweep ran none)."""
 
     whole: Verdict
     halves: tuple[Verdict, Verdict]
     seeds: tuple[tuple[int, ...], tuple[int, ...]]
     verdict: str
+    held: Verdict | None = None
+    held_seeds: tuple[int, ...] = ()
+
+    @property
+    def disagreement(self) -> str:
+        """Where the held-out seeds' verdict differs from the main seeds' ("": they agree, or none ran)."""
+        if self.held is None or self.held.verdict == self.whole.verdict:
+            return ""
+        return (
+            f"held-out seeds {_seeds(self.held_seeds)}: {self.held.verdict}, main seeds: {self.whole.verdict}"
+        )
 
     def line(self) -> str:
         """The whole set's evidence and the three verdicts, then each half's decisive numbers below it."""
@@ -153,23 +189,34 @@ class Replicated:
             f"half {name} (seeds {_seeds(seeds)}): {half.verdict}"
             for name, half, seeds in zip("AB", self.halves, self.seeds)
         )
+        held = "" if self.held is None else f"; held-out seeds {_seeds(self.held_seeds)}: {self.held.verdict}"
+        disagree = f" **They disagree**: {self.disagreement}." if self.disagreement else ""
         lines = [
-            f"- **{w.title}** {'; '.join(w.evidence)}.{how} All seeds: {w.verdict}; {halves}. "
-            f"Verdict: **{self.verdict}**."
+            f"- **{w.title}** {'; '.join(w.evidence)}.{how} {self.scope}: {w.verdict}; {halves}{held}. "
+            f"Verdict: **{self.verdict}**.{disagree}"
         ]
-        for name, half, seeds in zip("AB", self.halves, self.seeds):
+        named = [(f"Half {n}", h, s) for n, h, s in zip("AB", self.halves, self.seeds)]
+        if self.held is not None:
+            named.append(("Held-out", self.held, self.held_seeds))
+        for name, half, seeds in named:
             numbers = "; ".join(half.checks or half.evidence)
-            lines.append(f"  - Half {name} (seeds {_seeds(seeds)}): {numbers}.")
+            lines.append(f"  - {name} (seeds {_seeds(seeds)}): {numbers}.")
         return "\n".join(lines)
+
+    @property
+    def scope(self) -> str:
+        """The seeds the whole verdict rests on: all, or the main ones beside held-out ones."""
+        return "All seeds" if self.held is None else "Main seeds"
 
     def cells(self) -> list[str]:
         """The claims table's cells: the claim, all seeds', half A's and half B's numbers, the verdict."""
         name = self.whole.title.split(":")[0]
         out = [name]
-        for v in (self.whole, *self.halves):
+        for v in (self.whole, *self.halves, *([self.held] if self.held is not None else [])):
             numbers = "; ".join(v.checks) if v.checks else "; ".join(v.evidence)
             out.append(f"{v.verdict}: {numbers}".replace("|", "/"))
-        return [*out, f"**{self.verdict}**"]
+        disagree = f" (held-out disagrees: {self.held.verdict})" if self.disagreement and self.held else ""
+        return [*out, f"**{self.verdict}**{disagree}"]
 
 
 def _seeds(seeds: Sequence[int]) -> str:
@@ -190,18 +237,21 @@ def _seeds(seeds: Sequence[int]) -> str:
 def replicate(
     judge: Callable[[Sequence[Row]], list[Verdict]], rows: Sequence[Row], split: Split = Split()
 ) -> list[Replicated]:
-    """``judge`` (e.g. ``lambda r: claims(r, levels)``) on all the rows' seeds and on each half of them."""
+    """``judge`` (e.g. ``lambda r: claims(r, levels)``) on all the rows' main seeds, on each half of them
+    and on the held-out seeds apart (when the sweep ran any)."""
     seeds = sorted({i for r in rows if r.seeds > 0 for i in row_seeds(r)})
+    main, held = main_and_held(seeds, split)
     a, b = split_seeds(seeds, split)
-    whole = judge(rows)
+    whole = judge([subset_row(r, main) for r in rows] if held else rows)
     if min(len(a), len(b)) < MIN_HALF:
         empty = Verdict("", NOT_JUDGED, [f"a half needs {MIN_HALF} seeds; {len(a)} and {len(b)} here"])
         halves = [[empty] * len(whole)] * 2
     else:
         halves = [judge([subset_row(r, s) for r in rows]) for s in (a, b)]
+    apart = judge([subset_row(r, held) for r in rows]) if held else [None] * len(whole)
     return [
-        Replicated(w, (x, y), (a, b), decide(w.verdict, x.verdict, y.verdict))
-        for w, x, y in zip(whole, *halves)
+        Replicated(w, (x, y), (a, b), decide(w.verdict, x.verdict, y.verdict), h, held)
+        for w, x, y, h in zip(whole, *halves, apart)
     ]
 
 
@@ -209,16 +259,25 @@ def table(found: Sequence[Replicated], split: Split) -> list[str]:
     """The claims table: per claim the whole set's, each half's numbers and verdicts, and the verdict."""
     if not found:
         return []
-    (a, b) = found[0].seeds
+    (a, b), first = found[0].seeds, found[0]
+    held = [f"Held-out (seeds {_seeds(first.held_seeds)})"] if first.held is not None else []
     head = [
         "Claim",
-        "All seeds",
+        first.scope,
         f"Half A (seeds {_seeds(a)})",
         f"Half B (seeds {_seeds(b)})",
+        *held,
         "Verdict",
     ]
+    apart = (
+        " The held-out seeds are judged apart; where their verdict differs from the main seeds' the verdict "
+        "cell says so."
+        if held
+        else ""
+    )
     lines = [
-        f"Halves: {split.text}. A verdict is decided where both halves reach it too, else *{FRAGILE}*.",
+        f"Halves: {split.text}. A verdict is decided where both halves reach it too, else *{FRAGILE}*."
+        + apart,
         "",
         "| " + " | ".join(head) + " |",
         "|" + "---|" * len(head),

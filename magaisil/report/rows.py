@@ -75,11 +75,15 @@ class Row:
 
 
 def summarize(
-    values: Sequence[float], seeds: Sequence[int] | None = None, interval: str | None = None
+    values: Sequence[float],
+    seeds: Sequence[int] | None = None,
+    interval: str | None = None,
+    bounds: tuple[float, float] | None = None,
 ) -> Summary:
     """Mean and IQM of per-seed values (NaN dropped): the mean with its ``interval`` (t or percentile;
     default ``conf/report/statistics.yaml``), the IQM with rliable's stratified-bootstrap interval;
-    ``seeds`` names the seed of each value (the replication protocol splits by them)."""
+    ``seeds`` names the seed of each value (the replication protocol splits by them); ``bounds``: the range
+    of a bounded quantity (a success rate: 0, 1), to which the t interval is cut."""
     arr = np.asarray(values, dtype=np.float64)
     if seeds is not None and len(seeds) != len(arr):
         raise ValueError(f"summarize: {len(arr)} values but {len(seeds)} seeds")
@@ -88,7 +92,7 @@ def summarize(
     if not kept:
         return NO_SUMMARY
     ids = () if seeds is None else tuple(int(s) for s, k in zip(seeds, keep) if k)
-    iqm, mean = iqm_and_mean(kept, interval)
+    iqm, mean = iqm_and_mean(kept, interval, bounds)
     return Summary(mean.point, mean.low, mean.high, len(kept), kept, iqm, ids)
 
 
@@ -172,11 +176,17 @@ def aggregate(runs: Sequence[Run], tasks: Sequence[str] = TASKS) -> list[Row]:
 SEED_COLUMNS = ("label", "task", "measure", "agent", "seed", "value")
 
 
-def write_seed_table(rows: Sequence[Row], path: Path) -> Path:
-    """Every per-seed value behind the report's intervals, one line each (``seeds.csv``): the greedy return
-    and success per task, the training return (last 50 episodes, task left empty: the one it trained on) once
-    per row. What a reader needs to recompute an interval, a verdict or a coverage study
-    (``python -m magaisil.report.coverage --seeds``)."""
+def write_seed_table(rows: Sequence[Row], path: Path, runs: Sequence[Run] = ()) -> Path:
+    """Every per-seed value the report aggregates, one line each (``seeds.csv``): per task the greedy
+    return per agent, the greedy success rate and its episode count (``greedy_success``,
+    ``greedy_episodes``); once per row (task left empty: the one it trained on) the training return per
+    agent (last 50 episodes), the training wall time and, from ``runs``, each seed's training episodes and
+    their success rate (the training table's). What a reader needs to recompute a table cell, an interval,
+    a verdict or a coverage study (:mod:`magaisil.report.readme`,
+    ``python -m magaisil.report.coverage --seeds``)."""
+    trained_by: dict[tuple[str, int], Run] = {}
+    for key, group in by_label(runs).items():
+        trained_by |= {(key, _seed(r, i)): r for i, r in enumerate(group)}
     with path.open("w", newline="") as f:
         out = csv.writer(f)
         out.writerow(SEED_COLUMNS)
@@ -187,11 +197,24 @@ def write_seed_table(rows: Sequence[Row], path: Path) -> Path:
                     out.writerow((row.label, row.task, "greedy_return", agent, seed, repr(value)))
             for seed, (won, of) in sorted(row.success_by_seed.items()):
                 out.writerow((row.label, row.task, "greedy_success", "", seed, repr(won / of)))
-            if row.label not in trained and row.final:
-                trained.add(row.label)
-                for agent, summary in row.final.items():
-                    for seed, value in zip(summary.seeds or range(summary.n), summary.values):
-                        out.writerow((row.label, "", "training_return", agent, seed, repr(value)))
+                out.writerow((row.label, row.task, "greedy_episodes", "", seed, repr(float(of))))
+            if row.label in trained or not row.final:
+                continue
+            trained.add(row.label)
+            for agent, summary in row.final.items():
+                for seed, value in zip(summary.seeds or range(summary.n), summary.values):
+                    out.writerow((row.label, "", "training_return", agent, seed, repr(value)))
+            for seed, value in zip(row.wall_s.seeds or range(row.wall_s.n), row.wall_s.values):
+                out.writerow((row.label, "", "training_wall_s", "", seed, repr(value)))
+            for seed in row.seed_ids:
+                run = trained_by.get((row.label, seed))
+                if run is None:
+                    continue
+                done = ~np.isnan(run.curves[run.agents[0]])
+                out.writerow((row.label, "", "training_episodes", "", seed, repr(float(done.sum()))))
+                out.writerow(
+                    (row.label, "", "training_success", "", seed, repr(float(np.nanmean(run.success))))
+                )
     return path
 
 

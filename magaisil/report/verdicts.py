@@ -3,12 +3,14 @@
 Pure functions of the aggregated rows (and the demonstrations' levels), so each verdict can be tested on
 synthetic numbers. A claim is **yes** when every interval it rests on lies on the claimed side of its
 threshold, **no** when one lies on the other side, **inconclusive** when an interval straddles it, and
-*not judged* when a row it needs is missing; the text names the numbers that decided it, the rule and the
+*not judged* when a row it needs is missing, *needs >= 2 seeds* when a row it needs has one seed (no
+interval, so no verdict); the text names the numbers that decided it, the rule and the
 seeds. The intervals are 95 % intervals of the seed mean (:mod:`magaisil.report.robust`: Student's t by
 default, rliable's stratified percentile bootstrap as an option); a contribution is judged by the
 probability of improvement. Claims are judged on both the greedy return on the task the runs trained on
 (the paper's: Task I) and the training return (stochastic policy, last 50 episodes);
-:mod:`magaisil.report.replication` asks each verdict again of two disjoint halves of the seeds.
+:mod:`magaisil.report.replication` asks each verdict again of two disjoint halves of the seeds. The
+additions' contributions: :mod:`magaisil.report.contributions`.
 """
 
 from __future__ import annotations
@@ -18,26 +20,15 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 from magaisil.envs.core import group_of
-from magaisil.report.labels import (
-    BC_ASSIST,
-    BC_WARMSTART,
-    FILTERED_BC,
-    NOISE,
-    SIL,
-    SIL_OPT,
-    SIL_SUB,
-    TASK_LABELS,
-    TASKS,
-    demos_title,
-    row_label,
-    title,
-)
-from magaisil.report.robust import Estimate, interval_name, probability_of_improvement
-from magaisil.report.rows import Row, Summary, difference
+from magaisil.report.labels import SIL, SIL_OPT, TASK_LABELS, TASKS, demos_title, row_label, title
+from magaisil.report.robust import interval_name
+from magaisil.report.rows import Row, Summary, difference, summarize
 
 CLOSE = 0.05  # "as well as": within 5 % of the reference (issue 9, claim 5)
 SHARE = 0.95  # "reaches": at least 95 % of the reference's return (issue 9 targets)
 NOT_JUDGED = "not judged"
+MIN_SEEDS = 2  # an interval over seeds needs two
+NEEDS = f"needs >= {MIN_SEEDS} seeds"  # a row with one seed: its cells and every verdict resting on it
 
 Levels = Mapping[str, Mapping[str, float]]
 
@@ -56,18 +47,20 @@ def rule_share() -> str:
     )
 
 
-def rule_transfer() -> str:
+def rule_at_level() -> str:
     return (
-        f"yes when every greedy episode succeeds and each mean is within {CLOSE:.0%} of MAGAIL-optimal's; "
-        f"below it with overlapping {interval_name()} intervals: inconclusive"
+        f"yes when every 95 % {interval_name()} interval of the seed mean lies within {CLOSE:.0%} of the "
+        'level (the paper: it "fluctuated around the sub-optimal demonstrations"), no, below / no, above '
+        "when one lies wholly below / above that band, else inconclusive"
     )
 
 
-RULE_POI = (
-    "probability of improvement P(a seed with it beats a seed without it), rliable, with its 95 % "
-    "stratified-bootstrap interval: helps when the interval lies above 0.5, hurts when below, else no "
-    "measurable difference"
-)
+def rule_transfer() -> str:
+    return (
+        f"per task, MAGAISIL's greedy success rate within {CLOSE:.0%} points of MAGAIL-optimal's own and "
+        f"each mean return within {CLOSE:.0%} of its own or better: yes; below it with overlapping "
+        f"{interval_name()} intervals: inconclusive; else no"
+    )
 
 
 @dataclass
@@ -97,11 +90,17 @@ def seeds_of(t: Mapping[tuple[str, str], Row], *keys: tuple[str, str]) -> str:
 
 
 def fmt(s: Summary) -> str:
-    return "n/a" if s.n == 0 or math.isnan(s.mean) else f"{s.mean:.1f} ± {s.half:.1f}"
+    """mean ± half-width; one seed has no interval: its value and :data:`NEEDS`, never "± 0.0"."""
+    if s.n == 0 or math.isnan(s.mean):
+        return "n/a"
+    return f"{s.mean:.1f} ({NEEDS})" if s.n < MIN_SEEDS else f"{s.mean:.1f} ± {s.half:.1f}"
 
 
 def interval(s: Summary) -> str:
-    return f"{s.mean:.1f} [{s.low:.1f}, {s.high:.1f}]"
+    """mean [low, high], each bound the interval's own rounded (not mean ± a rounded half-width)."""
+    if s.n == 0 or math.isnan(s.mean):
+        return "n/a"
+    return f"{s.mean:.1f} ({NEEDS})" if s.n < MIN_SEEDS else f"{s.mean:.1f} [{s.low:.1f}, {s.high:.1f}]"
 
 
 def above(s: Summary, threshold: float) -> str:
@@ -118,46 +117,67 @@ def at_least(s: Summary, threshold: float) -> str:
     return "no" if s.high < threshold else "inconclusive"
 
 
-def not_above(s: Summary, level: float) -> str:
-    """ "stays at the level": no when the interval lies above it; yes when it reaches at most 5 % above it."""
-    if s.low > level:
-        return "no"
-    return "yes" if s.high <= level + CLOSE * abs(level) else "inconclusive"
+def at_level(s: Summary, level: float) -> str:
+    """ "at the level", two-sided: yes when the interval lies within ±5 % of it; "no, below" / "no, above"
+    when it lies wholly below / above that band; inconclusive when it straddles an edge."""
+    low, high = level - CLOSE * abs(level), level + CLOSE * abs(level)
+    if s.high < low:
+        return "no, below"
+    if s.low > high:
+        return "no, above"
+    return "yes" if low <= s.low and s.high <= high else "inconclusive"
 
 
-def as_well_as(a: Summary, b: Summary) -> str:
-    """yes: ``a``'s mean is within 5 % of ``b``'s or better; inconclusive: below it, intervals overlapping."""
-    if a.mean >= b.mean - CLOSE * abs(b.mean):
+def as_well_as(a: Summary, b: Summary, tolerance: float | None = None) -> str:
+    """yes: ``a``'s mean is within ``tolerance`` of ``b``'s or better (default 5 % of ``b``'s mean);
+    inconclusive: below it with overlapping intervals; else no."""
+    tolerance = CLOSE * abs(b.mean) if tolerance is None else tolerance
+    if a.mean >= b.mean - tolerance:
         return "yes"
     return "inconclusive" if a.high >= b.low and b.high >= a.low else "no"
 
 
 def combine(outcomes: Iterable[str]) -> str:
+    """yes when every outcome is; no (with each side said: "no, below", "no, below and above") when one
+    is no; else inconclusive."""
     outcomes = list(outcomes)
     if outcomes and all(o == "yes" for o in outcomes):
         return "yes"
-    return "no" if "no" in outcomes else "inconclusive"
+    nos = [o for o in outcomes if o == "no" or o.startswith("no, ")]
+    if not nos:
+        return "inconclusive"
+    if "no" in nos:
+        return "no"
+    sides = [side for side in ("below", "above") if f"no, {side}" in nos]
+    return f"no, {' and '.join(sides)}"
 
 
 def when(n: int | None) -> str:
     return "never" if n is None else f"after {n} episode{'s' if n != 1 else ''}"
 
 
-def _table(rows: Sequence[Row]) -> dict[tuple[str, str], Row]:
+def row_table(rows: Sequence[Row]) -> dict[tuple[str, str], Row]:
     return {(r.label, r.task): r for r in rows if r.seeds > 0}
 
 
-def _not_judged(
+def not_judged(
     name: str, table: Mapping[tuple[str, str], Row], needed: Sequence[tuple[str, str]]
-) -> Verdict:
+) -> Verdict | None:
+    """The verdict of a claim that cannot be judged: a row it needs is missing (*not judged*) or has fewer
+    than :data:`MIN_SEEDS` seeds (:data:`NEEDS`: one seed has no interval); None when it can be."""
     absent = [f"{title(k)} on {task_label(t)}" for k, t in needed if (k, t) not in table]
-    return Verdict(name, NOT_JUDGED, [f"no evaluated run of {' / '.join(absent)}"])
+    if absent:
+        return Verdict(name, NOT_JUDGED, [f"no evaluated run of {' / '.join(absent)}"])
+    few = [f"{title(k)} {table[k, t].seeds}" for k, t in needed if table[k, t].seeds < MIN_SEEDS]
+    if few:
+        return Verdict(name, NEEDS, [f"seeds: {', '.join(few)}: an interval needs {MIN_SEEDS}"])
+    return None
 
 
 def claims(rows: Sequence[Row], levels: Levels, task: str = "task1") -> list[Verdict]:
     """The paper's five claims about the faithful method (issue 9, point 1 targets), in order, for runs
     trained on ``task`` (its rows and its demonstrations' ``levels``; transfer to the other tasks)."""
-    t = _table(rows)
+    t = row_table(rows)
     return [
         *_claims_1_to_3(t, levels, "suboptimal", task),
         _optimal_reaches_demos(t, levels, task),
@@ -168,7 +188,7 @@ def claims(rows: Sequence[Row], levels: Levels, task: str = "task1") -> list[Ver
 def expert_claims(rows: Sequence[Row], levels: Levels, demos: str, task: str = "task1") -> list[Verdict]:
     """Claims 1-3 with the demonstrations of another sub-optimal expert (``magaisil-<demos>``,
     ``magail-<demos>`` and MAGAIL-optimal rows; ``levels[demos]``): issue 14, point 5."""
-    return _claims_1_to_3(_table(rows), levels, demos, task)
+    return _claims_1_to_3(row_table(rows), levels, demos, task)
 
 
 def _claims_1_to_3(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str, task: str) -> list[Verdict]:
@@ -186,8 +206,8 @@ def _check(agent: str, what: str, s: Summary, outcome: str) -> str:
 def _surpasses_demos(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str, task: str) -> Verdict:
     sil = row_label("magaisil", demos)
     name = f"Claim 1: MAGAISIL from {demos_title(demos)} demos surpasses them ({task_label(task)})."
-    if (sil, task) not in t:
-        return _not_judged(name, t, [(sil, task)])
+    if (no := not_judged(name, t, [(sil, task)])) is not None:
+        return no
     s = t[sil, task]
     parts, outcomes, checks = [], [], []
     for a in s.returns:
@@ -219,8 +239,8 @@ def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str, task: str) ->
         f"Claim 2: MAGAISIL from {demos_title(demos)} demos reaches >= {SHARE:.0%} of MAGAIL-optimal's "
         "return."
     )
-    if (sil, task) not in t or (SIL_OPT, task) not in t:
-        return _not_judged(name, t, [(sil, task), (SIL_OPT, task)])
+    if (no := not_judged(name, t, [(sil, task), (SIL_OPT, task)])) is not None:
+        return no
     s, o = t[sil, task], t[SIL_OPT, task]
     parts, outcomes, checks = [], [], []
     for a in s.returns:
@@ -243,25 +263,26 @@ def _reaches_optimal(t: Mapping[tuple[str, str], Row], demos: str, task: str) ->
 def _stays_suboptimal(t: Mapping[tuple[str, str], Row], levels: Levels, demos: str, task: str) -> Verdict:
     sub = row_label("magail", demos)
     name = (
-        f"Claim 3: MAGAIL from {demos_title(demos)} demos stays at their level, not above it "
-        f"({task_label(task)})."
+        f"Claim 3: MAGAIL from {demos_title(demos)} demos stays at their level (within {CLOSE:.0%}), "
+        f"neither below nor above it ({task_label(task)})."
     )
-    if (sub, task) not in t:
-        return _not_judged(name, t, [(sub, task)])
+    if (no := not_judged(name, t, [(sub, task)])) is not None:
+        return no
     m = t[sub, task]
     parts, outcomes, checks = [], [], []
     for a in m.returns:
         level = levels[demos][group_of(a)]
-        greedy = not_above(m.returns[a], level)
-        train = not_above(m.final[a], level) if a in m.final else "inconclusive"
+        greedy = at_level(m.returns[a], level)
+        train = at_level(m.final[a], level) if a in m.final else "inconclusive"
         outcomes += [greedy, train]
         checks += _level_checks(m, a, greedy, train, level)
+        band = f"{level - CLOSE * abs(level):.1f}-{level + CLOSE * abs(level):.1f}"
         parts.append(
             f"{a}: greedy {interval(m.returns[a])} -> {greedy}, training {_final(m, a)} -> {train}, vs the "
-            f"{demos_title(demos)} demos' {level:.1f} (+{CLOSE:.0%}: {level + CLOSE * abs(level):.1f}; "
+            f"{demos_title(demos)} demos' {level:.1f} (±{CLOSE:.0%}: {band}; "
             f"training mean reaches the level {when(m.first_reached(a, level))})"
         )
-    return Verdict(name, combine(outcomes), parts, rule_level(), seeds_of(t, (sub, task)), checks)
+    return Verdict(name, combine(outcomes), parts, rule_at_level(), seeds_of(t, (sub, task)), checks)
 
 
 def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels, task: str) -> Verdict:
@@ -269,8 +290,8 @@ def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels, tas
         f"Claim 4: MAGAIL from optimal demos reaches >= {SHARE:.0%} of their return with 100% greedy "
         f"success ({task_label(task)})."
     )
-    if (SIL_OPT, task) not in t:
-        return _not_judged(name, t, [(SIL_OPT, task)])
+    if (no := not_judged(name, t, [(SIL_OPT, task)])) is not None:
+        return no
     o = t[SIL_OPT, task]
     parts, outcomes, checks = [], [], []
     for a in o.returns:
@@ -294,24 +315,47 @@ def _optimal_reaches_demos(t: Mapping[tuple[str, str], Row], levels: Levels, tas
 def _transfers(t: Mapping[tuple[str, str], Row], task: str) -> Verdict:
     others = [x for x in TASKS if x != task]
     name = (
-        f"Claim 5: MAGAISIL's {task_label(task)} policies succeed on "
-        f"{' and '.join(task_label(x) for x in others)} and score as well as "
-        f"MAGAIL-optimal's (within {CLOSE:.0%}; overlapping intervals below it: inconclusive)."
+        f"Claim 5: MAGAISIL's {task_label(task)} policies transfer to "
+        f"{' and '.join(task_label(x) for x in others)} as well as MAGAIL-optimal's: success and return "
+        f"per task within {CLOSE:.0%} of its own (overlapping intervals below it: inconclusive)."
     )
     needed = [(k, x) for x in others for k in (SIL, SIL_OPT)]
-    if any(n not in t for n in needed):
-        return _not_judged(name, t, needed)
+    if (no := not_judged(name, t, needed)) is not None:
+        return no
     parts, outcomes = [], []
     for x in others:
         s, o = t[SIL, x], t[SIL_OPT, x]
-        success = "inconclusive" if math.isnan(s.success_rate) else ("yes" if s.success_rate >= 1 else "no")
+        success = success_as_well_as(s, o)
         outcomes.append(success)
-        parts.append(f"{task_label(x)} success {_rate(s)} -> {success}")
+        parts.append(f"{task_label(x)} success {_rate(s)} vs {_rate(o)} -> {success}")
         for a in s.returns:
             outcomes.append(as_well_as(s.returns[a], o.returns[a]))
             vs = f"{interval(s.returns[a])} vs {interval(o.returns[a])}"
             parts.append(f"{task_label(x)} {a}: {vs} -> {outcomes[-1]}")
     return Verdict(name, combine(outcomes), parts, rule_transfer(), seeds_of(t, *needed), list(parts))
+
+
+def success_summary(row: Row) -> Summary:
+    """The row's greedy success rate as a summary over its seeds (each seed's share of its episodes);
+    a row without per-seed counts: its pooled rate, as one value."""
+    if not row.success_by_seed:
+        return summarize([row.success_rate])
+    seeds = sorted(row.success_by_seed)
+    rates = [row.success_by_seed[i][0] / row.success_by_seed[i][1] for i in seeds]
+    return summarize(rates, seeds, bounds=(0.0, 1.0))
+
+
+def success_as_well_as(row: Row, reference: Row) -> str:
+    """Claim 5's success rule: ``row``'s rate within :data:`CLOSE` (points) of the reference row's own;
+    below it, inconclusive where the per-seed intervals overlap, else no."""
+    if math.isnan(row.success_rate) or math.isnan(reference.success_rate):
+        return "inconclusive"
+    if row.success_rate >= reference.success_rate - CLOSE:
+        return "yes"
+    a, b = success_summary(row), success_summary(reference)
+    if min(a.n, b.n) < MIN_SEEDS:
+        return "no"
+    return as_well_as(a, b, CLOSE)
 
 
 def _final(row: Row, agent: str) -> str:
@@ -320,66 +364,3 @@ def _final(row: Row, agent: str) -> str:
 
 def _rate(row: Row) -> str:
     return "n/a" if math.isnan(row.success_rate) else f"{row.success_rate:.0%} of {row.episodes}"
-
-
-# ----------------------------------------------------------------------------------------- contributions
-
-# (what is measured, the row with it, the row without it): the difference is with - without.
-CONTRIBUTIONS = (
-    ("BC assist (warm start + refresh after swaps)", BC_ASSIST, SIL),
-    ("BC warm start alone", BC_WARMSTART, SIL),
-    ("The self-imitation pool (MAGAISIL vs MAGAIL, sub-optimal demos)", SIL, SIL_SUB),
-    ("GAIL + PPO over filtered BC", SIL, FILTERED_BC),
-    ("Trainer mistakes, epsilon 0.1 (vs the rational trainer)", NOISE[0], SIL),
-    ("Trainer mistakes, epsilon 0.25 (vs the rational trainer)", NOISE[1], SIL),
-    ("Stochastic trainer (vs the rational trainer)", NOISE[2], SIL),
-)
-
-
-def effect(p: Estimate) -> str:
-    """From the interval of a probability of improvement: helps (above 0.5), hurts (below 0.5), else no
-    measurable difference."""
-    if p.low > 0.5:
-        return "helps"
-    return "hurts" if p.high < 0.5 else "no measurable difference"
-
-
-def overall(effects: Iterable[str]) -> str:
-    found = set(effects)
-    if "helps" in found and "hurts" in found:
-        return "mixed (helps one measure, hurts another)"
-    return next((e for e in ("helps", "hurts") if e in found), "no measurable difference")
-
-
-def contributions(
-    rows: Sequence[Row], pairs: Sequence[tuple[str, str, str]] = CONTRIBUTIONS, task: str = "task1"
-) -> list[Verdict]:
-    """Each addition's effect on the training task: the probability of improvement of (with over without)
-    on the per-seed values, with the bootstrap interval of the difference of means beside it. ``pairs``:
-    (what is measured, the row with it, the row without it)."""
-    t = _table(rows)
-    out = []
-    for name, with_, without in pairs:
-        heading = f"{name}: {title(with_)} minus {title(without)}."
-        if (with_, task) not in t or (without, task) not in t:
-            out.append(_not_judged(heading, t, [(with_, task), (without, task)]))
-            continue
-        w, wo = t[with_, task], t[without, task]
-        if min(w.seeds, wo.seeds) < 2:
-            out.append(
-                Verdict(heading, NOT_JUDGED, [f"seeds {w.seeds} and {wo.seeds}: an interval needs 2 each"])
-            )
-            continue
-        parts, effects, checks = [], [], []
-        for a in w.returns:
-            for what, mine, ref in (("greedy", w.returns, wo.returns), ("training", w.final, wo.final)):
-                if a in mine and a in ref:
-                    d = difference(mine[a], ref[a])
-                    p = probability_of_improvement(mine[a].values, ref[a].values)
-                    effects.append(effect(p))
-                    gain = f"P(improvement) {p.text(2)}, mean difference {interval(d)}"
-                    parts.append(f"{a} {what} {gain} -> {effects[-1]}")
-                    checks.append(f"{a} {what} P {p.text(2)} -> {effects[-1]}")
-        seeds = seeds_of(t, (with_, task), (without, task))
-        out.append(Verdict(heading, overall(effects), parts, RULE_POI, seeds, checks))
-    return out

@@ -27,7 +27,16 @@ from matplotlib.figure import Figure
 
 from magaisil.envs.core import group_of
 from magaisil.report.labels import SIL
-from magaisil.report.replication import FRAGILE, MIN_HALF, Split, decide, load_split, restrict, split_seeds
+from magaisil.report.replication import (
+    FRAGILE,
+    MIN_HALF,
+    Split,
+    decide,
+    load_split,
+    main_and_held,
+    restrict,
+    split_seeds,
+)
 from magaisil.report.rows import (
     FINAL_EPISODES,
     NO_SUMMARY,
@@ -38,7 +47,7 @@ from magaisil.report.rows import (
     summarize,
 )
 from magaisil.report.runs import Run
-from magaisil.report.verdicts import NOT_JUDGED
+from magaisil.report.verdicts import MIN_SEEDS, NEEDS, NOT_JUDGED, above, combine
 from magaisil.report.workload_figure import study_figure
 
 CONF = Path(__file__).resolve().parents[2] / "conf" / "report" / "workload.yaml"
@@ -96,31 +105,43 @@ class Point:
     precision: Summary = NO_SUMMARY
     stopped: int = 0
     claim1: bool = field(init=False, default=False)
+    # claim 1 on all (main) seeds by the main report's rule: yes, no or inconclusive (an interval straddling
+    # the level), "needs >= 2 seeds" with one seed
+    claim1_whole: str = field(init=False, default=NEEDS)
     # claim 1 under the replication protocol: yes / no where both halves of the seeds agree, else fragile
-    # (unreplicated with fewer than two seeds a half); the halves' yes / no beside it
-    claim1_verdict: str = field(init=False, default="no")
+    # (unreplicated with fewer than two seeds a half); the halves' verdicts beside it
+    claim1_verdict: str = field(init=False, default=NEEDS)
     claim1_halves: tuple[str, str] = field(init=False, default=("", ""))
     # agent -> lower end of its training-return interval minus the sub-optimal level (< 0: claim 1 missed)
     margin: dict[str, float] = field(init=False, default_factory=dict)
 
     def judge_claim1(self, suboptimal: Mapping[str, float], split: Split | None = None) -> None:
-        """Claim 1: every agent's training-return interval lies above the sub-optimal demonstrations', on
-        all seeds (``claim1``) and on each half of them (``claim1_verdict``, :mod:`.replication`)."""
+        """Claim 1 by the main report's rule (:func:`.verdicts.above`): yes where every agent's
+        training-return interval lies above the sub-optimal demonstrations', no where one lies below, else
+        inconclusive; on all main seeds (``claim1_whole``, ``claim1``) and on each half of them
+        (``claim1_verdict``, :mod:`.replication`)."""
 
-        def met(final: Mapping[str, Summary]) -> bool:
-            return bool(final) and all(s.n > 0 and s.low > suboptimal[group_of(a)] for a, s in final.items())
+        def verdict(final: Mapping[str, Summary]) -> str:
+            if not final or min(s.n for s in final.values()) < MIN_SEEDS:
+                return NEEDS
+            return combine(above(s, suboptimal[group_of(a)]) for a, s in final.items())
 
-        self.margin = {a: s.low - suboptimal[group_of(a)] for a, s in self.final.items() if s.n > 0}
-        self.claim1 = met(self.final)
-        whole = "yes" if self.claim1 else "no"
+        split = split or load_split()
         seeds = sorted({i for s in self.final.values() for i in (s.seeds or range(s.n))})
-        halves = split_seeds(seeds, split or load_split())
+        main = main_and_held(seeds, split)[0]
+        final = (
+            {a: restrict(s, main) for a, s in self.final.items()} if len(main) < len(seeds) else self.final
+        )
+        self.margin = {a: s.low - suboptimal[group_of(a)] for a, s in final.items() if s.n > 0}
+        self.claim1_whole = verdict(final)
+        self.claim1 = self.claim1_whole == "yes"
+        halves = split_seeds(seeds, split)
         if min(len(h) for h in halves) < MIN_HALF:
-            self.claim1_verdict = decide(whole, NOT_JUDGED, NOT_JUDGED)
+            self.claim1_verdict = decide(self.claim1_whole, NOT_JUDGED, NOT_JUDGED)
             return
-        found = ["yes" if met({a: restrict(s, h) for a, s in self.final.items()}) else "no" for h in halves]
+        found = [verdict({a: restrict(s, h) for a, s in final.items()}) for h in halves]
         self.claim1_halves = (found[0], found[1])
-        self.claim1_verdict = decide(whole, *found)
+        self.claim1_verdict = decide(self.claim1_whole, *found)
 
 
 def learned_of(trainer: Mapping) -> str:
@@ -239,11 +260,27 @@ def _row(p: Point) -> str:
     return f"{p.selector} selector, budget {p.budget or 'unlimited'}"
 
 
+def _tried(rows: Sequence[Point]) -> str:
+    """The answers of the rows tried, each with its seed count where the rows' counts differ (a sentence
+    never sets rows judged at different seed counts side by side without saying so)."""
+    ordered = sorted(rows, key=lambda p: p.asked.mean)
+    mixed = len({p.seeds for p in rows}) > 1
+    return ", ".join(f"{p.asked.mean:.0f}" + (f" ({p.seeds} seeds)" if mixed else "") for p in ordered)
+
+
+def _verdicts(rows: Sequence[Point]) -> str:
+    """Claim 1's verdict per row that did not meet it, by verdict: inconclusive is never counted as no."""
+    found: dict[str, list[str]] = {}
+    for p in sorted(rows, key=lambda p: p.asked.mean):
+        found.setdefault(p.claim1_whole, []).append(f"{p.asked.mean:.0f}")
+    return "; ".join(f"{v} at {', '.join(at)}" for v, at in found.items())
+
+
 def _need(rows: Sequence[Point], define: bool = True) -> str:
     """How many answers claim 1 needs among ``rows``, with the replication protocol's verdict; where no
     row meets it, the closest row and by how much its worst agent's interval misses the sub-optimal level
     (``define``: say what claim 1 asks)."""
-    tried = ", ".join(f"{p.asked.mean:.0f}" for p in sorted(rows, key=lambda p: p.asked.mean))
+    tried = _tried(rows)
     best = _fewest(rows)
     if best is not None:
         text = (
@@ -258,16 +295,19 @@ def _need(rows: Sequence[Point], define: bool = True) -> str:
             text += "; no row's halves both keep it"
         return text
     what = " (every agent's training-return interval above the sub-optimal demonstrations')" if define else ""
-    text = f"no row met claim 1{what} at any number of answers tried ({tried} per run)"
+    text = (
+        f"no row met claim 1{what} at any number of answers tried ({tried} per run; claim 1 "
+        f"{_verdicts(rows)})"
+    )
     closest = max(rows, key=lambda p: min(p.margin.values(), default=-math.inf))
     if not closest.margin:
         return text
     agent = min(closest.margin, key=closest.margin.get)
     low, miss = closest.final[agent].low, -closest.margin[agent]
     return (
-        f"{text}; the closest, {closest.asked.mean:.0f} answers ({_row(closest)}), misses it by {miss:.1f}: "
-        f"{agent} ends at {closest.final[agent].mean:.1f}, its interval's lower end {low:.1f} against "
-        f"{low + miss:.1f}"
+        f"{text}; the closest, {closest.asked.mean:.0f} answers ({_row(closest)}; {closest.claim1_whole}), "
+        f"misses it by {miss:.1f}: {agent} ends at {closest.final[agent].mean:.1f}, its interval's lower end "
+        f"{low:.1f} against {low + miss:.1f}"
     )
 
 
@@ -338,7 +378,7 @@ def _near(rows: Sequence[Point], floor: Mapping[str, float]) -> str:
     def short(p: Point) -> dict[str, float]:  # agent -> mean minus the floor (< 0: below the interval)
         return {a: p.final[a].mean - floor[a] for a in floor if a in p.final and p.final[a].n > 0}
 
-    tried = ", ".join(f"{p.asked.mean:.0f}" for p in sorted(rows, key=lambda p: p.asked.mean))
+    tried = _tried(rows)
     near = [p for p in rows if (gap := short(p)) and min(gap.values()) >= 0]
     if near:
         best = min(near, key=lambda p: p.asked.mean)
@@ -372,7 +412,7 @@ def near_unlimited(pts: Sequence[Point]) -> str | None:
     learned = [p for p in budgeted if p.learned == LEARNED]
     text = (
         "**As good as unlimited**: the fewest answers whose training returns lie within the unlimited row's "
-        f"intervals ({unlimited.asked.mean:.0f} answers: {bounds}; every agent's mean at or above the lower "
-        f"end): without the learned judge, {_near(plain, floor)}"
+        f"intervals ({unlimited.asked.mean:.0f} answers, {unlimited.seeds} seeds: {bounds}; every agent's "
+        f"mean at or above the lower end): without the learned judge, {_near(plain, floor)}"
     )
     return text + (f"; with it, {_near(learned, floor)}." if learned else ".")

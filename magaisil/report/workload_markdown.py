@@ -17,7 +17,7 @@ def _fmt(s: Summary) -> str:
 
 def _claim1(p: Point) -> str:
     """All seeds' claim 1, and the replication protocol's verdict with the halves' where it differs."""
-    whole = "yes" if p.claim1 else "no"
+    whole = p.claim1_whole
     if p.claim1_verdict == whole:
         return whole
     halves = " / ".join(p.claim1_halves) if all(p.claim1_halves) else ""
