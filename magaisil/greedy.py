@@ -76,12 +76,14 @@ def _env_and_policy(checkpoint: Path, task_name: str, num_envs: int, seed: int, 
     from magaisil.envs.config import env_config
     from magaisil.envs.geometry import load_task
     from magaisil.envs.torchrl_env import FormationEnv
-    from magaisil.evaluate import checkpoint_file, default_start_range, load_policy
+    from magaisil.evaluate import checkpoint_file, load_policy
     from magaisil.training.checkpoint import load_checkpoint
 
     state = load_checkpoint(checkpoint_file(checkpoint))
     world = dict(state["config"]["env"])
     if perturbed:
+        from magaisil.evaluate import default_start_range
+
         world["start"] = default_start_range()
     env = FormationEnv(load_task(task_name), env_config(world), num_envs=num_envs, seed=seed)
     return env, load_policy(state, env)
