@@ -242,6 +242,13 @@ class TrainConfig:
 
 
 @dataclass
+class PerturbedStartsConfig:
+    starts: int = MISSING  # K seeded starts beside the paper's test (0: none)
+    lateral: float = MISSING  # m
+    heading_deg: float = MISSING  # deg
+
+
+@dataclass
 class EvaluateConfig:
     checkpoint: str = MISSING
     task: Any = MISSING
@@ -253,6 +260,7 @@ class EvaluateConfig:
     device: str = MISSING
     seed: int = MISSING
     overwrite: bool = False  # replace an existing evaluation in out_dir
+    perturbed: PerturbedStartsConfig = field(default_factory=PerturbedStartsConfig)
 
 
 def validate_train(cfg: TrainConfig) -> None:
@@ -302,6 +310,9 @@ def validate_evaluate(cfg: EvaluateConfig) -> None:
     """The evaluator's value checks; the checkpoint and the task are checked by their loaders."""
     check_closed(cfg)
     check_positive("episodes", cfg.episodes)
+    check_positive("perturbed.starts", cfg.perturbed.starts, strict=False)
+    check_positive("perturbed.lateral", cfg.perturbed.lateral, strict=False)
+    check_range("perturbed.heading_deg", cfg.perturbed.heading_deg, 0, 90, high_open=True)
     check_device(cfg.device)
 
 

@@ -1,8 +1,13 @@
 """Evaluate a trained policy: ``python -m magaisil.evaluate checkpoint=<run dir> task=task2``.
 
-Runs the policy (greedy by default) on any task, and writes the paper's plots (trajectories, distance
-to the wall per AUV, leader-follower distance, follower heading deviation), against a demonstration
-when one is given, plus ``metrics.json``. :func:`evaluate_checkpoint` is what reports reuse. An existing
+Two tests of the policy on any task. The paper's test: ``episodes`` runs (greedy by default) from the task's
+single fixed start, whose numbers are the top-level fields of ``metrics.json`` and which the paper's plots
+(trajectories, distance to the wall per AUV, leader-follower distance, follower heading deviation) show,
+against a demonstration when one is given. Beside it, ``perturbed``: ``perturbed.starts`` seeded starts
+within the range the experts handle (conf/evaluate.yaml), run greedy and sampled from the same starts, each
+with a success rate and mean returns, the starts recorded (``metrics.json``'s ``perturbed``): a greedy
+policy's result from one start is one trajectory, 0 or 1, and cannot tell a robust policy from a lucky
+one. :func:`evaluate_checkpoint` is what reports reuse. An existing
 evaluation in ``out_dir`` is only replaced with ``overwrite=true``; one that is current (``metrics.json``
 records the checkpoint's digest and the settings, :func:`evaluation_key`; ``make train`` writes them) is
 printed, not run again. A task file of your own: ``--config-dir DIR task=NAME`` for ``DIR/task/NAME.yaml``.
@@ -12,6 +17,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import Counter
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -21,6 +27,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from magaisil.cli import job, quiet_libraries, run_app
 from magaisil.config import register_configs
+from magaisil.envs.geometry import CONF_DIR
 from magaisil.rundir import OutputExistsError
 from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
 
@@ -51,26 +58,41 @@ def load_policy(state: dict[str, Any], env: FormationEnv, device: torch.device |
     return make_policy(actors)
 
 
-def run_policy(policy: nn.Module, env: FormationEnv, episodes: int, greedy: bool = True) -> list[Episode]:
-    """The first episode of each of the env's ``num_envs`` environments, until ``episodes`` finished."""
+def run_policy(
+    policy: nn.Module, env: FormationEnv, episodes: int, greedy: bool = True, seed: int = 0
+) -> list[Episode]:
+    """The first episode of each of the env's first ``episodes`` environments, in environment order (so the
+    i-th episode is the i-th start, and a quick failure's second episode never stands in for a long
+    episode); sampled actions from a stream seeded by ``seed``."""
     import torch
     from torchrl.envs.utils import ExplorationType, set_exploration_type
 
     from magaisil.data.rollout import EpisodeTracker
+    from magaisil.seeding import derived_seed
 
-    tracker = EpisodeTracker(env.task.name, env.group_map, env.batch_size[0], env.cfg.sonar.sectors)
-    out: list[Episode] = []
     td = env.reset()
     kind = ExplorationType.DETERMINISTIC if greedy else ExplorationType.RANDOM
     steps = []
-    with torch.no_grad(), set_exploration_type(kind):
+    ended = torch.zeros(env.batch_size[0], dtype=torch.bool, device=env.device)
+    # fork_rng: a sampled evaluation draws its actions from its own seeded stream, repeatable, and leaves
+    # the caller's global generator as it was
+    with torch.no_grad(), set_exploration_type(kind), torch.random.fork_rng(devices=[]):
+        torch.manual_seed(derived_seed(seed, "evaluate/actions"))
         for _ in range(env.cfg.max_steps):
             step, td = env.step_and_maybe_reset(policy(td))
             steps.append(step)
-            if step.get(("next", "done")).all():
+            ended |= step.get(("next", "done")).reshape(-1)
+            if ended.all():
                 break
-    out = tracker.process(torch.stack(steps, dim=1))
-    return out[:episodes]
+    batch = torch.stack(steps, dim=1)
+    first_end = batch.get(("next", "done")).reshape(env.batch_size[0], -1).int().argmax(-1).tolist()
+    out = []
+    for b in range(min(episodes, env.batch_size[0])):
+        tracker = EpisodeTracker(env.task.name, env.group_map, 1, env.cfg.sonar.sectors)
+        (episode,) = tracker.process(batch[b : b + 1, : first_end[b] + 1])
+        episode.episode = b
+        out.append(episode)
+    return out
 
 
 def evaluate_checkpoint(
@@ -82,14 +104,39 @@ def evaluate_checkpoint(
     env_overrides: dict | None = None,
     device: str = "cpu",
     seed: int = 0,
+    perturbed: bool = False,
+    start_range: dict[str, float] | None = None,
 ) -> list[Episode]:
+    """``episodes`` episodes of the checkpoint's policy on ``task``, in the training run's world unless
+    ``env_overrides`` gives another. From the paper's fixed start, or with ``perturbed`` each from its own
+    start drawn (seeded by ``seed``) within ``start_range`` (``{"lateral": m, "heading_deg": deg}``; None:
+    conf/evaluate.yaml's ``perturbed`` range); an episode's start is its trajectories' first pose."""
     from magaisil.envs.config import env_config
     from magaisil.envs.torchrl_env import FormationEnv
 
     state = load_checkpoint(Path(checkpoint), map_location=device)
-    env_cfg = env_config(env_overrides if env_overrides is not None else state["config"]["env"])
-    env = FormationEnv(task, env_cfg, num_envs=episodes, device=device, seed=seed)
-    return run_policy(load_policy(state, env, device), env, episodes, greedy)
+    world = env_overrides if env_overrides is not None else state["config"]["env"]
+    if perturbed:
+        world = {**world, "start": start_range if start_range is not None else default_start_range()}
+    env = FormationEnv(task, env_config(world), num_envs=episodes, device=device, seed=seed)
+    return run_policy(load_policy(state, env, device), env, episodes, greedy, seed)
+
+
+def default_start_range() -> dict[str, float]:
+    """The perturbed starts' range of conf/evaluate.yaml (measured by benchmarks/start_range.py)."""
+    saved = OmegaConf.load(CONF_DIR / "evaluate.yaml").perturbed
+    return {"lateral": float(saved.lateral), "heading_deg": float(saved.heading_deg)}
+
+
+def start_poses(episodes: list[Episode]) -> list[dict[str, list[float]]]:
+    """Each episode's start, ``{agent: [x m, y m, heading deg]}``: what ``metrics.json`` records."""
+    return [
+        {
+            name: [float(t.positions[0, 0]), float(t.positions[0, 1]), float(np.degrees(t.headings[0]))]
+            for name, t in ep.agents.items()
+        }
+        for ep in episodes
+    ]
 
 
 def episode_metrics(episodes: list[Episode]) -> dict[str, Any]:
@@ -181,6 +228,9 @@ def log_to_run(state: dict[str, Any], task_name: str, metrics: dict[str, Any], o
     step = metrics_step(state)  # the run's frames trained (its episodes for a run logged before)
     values = {"success_rate": metrics["success_rate"], "mean_length": metrics["mean_length"]}
     values |= {f"mean_eval_return/{a}": r for a, r in metrics["mean_eval_return"].items()}
+    for kind, m in perturbed_results(metrics).items():  # eval/<task>/perturbed_greedy/success_rate, ...
+        values |= {f"perturbed_{kind}/success_rate": m["success_rate"]}
+        values |= {f"perturbed_{kind}/mean_eval_return/{a}": r for a, r in m["mean_eval_return"].items()}
     row = {
         f"eval/{task_name}/{k}": float(v)
         for k, v in values.items()
@@ -225,6 +275,7 @@ def evaluation_key(ckpt: Path, cfg: DictConfig, task: dict) -> dict[str, Any]:
         "greedy": bool(cfg.greedy),
         "seed": int(cfg.seed),
         "reference": cfg.reference,
+        "perturbed": OmegaConf.to_container(cfg.perturbed, resolve=True),
     }
 
 
@@ -239,13 +290,56 @@ def stale_reason(saved: dict[str, Any], key: dict[str, Any]) -> str | None:
     return f"an evaluation with other settings ({'; '.join(changed)})" if changed else None
 
 
+def perturbed_results(metrics: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """``{"greedy": ..., "sampled": ...}`` of an evaluation from perturbed starts ({} without one)."""
+    saved = metrics.get("perturbed") or {}
+    return {kind: saved[kind] for kind in ("greedy", "sampled") if kind in saved}
+
+
 def summary(task_name: str, metrics: dict[str, Any]) -> str:
-    """The first line an evaluation prints: its numbers."""
-    returns = ", ".join(f"{a} {r:.1f}" for a, r in metrics["mean_eval_return"].items())
-    return (
-        f"{task_name}: success {metrics['success_rate']:.0%}, mean eval return {returns}, "
-        f"mean length {metrics['mean_length']:.0f}; ends: {[e['end_reason'] for e in metrics['episodes']]}"
+    """The first line an evaluation prints: the paper's test and, beside it, the perturbed starts."""
+
+    def returns(m: dict[str, Any]) -> str:
+        return ", ".join(f"{a} {r:.1f}" for a, r in m["mean_eval_return"].items())
+
+    ends = Counter(e["end_reason"] for e in metrics["episodes"])
+    how = "greedy" if metrics.get("evaluated", {}).get("greedy", True) else "sampled"
+    line = (
+        f"{task_name}: paper's test (1 start, {how}) success {metrics['success_rate']:.0%}, mean eval return "
+        f"{returns(metrics)}, ends {', '.join(f'{r} x{n}' for r, n in ends.items())}"
     )
+    runs = perturbed_results(metrics)
+    if runs:
+        k = metrics["perturbed"]["starts"]
+        rates = ", ".join(f"{kind} {m['success_rate']:.0%}" for kind, m in runs.items())
+        line += f"; {k} perturbed starts: {rates}, mean eval return (greedy) {returns(runs['greedy'])}"
+    return line
+
+
+def perturbed_metrics(cfg: DictConfig, ckpt: Path, task: Task, overrides: dict | None) -> dict[str, Any]:
+    """The evaluation from ``perturbed.starts`` seeded starts, greedy and sampled from the same starts."""
+    p = cfg.perturbed
+    start = {"lateral": float(p.lateral), "heading_deg": float(p.heading_deg)}
+    runs = {
+        kind: evaluate_checkpoint(
+            ckpt,
+            task,
+            episodes=p.starts,
+            greedy=kind == "greedy",
+            env_overrides=overrides,
+            device=cfg.device,
+            seed=cfg.seed,
+            perturbed=True,
+            start_range=start,
+        )
+        for kind in ("greedy", "sampled")
+    }
+    starts = start_poses(runs["greedy"])
+    if start_poses(runs["sampled"]) != starts:
+        raise RuntimeError("the greedy and the sampled evaluation started from different starts")
+    out: dict[str, Any] = {"starts": int(p.starts), "seed": int(cfg.seed), "range": start}
+    out |= {"start_poses": starts} | {kind: episode_metrics(eps) for kind, eps in runs.items()}
+    return out
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
@@ -293,6 +387,8 @@ def run_evaluation(
     dynamics = env_config(overrides if overrides is not None else state["config"]["env"]).dynamics.model
     reference = reference_episode(task.name, cfg.reference, dynamics)
     metrics = episode_metrics(episodes)
+    if cfg.perturbed.starts > 0:
+        metrics["perturbed"] = perturbed_metrics(cfg, ckpt, task, overrides)
     metrics |= {"trained_episodes": int(state["counters"]["episodes"]), "evaluated": key}
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2))

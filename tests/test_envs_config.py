@@ -37,6 +37,8 @@ def test_overrides_nested_dotted_and_the_dynamics_shorthand() -> None:
         ({"max_steps": 0}, r"^env.max_steps must be >= 1, got 0$"),
         ({"dynamics.model": "nomotto"}, r"^env.dynamics.model must be one of \['manoeuvring', 'nomoto'\]"),
         ({"disturbance.sonar_noise_std": -0.1}, r"^env.disturbance.sonar_noise_std must be >= 0, got -0.1$"),
+        ({"start.lateral": -1.0}, r"^env.start.lateral must be >= 0 m, got -1.0$"),
+        ({"start": {"heading_deg": 90.0}}, r"^env.start.heading_deg must be in \[0, 90\) deg, got 90.0$"),
         # 2 s at 1.5 m/s: 3 m a step, more than the 2 m of two hull radii
         (
             {"dt": 2.0},

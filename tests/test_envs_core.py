@@ -316,6 +316,77 @@ def test_empty_mask_is_a_no_op() -> None:
     assert torch.equal(core.position, position)
 
 
+# --- perturbed starts ------------------------------------------------------------------------------
+PERTURBED = {"lateral": 4.0, "heading_deg": 10.0}
+
+
+def start_of(core: FormationCore) -> tuple[torch.Tensor, torch.Tensor]:
+    return core.position.clone(), core.heading.clone()
+
+
+def test_perturbed_starts_are_seeded_per_auv_within_the_range() -> None:
+    """Task I starts on the x axis: a lateral offset moves an AUV in y only, its own draw per AUV."""
+    core = make_core(num_envs=128, start=PERTURBED)
+    core.seed(3)
+    core.reset()
+    pos, head = start_of(core)
+    assert torch.equal(pos[..., 0], torch.tensor([18.0, 1.0]).expand(128, -1))
+    y, deg = pos[..., 1], torch.rad2deg(head)
+    assert y.abs().max() <= 4.0 and y.abs().max() > 3.5
+    assert deg.abs().max() <= 10.0 + 1e-4 and deg.abs().max() > 9.0
+    assert not torch.equal(y[:, 0], y[:, 1]) and not torch.equal(deg[:, 0], deg[:, 1])
+    # the observation is the one of the new poses: g_F and a_F recomputed, not the paper start's
+    rel = pos[:, 0] - pos[:, 1]
+    assert torch.allclose(core.follower_obs[:, 0, 0], rel.norm(dim=-1), atol=1e-5)
+    expected_a = wrap_angle(head[:, 1] - torch.atan2(rel[:, 1], rel[:, 0]))
+    assert torch.allclose(core.follower_obs[:, 0, 1], expected_a, atol=1e-5)
+    again = make_core(num_envs=128, start=PERTURBED)
+    again.seed(3)
+    again.reset()
+    assert all(torch.equal(a, b) for a, b in zip(start_of(again), (pos, head), strict=True))
+    other = make_core(num_envs=128, start=PERTURBED)
+    other.seed(4)
+    other.reset()
+    assert not torch.equal(other.position, pos)
+    core.reset()  # every reset draws new starts
+    assert not torch.equal(core.position, pos)
+
+
+def test_perturbed_starts_do_not_depend_on_the_disturbances_and_split_by_seed_chunk() -> None:
+    noisy = make_core(num_envs=8, start=PERTURBED, disturbance={"sonar_noise_std": 0.5})
+    noisy.seed([5, 9])
+    noisy.reset()
+    for k, seed in enumerate((5, 9)):
+        solo = make_core(num_envs=4, start=PERTURBED)
+        solo.seed(seed)
+        solo.reset()
+        assert torch.equal(noisy.position[4 * k : 4 * k + 4], solo.position)
+        assert torch.equal(noisy.heading[4 * k : 4 * k + 4], solo.heading)
+
+
+def test_a_partial_reset_draws_new_starts_for_the_masked_envs_only() -> None:
+    core = make_core(num_envs=3, start=PERTURBED)
+    for _ in range(4):
+        core.step(torch.full((3, 2), GO_STRAIGHT))
+    before = start_of(core)
+    core.reset(torch.tensor([False, True, False]))
+    after = start_of(core)
+    for b in (0, 2):
+        assert torch.equal(after[0][b], before[0][b]) and torch.equal(after[1][b], before[1][b])
+    assert torch.equal(after[0][1, :, 0], torch.tensor([18.0, 1.0])) and after[0][1, :, 1].abs().max() <= 4
+    assert core.steps.tolist() == [4, 0, 4]
+
+
+def test_a_zero_range_is_the_papers_start_bit_for_bit() -> None:
+    zero, paper = make_core(num_envs=2, start={"lateral": 0.0, "heading_deg": 0.0}), make_core(num_envs=2)
+    for k in range(5):
+        a, b = zero.step(torch.full((2, 2), k % 5)), paper.step(torch.full((2, 2), k % 5))
+    assert torch.equal(a.follower_obs, b.follower_obs) and torch.equal(zero.position, paper.position)
+    zero.reset()
+    paper.reset()
+    assert torch.equal(zero.position, paper.position) and torch.equal(zero.follower_obs, paper.follower_obs)
+
+
 # --- more followers -------------------------------------------------------------------------------
 def test_two_followers_spawn_17_m_apart_and_form_a_chain() -> None:
     core = make_core(num_followers=2)

@@ -1,4 +1,5 @@
-"""Evaluation of a tiny trained checkpoint: metrics.json, the paper's plots, greedy determinism, the CLI."""
+"""Evaluation of a tiny trained checkpoint: metrics.json, the paper's plots, greedy determinism, the CLI, the
+perturbed starts beside the paper's test (seeded, recorded, within the range)."""
 
 from __future__ import annotations
 
@@ -14,11 +15,13 @@ import pytest
 from hydra import compose, initialize_config_dir
 from mlflow.tracking import MlflowClient
 
+from magaisil import make_env
 from magaisil.envs.core import END_REASONS
 from magaisil.envs.geometry import load_task
-from magaisil.evaluate import evaluate, evaluate_checkpoint
+from magaisil.evaluate import default_start_range, evaluate, evaluate_checkpoint, start_poses
 from magaisil.train import CONF_DIR, train
 from magaisil.training.checkpoint import load_checkpoint
+from magaisil.training.seedrun import metrics_step
 
 REPO = Path(CONF_DIR).parent
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -59,10 +62,10 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory, empty_db: Path) -> Path:
 
 
 def evaluate_cfg(run_dir: Path, task: str, out_dir: Path, *overrides: str):
+    """The evaluator's config; 3 perturbed starts instead of 20 (the time of a test)."""
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
-        return compose(
-            "evaluate", overrides=[f"checkpoint={run_dir}", f"task={task}", f"out_dir={out_dir}", *overrides]
-        )
+        given = [f"checkpoint={run_dir}", f"task={task}", f"out_dir={out_dir}", "perturbed.starts=3"]
+        return compose("evaluate", overrides=[*given, *overrides])
 
 
 def check_outputs(out: Path, episodes: int) -> dict:
@@ -108,6 +111,8 @@ def test_evaluate_cli_on_task2(run_dir: Path, tmp_path: Path) -> None:
             "task=task2",
             f"out_dir={out}",
             "episodes=2",
+            "perturbed.starts=5",
+            "seed=4",
         ],
         cwd=tmp_path,
         capture_output=True,
@@ -120,14 +125,29 @@ def test_evaluate_cli_on_task2(run_dir: Path, tmp_path: Path) -> None:
     state = load_checkpoint(run_dir)
     run_id = state["mlflow_run_id"]
     assert proc.stdout.splitlines() == summary_lines("task2", saved, out, run_id)
-    # the evaluation is in the evaluated run's MLflow record too, at the step of its trained episodes
+    # the evaluation is in the evaluated run's MLflow record too, at the step its training ended on
     c = MlflowClient(state["config"]["mlflow"]["tracking_uri"])
-    step = state["counters"]["episodes"]
+    step = metrics_step(state)
     assert [(m.step, m.value) for m in c.get_metric_history(run_id, "eval.task2.success_rate")] == [
         (step, saved["success_rate"])
     ]
     returns = c.get_metric_history(run_id, "eval.task2.mean_eval_return.follower_0")
     assert [(m.step, m.value) for m in returns] == [(step, saved["mean_eval_return"]["follower_0"])]
+    # beside the paper's test: 5 seeded starts within conf/evaluate.yaml's range, greedy and sampled
+    perturbed = saved["perturbed"]
+    assert (perturbed["starts"], perturbed["seed"], perturbed["range"]) == (5, 4, default_start_range())
+    assert len(perturbed["start_poses"]) == 5
+    for pose in perturbed["start_poses"]:
+        assert abs(pose["leader_0"][1]) <= perturbed["range"]["lateral"]
+        assert abs(pose["follower_0"][2]) <= perturbed["range"]["heading_deg"] + 1e-4
+    for kind in ("greedy", "sampled"):
+        m = perturbed[kind]
+        assert len(m["episodes"]) == 5
+        assert m["success_rate"] == pytest.approx(np.mean([e["success"] for e in m["episodes"]]))
+        history = c.get_metric_history(run_id, f"eval.task2.perturbed_{kind}.success_rate")
+        assert [(h.step, h.value) for h in history] == [(step, m["success_rate"])]
+        leader = c.get_metric_history(run_id, f"eval.task2.perturbed_{kind}.mean_eval_return.leader_0")
+        assert [(h.step, h.value) for h in leader] == [(step, m["mean_eval_return"]["leader_0"])]
     logged = {Path(a.path).name for a in c.list_artifacts(run_id, "eval/task2")}
     assert logged == {"metrics.json", *PLOTS}
     assert c.get_run(run_id).info.status == "FINISHED"  # evaluating a run does not reopen it
@@ -140,9 +160,14 @@ def summary_lines(task: str, m: dict, out: Path, run_id: str) -> list[str]:
     """The two lines evaluate prints, rebuilt from metrics.json and the evaluated run's MLflow id."""
     returns = ", ".join(f"{a} {r:.1f}" for a, r in m["mean_eval_return"].items())
     ends = [e["end_reason"] for e in m["episodes"]]
+    ends_text = ", ".join(f"{r} x{ends.count(r)}" for r in dict.fromkeys(ends))
+    p = m["perturbed"]
+    greedy = ", ".join(f"{a} {r:.1f}" for a, r in p["greedy"]["mean_eval_return"].items())
     return [
-        f"{task}: success {m['success_rate']:.0%}, mean eval return {returns}, "
-        f"mean length {m['mean_length']:.0f}; ends: {ends}",
+        f"{task}: paper's test (1 start, greedy) success {m['success_rate']:.0%}, "
+        f"mean eval return {returns}, ends {ends_text}; {p['starts']} perturbed starts: "
+        f"greedy {p['greedy']['success_rate']:.0%}, "
+        f"sampled {p['sampled']['success_rate']:.0%}, mean eval return (greedy) {greedy}",
         f"  metrics and {len(PLOTS)} plots in {out}; MLflow run {run_id} (eval/{task})",
     ]
 
@@ -229,6 +254,49 @@ def test_sampling_evaluation_differs_between_episodes(run_dir: Path) -> None:
     episodes = evaluate_checkpoint(run_dir, load_task("task1"), episodes=3, greedy=False, seed=0)
     actions = [ep.agents["leader_0"].actions for ep in episodes]
     assert any(len(a) != len(actions[0]) or not np.array_equal(a, actions[0]) for a in actions[1:])
+
+
+def test_perturbed_starts_are_seeded_recorded_and_within_the_range(run_dir: Path) -> None:
+    """The same starts (and sampled actions) on a rerun, others for another seed, each AUV's offset within
+    the range (Task I starts on the x axis: an offset moves y and turns the heading), and a zero range is
+    the paper's test bit for bit."""
+    task, ckpt = load_task("task1"), run_dir / "checkpoint.pt"
+    lateral, heading = default_start_range().values()
+    runs = [
+        evaluate_checkpoint(ckpt, task, episodes=6, greedy=False, seed=s, perturbed=True) for s in (0, 0, 1)
+    ]
+    first, rerun, other = (start_poses(r) for r in runs)
+    assert first == rerun and first != other
+    for a, b in zip(runs[0], runs[1], strict=True):
+        for name in a.agents:
+            np.testing.assert_array_equal(a.agents[name].actions, b.agents[name].actions)
+    poses = np.array([[pose[a] for a in ("leader_0", "follower_0")] for pose in first + other])  # [12, 2, 3]
+    np.testing.assert_array_equal(poses[..., 0], np.broadcast_to([18.0, 1.0], poses.shape[:2]))
+    assert np.abs(poses[..., 1]).max() <= lateral and np.abs(poses[..., 2]).max() <= heading + 1e-4
+    assert np.abs(poses[..., 1]).max() > lateral / 4  # spread out, not the paper's start
+    assert len({tuple(p.ravel()) for p in poses}) == 12
+    # the i-th episode is the first of the i-th environment: its start is that environment's first reset
+    env = make_env("task1", num_envs=6, seed=0, start=default_start_range())
+    env.reset()
+    pos, head = env.core.position.numpy(), np.degrees(env.core.heading.numpy())
+    assert [[pose[a] for a in ("leader_0", "follower_0")] for pose in first] == [
+        [[*map(float, pos[b, i]), float(head[b, i])] for i in range(2)] for b in range(6)
+    ]
+    zero = {"lateral": 0.0, "heading_deg": 0.0}
+    flat = evaluate_checkpoint(ckpt, task, episodes=2, seed=3, perturbed=True, start_range=zero)
+    paper = evaluate_checkpoint(ckpt, task, episodes=2, seed=3)
+    for a, b in zip(flat, paper, strict=True):
+        for name in a.agents:
+            np.testing.assert_array_equal(a.agents[name].positions, b.agents[name].positions)
+            np.testing.assert_array_equal(a.agents[name].actions, b.agents[name].actions)
+
+
+def test_a_sampled_evaluation_leaves_the_global_generator_alone(run_dir: Path) -> None:
+    import torch
+
+    state = torch.get_rng_state()
+    evaluate_checkpoint(run_dir, load_task("task1"), episodes=2, greedy=False, seed=0)
+    assert torch.equal(torch.get_rng_state(), state)
 
 
 def test_the_reference_episode_is_of_the_model_evaluated_on() -> None:

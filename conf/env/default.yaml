@@ -73,3 +73,6 @@ disturbance:            # off by default; the paper's Gazebo runs had none repor
   current_velocity: [0.0, 0.0]  # m/s, constant ocean current in the world frame
   current_noise_std: 0.0        # m/s, Gaussian noise on the current per step
   sonar_noise_std: 0.0          # m, Gaussian noise on each sector reading
+start:                  # offsets of each AUV's start, drawn per AUV at every reset (docs/world.md, "Starts")
+  lateral: 0.0          # m, uniform in [-lateral, lateral] across the centerline; 0: the paper's fixed start
+  heading_deg: 0.0      # deg, uniform in [-heading_deg, heading_deg] from the task's start heading

@@ -161,6 +161,22 @@ class DisturbanceConfig:
 
 
 @dataclass
+class StartConfig:
+    """Seeded offsets of each AUV's start from the task's, drawn at every reset (zero: the paper's start)."""
+
+    lateral: float = MISSING  # m, uniform in [-lateral, lateral] across the centerline
+    heading_deg: float = MISSING  # deg, uniform in [-heading_deg, heading_deg]
+
+    def validate(self) -> None:
+        _check(self.lateral >= 0, "start.lateral", ">= 0 m", self.lateral)
+        _check(0 <= self.heading_deg < 90, "start.heading_deg", "in [0, 90) deg", self.heading_deg)
+
+    @property
+    def perturbed(self) -> bool:
+        return self.lateral > 0 or self.heading_deg > 0
+
+
+@dataclass
 class EnvConfig:
     dt: float = MISSING
     substeps: int = MISSING
@@ -173,6 +189,7 @@ class EnvConfig:
     termination: TerminationConfig = field(default_factory=TerminationConfig)
     reward: RewardConfig = field(default_factory=RewardConfig)
     disturbance: DisturbanceConfig = field(default_factory=DisturbanceConfig)
+    start: StartConfig = field(default_factory=StartConfig)
 
     def validate(self) -> None:
         _check(self.dt > 0, "dt", "> 0 s", self.dt)

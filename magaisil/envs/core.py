@@ -4,7 +4,8 @@ State is a few tensors of shape [B, A] (A = 1 leader + N followers), stepped wit
 Python loop over environments, agents, beams or segments. Agent 0 is the leader; follower ``i`` tracks
 agent ``i`` (follower_0 the leader, follower_1 follower_0, ...): a chain, the natural extension of the
 paper's leader-follower pair. Followers after the first spawn ``follower_spacing`` metres apart along the
-centerline behind follower_0, heading along it.
+centerline behind follower_0, heading along it. With ``env.start`` ranges, every reset moves each AUV's
+start by its own seeded offset across the centerline and of heading (:meth:`FormationCore.reset`).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from magaisil.envs.config import EnvConfig
 from magaisil.envs.dynamics import make_dynamics
 from magaisil.envs.geometry import Task, TaskError
 from magaisil.envs.sonar import Segments, SonarSpec, make_caster, proximity
+from magaisil.seeding import derived_seed
 
 END_REASONS = (
     "running",
@@ -101,6 +103,7 @@ class FormationCore:
         # batch holds several training seeds (seed k owns environments [k B, (k + 1) B)).
         self.generators = [torch.Generator(device=self.device).manual_seed(0)]
         self._constants()
+        self._start_constants()
 
         b, a = num_envs, self.n_agents
         self.position = torch.zeros(b, a, 2, **f32)
@@ -173,6 +176,26 @@ class FormationCore:
             self.start_position[None], self.start_heading[None]
         )
 
+    def _start_constants(self) -> None:
+        """The start offsets' scales and each AUV's unit normal to the centerline at its start; their
+        generators, seeded apart from the disturbances' (the same starts whatever the disturbances)."""
+        st = self.cfg.start
+        self._perturbed = st.perturbed
+        self._start_scale = torch.tensor([st.lateral, math.radians(st.heading_deg)], device=self.device)
+        _, direction = self.centerline_point(self.arc_length(self.start_position))
+        self._start_normal = torch.stack([-direction[:, 1], direction[:, 0]], dim=-1)  # [A, 2], to port
+        self.start_generators = self._generators([0], "starts")
+
+    def _generators(self, seeds: list[int], stream: str) -> list[torch.Generator]:
+        return [torch.Generator(device=self.device).manual_seed(derived_seed(x, stream)) for x in seeds]
+
+    def start_offsets(self) -> torch.Tensor:
+        """New draws [B, A, 2] of (lateral m, heading rad) offsets, uniform within ``env.start``'s ranges,
+        each chunk of environments from its own start generator."""
+        per, a = self.num_envs // len(self.start_generators), self.n_agents
+        draws = [torch.rand(per, a, 2, generator=g, device=self.device) for g in self.start_generators]
+        return (torch.cat(draws) * 2 - 1) * self._start_scale
+
     def _start_poses(self) -> tuple[torch.Tensor, torch.Tensor]:
         t = self.task
         pos = [t.leader_start.position, t.follower_start.position]
@@ -197,6 +220,7 @@ class FormationCore:
         if not seeds or self.num_envs % len(seeds):
             raise ValueError(f"{len(seeds)} env seeds do not split {self.num_envs} environments evenly")
         self.generators = [torch.Generator(device=self.device).manual_seed(int(x)) for x in seeds]
+        self.start_generators = self._generators(seeds, "starts")
 
     def _randn(self, *tail: int) -> torch.Tensor:
         """Standard normal draws [B, *tail], each chunk of environments from its own generator."""
@@ -251,28 +275,42 @@ class FormationCore:
 
     # --- reset / step -------------------------------------------------------------------------------
     def reset(self, mask: torch.Tensor | None = None) -> None:
-        """Put the environments in ``mask`` (all if None) back at the start; the others are untouched."""
+        """Put the environments in ``mask`` (all if None) back at the start; the others are untouched.
+
+        With ``env.start`` ranges, every reset draws each AUV's offsets (lateral and heading, per AUV:
+        the follower's own misalignment to the leader is what a start should test) for the whole batch,
+        and the environments in ``mask`` take theirs; without, the paper's start, observed once in
+        ``__init__``."""
         b = self.num_envs
-        self.dynamics.reset(mask, self.start_heading.expand(b, -1))  # the model's own state (manoeuvring)
-        sonar = self._noisy(self._start_sonar.expand(b, -1, -1))
+        if self._perturbed:
+            off = self.start_offsets()
+            start_pos = torch.addcmul(self.start_position, off[..., :1], self._start_normal)
+            start_head = wrap_angle(self.start_heading + off[..., 1])
+            start_sonar, start_distance, start_deviation, _ = self._sense(start_pos, start_head)
+        else:
+            start_pos, start_head = self.start_position.expand(b, -1, -1), self.start_heading.expand(b, -1)
+            start_sonar = self._start_sonar.expand(b, -1, -1)
+            start_distance, start_deviation = self._start_distance, self._start_deviation
+        self.dynamics.reset(mask, start_head)  # the model's own state (manoeuvring)
+        sonar = self._noisy(start_sonar)
         if mask is None:
-            self.position = self.start_position.expand(b, -1, -1).clone()
-            self.heading = self.start_heading.expand(b, -1).clone()
+            self.position = start_pos.clone()
+            self.heading = start_head.clone()
             self.yaw_rate = torch.zeros_like(self.heading)
             self.steps = torch.zeros_like(self.steps)
             self.sonar_readings = sonar.clone()
-            self.leader_distance = self._start_distance.expand(b, -1).clone()
-            self.heading_deviation = self._start_deviation.expand(b, -1).clone()
+            self.leader_distance = start_distance.expand(b, -1).clone()
+            self.heading_deviation = start_deviation.expand(b, -1).clone()
             return
         m = mask.reshape(b, 1).to(device=self.device, dtype=torch.bool)
         m3 = m[..., None]
-        self.position = torch.where(m3, self.start_position, self.position)
-        self.heading = torch.where(m, self.start_heading, self.heading)
+        self.position = torch.where(m3, start_pos, self.position)
+        self.heading = torch.where(m, start_head, self.heading)
         self.yaw_rate = torch.where(m, 0.0, self.yaw_rate)
         self.steps = torch.where(m[:, 0], 0, self.steps)
         self.sonar_readings = torch.where(m3, sonar, self.sonar_readings)
-        self.leader_distance = torch.where(m, self._start_distance, self.leader_distance)
-        self.heading_deviation = torch.where(m, self._start_deviation, self.heading_deviation)
+        self.leader_distance = torch.where(m, start_distance, self.leader_distance)
+        self.heading_deviation = torch.where(m, start_deviation, self.heading_deviation)
 
     def eval_rewards(self) -> torch.Tensor:
         """The paper's evaluation rewards of the current state, [B, A] (never used for learning)."""
