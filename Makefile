@@ -31,8 +31,9 @@ lock:
 	{ sed -n '/^#/p' $(LOCK); $(VENV).lock/bin/python -m pip freeze --exclude-editable \
 		| sed 's/^\(torch==[^+]*\)+.*/\1/'; } > $(LOCK).new && mv $(LOCK).new $(LOCK) && rm -rf $(VENV).lock
 
-# Main job: MAGAISIL from sub-optimal demonstrations on Task I with the simulated trainer, then a greedy
-# evaluation on Tasks I-III. MLflow store: outputs/mlflow.db (open with the `mlflow ui` line printed).
+# Main job: MAGAISIL from sub-optimal demonstrations on Task I with the simulated trainer, then on each of
+# Tasks I-III the paper's test (greedy, the fixed start) and 20 seeded perturbed starts, greedy and sampled:
+# one line per task with both (conf/evaluate.yaml). MLflow store: outputs/mlflow.db (the `mlflow ui` line).
 # A second `make train` refuses, in one line, to reuse outputs/runs/main, which holds the first run:
 #   make train TRAIN_ARGS=resume=outputs/runs/main    continues it (after a crash)
 #   make train TRAIN_ARGS=overwrite=true              replaces it

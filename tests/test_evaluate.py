@@ -291,6 +291,21 @@ def test_perturbed_starts_are_seeded_recorded_and_within_the_range(run_dir: Path
             np.testing.assert_array_equal(a.agents[name].actions, b.agents[name].actions)
 
 
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("perturbed.starts=-1", r"^perturbed.starts must be >= 0, got -1$"),
+        ("perturbed.lateral=-2", r"^perturbed.lateral must be >= 0, got -2.0$"),
+        ("perturbed.heading_deg=90", r"^perturbed.heading_deg must be in \[0, 90\), got 90.0$"),
+    ],
+)
+def test_a_bad_perturbed_range_fails_naming_its_field(override: str, message: str, tmp_path: Path) -> None:
+    from magaisil.config import validate_app
+
+    with pytest.raises(ValueError, match=message):
+        validate_app(evaluate_cfg(tmp_path, "task1", tmp_path / "out", override))
+
+
 def test_a_sampled_evaluation_leaves_the_global_generator_alone(run_dir: Path) -> None:
     import torch
 
