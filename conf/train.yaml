@@ -44,8 +44,9 @@ verbose: false        # true: torchrl's and MLflow's INFO lines on the console t
 # (magaisil.rundir.run_label): magaisil-suboptimal, magaisil-suboptimal-manoeuvring, ...-2followers.
 label: ${magaisil.run_label:${algo.name}-${demos.name},${env.dynamics.model},${env.num_followers},${demos.dynamics}}
 # The run dir adds those parts to a label that lacks them (a variant's, a combo's or label=...), so that
-# runs that differ in them never share a directory.
-run_dir: outputs/runs/${task.name}/${magaisil.run_label:${label},${env.dynamics.model},${env.num_followers},${demos.dynamics}}/seed${seed}
+# runs that differ in them never share a directory. A solo run's last part is seed<k>; a seed batch's runs
+# are in the batch's own directory, seeds0-9/seed<k> (magaisil.rundir.seed_dir): resume= takes that directory.
+run_dir: outputs/runs/${task.name}/${magaisil.run_label:${label},${env.dynamics.model},${env.num_followers},${demos.dynamics}}/${magaisil.seed_dir:${seeds},${seed}}
 progress: true
 stop_after_batches: null  # stop early after N batches (tests simulate a crash with it)
 model:

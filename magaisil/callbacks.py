@@ -19,6 +19,7 @@ from omegaconf.errors import InterpolationResolutionError, OmegaConfBaseExceptio
 
 from magaisil.cli import refuse
 from magaisil.config import validate_app, validate_train
+from magaisil.preflight import check_world
 from magaisil.resume import plan_resumes
 from magaisil.rundir import (
     OutputExistsError,
@@ -125,9 +126,9 @@ def preflight_fresh(cfg: DictConfig) -> None:
 
 class CheckBeforeRun(Callback):
     """Hydra callback (``hydra.callbacks`` of an app's config): the app's config checks
-    (:func:`magaisil.config.validate_app`) before Hydra creates the run dir and writes ``.hydra/`` into it,
-    as the training app's :class:`RefuseExistingRuns` does. A value that needs the running
-    job (``${hydra:...}``) is left to the job's own check (:func:`magaisil.cli.job`)."""
+    (:func:`magaisil.config.validate_app`, then the env's and the task's values) before Hydra creates the
+    run dir and writes ``.hydra/`` into it, as the training app's :class:`RefuseExistingRuns` does. A value
+    that needs the running job (``${hydra:...}``) is left to the job's check (:func:`magaisil.cli.job`)."""
 
     def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
         cfg = copy.deepcopy(config)
@@ -135,6 +136,7 @@ class CheckBeforeRun(Callback):
             cfg.pop("hydra", None)
         try:
             validate_app(cfg)
+            check_world(cfg)
         except InterpolationResolutionError:
             return
         except ValueError as err:

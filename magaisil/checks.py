@@ -50,14 +50,21 @@ def unknown_key(full_key: str, allowed: Iterable[str]) -> ValueError:
 
 
 def schema_key_error(err: BaseException, at: str = "") -> ValueError | None:
-    """omegaconf's error for a key that a typed (dataclass) schema lacks, as :func:`unknown_key`'s one line
-    (``at`` prefixed to its full key); None for any other error. omegaconf names the schema and the key on
-    the error itself (``object_type``, ``full_key``, ``key``)."""
+    """omegaconf's error for a key that a typed (dataclass) schema lacks, or that a closed (struct) mapping
+    such as ``trainer`` lacks, as :func:`unknown_key`'s one line (``at`` prefixed to its full key); None for
+    any other error. omegaconf names the schema, the mapping and the key on the error itself
+    (``object_type``, ``parent_node``, ``full_key``, ``key``)."""
     schema = getattr(err, "object_type", None)
     full_key, key = getattr(err, "full_key", None), getattr(err, "key", None)
-    if not (dataclasses.is_dataclass(schema) and full_key):
+    if not full_key:
         return None
-    names = [f.name for f in dataclasses.fields(schema)]
+    if dataclasses.is_dataclass(schema):
+        names = [f.name for f in dataclasses.fields(schema)]
+    else:
+        parent = getattr(err, "parent_node", None)
+        if not (hasattr(parent, "keys") and "not in struct" in str(err)):
+            return None
+        names = [str(k) for k in parent.keys()]
     return None if key in names else unknown_key(f"{at}{full_key}", names)
 
 

@@ -274,6 +274,7 @@ def validate_train(cfg: TrainConfig) -> None:
     if cfg.stop_after_batches is not None:
         check_positive("stop_after_batches", cfg.stop_after_batches)
     check_sizes("model.hidden", cfg.model.hidden)
+    check_positive("seed", cfg.seed, strict=False)
     check_seeds(cfg.seeds)
     if cfg.seeds is not None:
         seeds = list(cfg.seeds)
@@ -303,6 +304,7 @@ def validate_demos(cfg: DemosAppConfig) -> None:
     check_positive("episodes", cfg.episodes)
     check_positive("num_envs", cfg.num_envs)
     check_positive("plots", cfg.plots, strict=False)
+    check_positive("seed", cfg.seed, strict=False)
     check_device(cfg.device)  # last: the only check that may import torch
 
 
@@ -310,6 +312,7 @@ def validate_evaluate(cfg: EvaluateConfig) -> None:
     """The evaluator's value checks; the checkpoint and the task are checked by their loaders."""
     check_closed(cfg)
     check_positive("episodes", cfg.episodes)
+    check_positive("seed", cfg.seed, strict=False)
     check_positive("perturbed.starts", cfg.perturbed.starts, strict=False)
     check_positive("perturbed.lateral", cfg.perturbed.lateral, strict=False)
     check_range("perturbed.heading_deg", cfg.perturbed.heading_deg, 0, 90, high_open=True)

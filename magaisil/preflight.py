@@ -19,12 +19,15 @@ from omegaconf import DictConfig, OmegaConf
 
 
 def check_world(cfg: DictConfig) -> None:
-    """The env's and the task's values, by their loaders (each error names its field)."""
+    """The env's and the task's values, by their loaders (each error names its field); an app's config
+    without an env (the evaluator's default: the checkpoint's) checks its task only."""
     from magaisil.envs.config import env_config
     from magaisil.envs.geometry import task_from_dict
 
-    env_config(OmegaConf.to_container(cfg.env, resolve=True))
-    task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), f"task {cfg.task.name}")
+    if cfg.get("env") is not None:
+        env_config(OmegaConf.to_container(cfg.env, resolve=True))
+    if cfg.get("task") is not None:
+        task_from_dict(OmegaConf.to_container(cfg.task, resolve=True), f"task {cfg.task.get('name')}")
 
 
 def check_trainer(trainer: Any, seed: int = 0) -> None:

@@ -1,5 +1,12 @@
 """What ``resume=<run dir>`` runs: the run's own configuration, and nothing else, or a one-line refusal.
 
+A run is its directory: its checkpoint records the run id its directory was claimed with and where it was
+saved (:func:`magaisil.training.checkpoint.run_identity`). A checkpoint that another run's directory holds
+(copied into it), or a directory copied whole (``cp -r A B`` while ``A`` still holds the run) is refused
+in one line: resuming both copies would write one MLflow run twice (:func:`check_identity`); a directory
+moved (``A`` gone) resumes. A checkpoint of another configuration than its directory's ``config.yaml`` is
+refused naming the settings that differ.
+
 A resumed job runs the configuration it was started with. An override given with ``resume=`` is refused,
 naming it, when it would change that configuration; only :data:`SAFE_ON_RESUME` may change (``episodes``
 extends the budget of a run, finished or not). A finished run (its budget reached and its closing steps
@@ -20,8 +27,8 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf, open_dict
 
 from magaisil.config import typed_train_config
-from magaisil.rundir import CLAIM, raw_overrides
-from magaisil.training.checkpoint import CHECKPOINT_NAME, load_checkpoint
+from magaisil.rundir import CLAIM, differences, raw_overrides
+from magaisil.training.checkpoint import CHECKPOINT_NAME, IDENTITY, RUN_ID, load_checkpoint, run_identity
 
 # Keys a resume may change: the budget (extends the run), where it runs and what the console shows;
 # ``stop_after_batches`` is the tests' simulated crash. ``resume`` and ``run_dir`` name the run itself.
@@ -170,11 +177,40 @@ def started_with(run_dir: Path) -> set[str]:
     return set()
 
 
+def check_identity(run_dir: Path, state: dict[str, Any]) -> None:
+    """Refuse a checkpoint that is not this directory's run (:class:`ResumeError`, one line): one copied
+    from another run, a copy of a run whose original still holds it, or one of another configuration than
+    the directory's ``config.yaml``. A checkpoint saved before run ids passes the first two checks."""
+    recorded, here = state.get(IDENTITY), run_identity(run_dir)
+    if recorded is not None:
+        origin = Path(recorded["dir"])
+        if here is None or here["run_id"] != recorded["run_id"]:
+            raise ResumeError(
+                f"resume={run_dir}: its {CHECKPOINT_NAME} is the run claimed in {origin}, not this "
+                f"directory's (its {RUN_ID} {'is missing' if here is None else 'differs'}): a checkpoint "
+                f"copied from another run; resume={origin} continues that run"
+            )
+        original = run_identity(origin)
+        if origin != run_dir.resolve() and original is not None and original["run_id"] == here["run_id"]:
+            raise ResumeError(
+                f"resume={run_dir}: a copy of the run in {origin}, which still holds it (same {RUN_ID}); "
+                f"both would continue one MLflow run: resume={origin} continues it, run_dir={run_dir} "
+                f"overwrite=true starts a new run here"
+            )
+    changed = differences(state["config"], run_dir)
+    if changed:
+        raise ResumeError(
+            f"resume={run_dir}: its {CHECKPOINT_NAME} is another configuration than its {CLAIM} "
+            f"({CLAIM} -> {CHECKPOINT_NAME}: {'; '.join(changed[:3])}): a checkpoint copied from another run"
+        )
+
+
 def plan_resume(cfg: DictConfig, overrides: list[str] | None = None) -> ResumePlan:
     """The resumed job's configuration: the saved one, with the safe keys taken from ``cfg`` (``episodes``
     and ``device`` only where ``overrides`` give them) and the run directory being ``cfg.resume``."""
     run_dir = Path(str(cfg.resume))
     state = load_checkpoint(check_resumable(run_dir))
+    check_identity(run_dir, state)
     saved = typed_train_config(state["config"])
     overrides = hydra_overrides() if overrides is None else list(overrides)
     # An override the run was started with is no change (`make train TRAIN_ARGS=resume=...` repeats the

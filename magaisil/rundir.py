@@ -67,10 +67,27 @@ def run_label(
     return "-".join([str(base), *(p for p in parts if p not in tokens)])
 
 
+def batch_name(seeds: list[int]) -> str:
+    """A seed batch's directory name: ``seeds0-9`` for consecutive seeds, else ``seeds0_3_7``."""
+    seeds = [int(s) for s in seeds]
+    if seeds == list(range(seeds[0], seeds[0] + len(seeds))):
+        return f"seeds{seeds[0]}-{seeds[-1]}"
+    return "seeds" + "_".join(str(s) for s in seeds)
+
+
+def seed_dir(seeds: Any, seed: Any) -> str:
+    """``${magaisil.seed_dir:${seeds},${seed}}``: a solo run's ``seed<k>``, a batch's seed k in the batch's
+    own directory (``seeds0-9/seed<k>``), so that a batch never shares a run dir with the solo run of its
+    first seed, and ``resume=`` the batch's directory names its runs only."""
+    seeds = [] if seeds in (None, "") else list(seeds)
+    return f"seed{seed}" if len(seeds) <= 1 else f"{batch_name(seeds)}/seed{seed}"
+
+
 for _name, _fn in (
     ("magaisil.first_set", _first_set),
     ("magaisil.hydra_subdir", _hydra_subdir),
     ("magaisil.run_label", run_label),
+    ("magaisil.seed_dir", seed_dir),
 ):
     if not OmegaConf.has_resolver(_name):
         OmegaConf.register_new_resolver(_name, _fn)
@@ -291,13 +308,18 @@ def batch_seeds(cfg: DictConfig) -> list[int]:
 
 
 def seed_configs(cfg: DictConfig) -> list[DictConfig]:
-    """One config per seed of ``cfg``: ``seed`` set, ``seeds`` cleared, every interpolation (``run_dir``,
-    the MLflow run name) resolving as that seed's solo run would; ``/seed<k>`` is appended to a ``run_dir``
-    that does not depend on the seed, so that a batch never shares a directory."""
-    out = []
-    for seed in batch_seeds(cfg):
+    """One config per seed of ``cfg``: ``seed`` set, ``seeds`` cleared, every interpolation (the MLflow run
+    name) resolving as that seed's solo run would, but a batch's ``run_dir`` as the batch resolves it (the
+    default: ``.../seeds0-9/seed<k>``); ``/seed<k>`` is appended to a ``run_dir`` that does not depend on
+    the seed, so that a batch never shares a directory."""
+    out, seeds = [], batch_seeds(cfg)
+    for seed in seeds:
         c = copy.deepcopy(cfg)
-        c.seed, c.seeds = seed, None
+        c.seed = seed
+        batch_run_dir = str(c.run_dir)  # resolved while the batch's seeds are set (its own directory)
+        c.seeds = None
+        if len(seeds) > 1:
+            c.run_dir = batch_run_dir
         out.append(c)
     dirs = [str(c.run_dir) for c in out]
     if len(set(dirs)) < len(dirs):

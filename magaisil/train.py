@@ -3,7 +3,8 @@
 Sweeps: ``python -m magaisil.train --multirun algo=magaisil,magail demos=optimal,suboptimal seed=0,1,2``
 (add ``hydra/launcher=joblib`` to run jobs in parallel, ``hydra/launcher=slurm`` for a cluster).
 ``seeds=[0,1,2]`` trains those seeds in one process as one batch (magaisil.seeding); each seed has its own run
-dir (``.../seed<k>``), checkpoint and MLflow run, as its solo run would.
+dir (by default ``.../seeds0-2/seed<k>``, apart from the solo runs), checkpoint and MLflow run, as its
+solo run would.
 ``resume=<run dir>`` continues a stopped job from its last checkpoint, in the same MLflow run and in its
 own directory (``magaisil.resume``; a batch: the directory above its ``seed*`` run dirs);
 ``resume=<run dir> episodes=N`` extends a run to a budget of N. A run dir that already holds a run is never

@@ -133,3 +133,22 @@ def test_seed_configs_give_each_seed_of_a_batch_its_own_run_dir(tmp_path: Path) 
     assert [c.run_dir for c in seed_configs(own)] == [str(tmp_path / "s3"), str(tmp_path / "s5")]
     solo = OmegaConf.create({"seed": 7, "seeds": None, "run_dir": str(tmp_path / "c")})
     assert [(c.seed, c.run_dir) for c in seed_configs(solo)] == [(7, str(tmp_path / "c"))]
+
+
+def test_a_seed_batch_has_its_own_default_run_dir_apart_from_its_first_seeds_solo_run() -> None:
+    """The README's one-job line (``seed=0``) and then its batch line (``seeds=[0,...,9]``) do not collide:
+    the batch's runs are ``.../seeds0-9/seed<k>``, the directory ``resume=`` takes for the batch."""
+    from hydra import compose, initialize_config_dir
+
+    from magaisil.train import CONF_DIR, batch_dir
+
+    with initialize_config_dir(CONF_DIR, version_base="1.3"):
+        solo = seed_configs(compose("train", overrides=["seed=0"]))
+        batch = seed_configs(compose("train", overrides=["seeds=[0,1,2,3,4,5,6,7,8,9]"]))
+        odd = seed_configs(compose("train", overrides=["seeds=[0,5]"]))
+    label = "outputs/runs/task1/magaisil-suboptimal"
+    assert [c.run_dir for c in solo] == [f"{label}/seed0"]
+    assert [c.run_dir for c in batch] == [f"{label}/seeds0-9/seed{k}" for k in range(10)]
+    assert [(c.seed, c.seeds) for c in batch[:2]] == [(0, None), (1, None)]
+    assert batch_dir([c.run_dir for c in batch]) == f"{label}/seeds0-9"
+    assert [c.run_dir for c in odd] == [f"{label}/seeds0_5/seed0", f"{label}/seeds0_5/seed5"]
