@@ -20,7 +20,8 @@ pytestmark = pytest.mark.usefixtures("percentile_intervals")  # rliable's percen
 
 @pytest.fixture(scope="module")
 def report_md(paper_sweep: Path) -> Path:
-    path = main([str(paper_sweep / "sweep"), "--eval-episodes", "1", "--out", str(paper_sweep / "report")])
+    out = str(paper_sweep / "report")
+    path = main([str(paper_sweep / "sweep"), "--eval-episodes", "1", "--starts", "2", "--out", out])
     assert path == paper_sweep / "report" / "report.md"
     return path
 
@@ -49,6 +50,12 @@ def test_report_writes_every_figure_and_row(paper_sweep: Path, report_md: Path) 
     additions = text.split("## What each addition contributes (Task I)")[1].split("##")[0]
     assert additions.count("Verdict: **not judged**") == 7  # no ablation row in this sweep
     assert "## Missing runs\n\nNone." in text
+    # the perturbed-start test beside the paper's: 2 starts a seed, greedy and sampled, per seed in seeds.csv
+    assert "| Greedy success, perturbed starts (seeds x starts) | Sampled success, perturbed starts" in text
+    assert re.search(r"\| \d+% \[\d+%, \d+%\] \(2 x 2\) \|", text)
+    seeds = (out / "seeds.csv").read_text()
+    for measure in ("starts_greedy_success", "starts_sampled_return", "training_success", "greedy_episodes"):
+        assert f"magaisil-suboptimal,task2,{measure}," in seeds or f"magaisil-suboptimal,,{measure}," in seeds
     for path in figures:
         assert f"({path.relative_to(out).as_posix()})" in text
     levels = demo_levels("task1")
@@ -71,7 +78,12 @@ def test_a_missing_or_unfinished_run_is_reported(paper_sweep: Path, tmp_path: Pa
     client.delete_run(by_dir[str(deleted.resolve())])
     client.set_terminated(by_dir[str(failed.resolve())], "FAILED")
     text = report(
-        paper_sweep / "sweep", tmp_path / "report", eval_episodes=1, tracking_uri=uri, tasks=("task1",)
+        paper_sweep / "sweep",
+        tmp_path / "report",
+        eval_episodes=1,
+        tracking_uri=uri,
+        tasks=("task1",),
+        starts=0,
     ).read_text()
     section = text.split("## Missing runs")[1].split("##")[0]
     assert re.search(r"- magail-optimal seed 1 \(.*seed1\): no MLflow run tagged run_dir=", section)
@@ -112,6 +124,8 @@ def test_another_sweeps_jobs_join_the_report_once(paper_sweep: Path, tmp_path: P
             str(sweep),
             "--eval-episodes",
             "1",
+            "--starts",
+            "0",
             "--out",
             str(tmp_path / "report"),
         ]

@@ -40,10 +40,12 @@ def report(
     experiment: str | None = None,
     tasks: Sequence[str] = TASKS,
     also: Sequence[Path] = (),
+    starts: int | None = None,
 ) -> Path:
     """Load, evaluate, aggregate, draw and write; returns the path of ``report.md``. ``also``: further sweep
     directories whose jobs join the report (a study's row trained by another sweep, e.g. the workload study's
-    unlimited row from the paper's), each job once."""
+    unlimited row from the paper's), each job once. ``starts``: perturbed starts per task and policy, greedy
+    and sampled (None: conf/evaluate.yaml's ``perturbed.starts``; 0: the paper's test alone)."""
     t0 = time.perf_counter()
     jobs = find_jobs(sweep_dir)
     if not jobs:
@@ -56,7 +58,7 @@ def report(
         jobs += [j for j in more if j.job_dir is None or (j.job_dir, j.seed) not in seen]
     with tempfile.TemporaryDirectory(prefix="magaisil-report-") as tmp:
         runs, missing = load_runs(jobs, Path(tmp), tracking_uri=tracking_uri, experiment=experiment)
-        evaluate_runs(runs, eval_episodes, tasks)
+        evaluate_runs(runs, eval_episodes, tasks, starts)
     # The demonstrations' levels of the task the runs trained on (the figures' red lines and the claims);
     # a sweep over several training tasks has none of its own, and its text says its claims are not judged.
     levels = judged_scope(runs, demo_levels("task1"))[1] or demo_levels("task1")
@@ -114,6 +116,12 @@ def main(argv: Sequence[str] | None = None) -> Path:
     )
     parser.add_argument("--tracking-uri", help="MLflow tracking URI (default: the jobs' mlflow.tracking_uri)")
     parser.add_argument("--eval-episodes", type=int, default=5, help="greedy episodes per policy and task")
+    parser.add_argument(
+        "--starts",
+        type=int,
+        help="perturbed starts per task and policy, greedy and sampled (default: conf/evaluate.yaml's "
+        "perturbed.starts; 0: the paper's single-start test alone)",
+    )
     parser.add_argument("--out", type=Path, help="output folder (default: outputs/reports/<sweep name>)")
     parser.add_argument(
         "--with",
@@ -140,6 +148,8 @@ def main(argv: Sequence[str] | None = None) -> Path:
             parser.error(f"--with {other} is not a directory")
     if args.eval_episodes < 1:
         parser.error("--eval-episodes must be >= 1")
+    if args.starts is not None and args.starts < 0:
+        parser.error("--starts must be >= 0")
     out = args.out or Path("outputs") / "reports" / sweep_dir.name
     os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")  # one bar per checkpoint is noise
     path = report(
@@ -149,6 +159,7 @@ def main(argv: Sequence[str] | None = None) -> Path:
         tracking_uri=args.tracking_uri,
         experiment=args.experiment,
         also=[d.resolve() for d in args.also],
+        starts=args.starts,
     )
     print(f"report: {path}", file=sys.stderr)
     return path

@@ -29,10 +29,11 @@ from magaisil.report.rows import (
     Summary,
     firsts,
     scope_levels,
+    starts_view,
     training_scopes,
     training_summary,
 )
-from magaisil.report.runs import Missing, Run
+from magaisil.report.runs import STARTS, Missing, Run
 from magaisil.report.verdicts import CLOSE, MIN_SEEDS, NEEDS, SHARE, claims, fmt
 
 Levels = Mapping[str, Mapping[str, float]]
@@ -62,11 +63,13 @@ def results_table(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]
         return ["No finished runs."]
     agents = list(rows[0].returns)
     names = " / ".join(agents)
+    kinds = [kind for kind in STARTS if any(kind in r.starts for r in rows)]
     head = (
         ["Row", "Label", "Task", "Seeds"]
         + [f"{a} return" for a in agents]
+        + ["Success, the paper's test (seeds x episodes)"]
+        + [f"{kind.capitalize()} success, perturbed starts (seeds x starts)" for kind in kinds]
         + [
-            "Success",
             "Termination reasons",
             f"Episodes to sub-optimal level ({names})",
             f"Episodes to optimal level ({names})",
@@ -76,12 +79,14 @@ def results_table(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         first = firsts(r, levels)
-        success = "n/a" if math.isnan(r.success_rate) else f"{r.success_rate:.0%} of {r.episodes}"
+        per_seed = f" ({r.seeds} x {r.episodes // r.seeds})" if r.seeds and r.episodes % r.seeds == 0 else ""
+        success = "n/a" if math.isnan(r.success_rate) else f"{r.success_rate:.0%} of {r.episodes}{per_seed}"
         cells = (
             [title(r.label), f"`{r.label}`", TASK_LABELS.get(r.task, r.task), str(r.seeds)]
             + [fmt(r.returns[a]) if a in r.returns else "n/a" for a in agents]
+            + [success]
+            + [_rate_cell(r, kind) for kind in kinds]
             + [
-                success,
                 _ends(r.end_reasons),
                 _firsts(first["suboptimal"]),
                 _firsts(first["optimal"]),
@@ -90,6 +95,35 @@ def results_table(rows: Sequence[Row], levels: Mapping[str, Mapping[str, float]]
         )
         lines.append("| " + " | ".join(cells) + " |")
     return lines
+
+
+def _has_starts(rows: Sequence[Row]) -> bool:
+    return any(r.starts for r in rows)
+
+
+def _starts_text(rows: Sequence[Row]) -> str:
+    """What the perturbed-start columns count, and that the claims read them instead of the paper's test."""
+    if not _has_starts(rows):
+        return ""
+    k = max(r.starts_k for r in rows)
+    return (
+        f"Perturbed starts: each seed's final policy from the same {k} seeded starts per task "
+        "(conf/evaluate.yaml's `perturbed` range), greedy and sampled; the seeds' mean success rate with its "
+        f"{CONFIDENCE:.0%} {interval_name()} interval (seeds x starts). A greedy policy's paper test is one "
+        "trajectory per seed, so the claims' greedy returns and success read the perturbed starts; the "
+        "paper's single-start columns stay beside them. "
+    )
+
+
+def _rate_cell(row: Row, kind: str) -> str:
+    """A perturbed-start success: the seeds' mean rate [95 % interval], and what it counts."""
+    s = row.starts.get(kind, {}).get("success")
+    if s is None or s.n == 0:
+        return "n/a"
+    counts = f"({s.n} x {row.starts_k})"
+    if s.n < MIN_SEEDS:
+        return f"{s.mean:.0%} {counts} ({NEEDS})"
+    return f"{s.mean:.0%} [{s.low:.0%}, {s.high:.0%}] {counts}"
 
 
 def training_environment(runs: Sequence[Run]) -> str:
@@ -163,12 +197,12 @@ def verdict_lines(
     if scope is None or levels is None:
         note = [f"Not judged: {why}."]
         return note, note
-    out = []
+    out, viewed = [], [starts_view(r) for r in rows]  # the perturbed-start test where it ran
     for judge in (
         lambda r: claims(r, levels, scope.task),
         lambda r: contributions(r, task=scope.task),
     ):
-        found = replicate(judge, rows, split)
+        found = replicate(judge, viewed, split)
         out.append([*table(found, split), "", *[v.line() for v in found]])
     return out[0], out[1]
 
@@ -225,7 +259,9 @@ def write_markdown(
         f"{interval_name()} interval (the IQM is in the robust-aggregate section), each seed's "
         f"final policy run {eval_episodes} greedy episode(s) per task "
         "(identical ones without env disturbances, so the interval is the spread over seeds). "
-        "Success and termination reasons count those episodes. Episodes to a level: training episodes "
+        "Success and termination reasons count those episodes (the paper's test; seeds x episodes). "
+        + _starts_text(rows)
+        + "Episodes to a level: training episodes "
         f"on {scope_text} until the seed-mean of the {WINDOW}-episode moving average of the training curve "
         "first reaches the demonstrations' level (the curve of the learning-curve figures), or never.",
         "",
@@ -241,7 +277,9 @@ def write_markdown(
         f"## The paper's claims, for the faithful method ({scope_text})",
         "",
         f"Each claim rests on {CONFIDENCE:.0%} {interval_name()} intervals of the seed mean of "
-        f"the greedy return on the task the runs trained on ({scope_text}; the paper's is Task I) "
+        f"the greedy return on the task the runs trained on ({scope_text}; the paper's is Task I"
+        + ("; from the perturbed starts, each seed's mean over its starts" if _has_starts(rows) else "")
+        + ") "
         f"and of the training return (stochastic policy, mean of each seed's last {FINAL_EPISODES} "
         "episodes), "
         "for every agent: **yes** when every interval lies on the claimed side of its threshold, **no** when "

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from magaisil.cli import quiet_libraries
 from magaisil.report.labels import FILTERED_BC, SIL, SIL_OPT, SIL_SUB, TASKS
-from magaisil.report.rows import Row, Summary, read_seed_table, summarize
+from magaisil.report.rows import Row, Summary, counts, read_seed_table, summarize
 from magaisil.report.runs import STARTS
 from magaisil.report.verdicts import interval
 
@@ -56,7 +56,7 @@ def rows_from_seed_table(path: Path, tasks: Sequence[str] = TASKS) -> list[Row]:
             returns = {a: _summary(table.get((label, task, "greedy_return", a))) for a in AGENTS}
             won = table.get((label, task, "greedy_success", ""), {})
             of = table.get((label, task, "greedy_episodes", ""), {})
-            by_seed = {s: (won[s] * of.get(s, 1.0), of.get(s, 1.0)) for s in sorted(won)}
+            by_seed = {s: counts(won[s], of.get(s, 1.0)) for s in sorted(won)}
             episodes = sum(n for _, n in by_seed.values())
             starts, k = _starts(table, label, task)
             rows.append(

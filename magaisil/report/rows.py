@@ -12,7 +12,7 @@ import csv
 import math
 from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,7 +23,7 @@ from magaisil.envs.core import END_REASONS, group_of
 from magaisil.plotting import mean_confidence_interval, moving_average
 from magaisil.report.labels import DEMOS, GROUPS, SUBOPTIMAL_EXPERTS, TASK_LABELS, TASKS, ordered
 from magaisil.report.robust import NONE, Estimate, iqm_and_mean, mean_difference
-from magaisil.report.runs import Run
+from magaisil.report.runs import STARTS, Run
 
 CONFIDENCE = 0.95
 WINDOW = 50  # the training curve: mean of the last 50 episodes (issue 9); the figures' smoothing too
@@ -68,6 +68,10 @@ class Row:
     seed_ids: tuple[int, ...] = ()  # the seed of each row of ``curves`` (empty: 0..n-1 in order)
     # seed -> (successful greedy episodes, greedy episodes): what a subset of the seeds succeeded in
     success_by_seed: dict[int, tuple[int, int]] = field(default_factory=dict)
+    # kind (greedy | sampled) -> the perturbed-start test (runs.STARTS): per seed its success rate over the
+    # starts ("success") and each agent's mean return, as summaries over seeds; ``starts_k``: starts per seed
+    starts: dict[str, dict[str, Summary]] = field(default_factory=dict)
+    starts_k: int = 0
 
     def first_reached(self, agent: str, level: float) -> int | None:
         curve = self.curves.get(agent)
@@ -151,6 +155,7 @@ def aggregate(runs: Sequence[Run], tasks: Sequence[str] = TASKS) -> list[Row]:
                 )
                 for a in agents
             }
+            starts, k = _starts(evaluated, task, agents)
             rows.append(
                 Row(
                     label=key,
@@ -168,9 +173,55 @@ def aggregate(runs: Sequence[Run], tasks: Sequence[str] = TASKS) -> list[Row]:
                         i: (sum(bool(ep.success) for ep in r.evals[task]), len(r.evals[task]))
                         for i, r in evaluated
                     },
+                    starts=starts,
+                    starts_k=k,
                 )
             )
     return rows
+
+
+def _starts(
+    evaluated: Sequence[tuple[int, Run]], task: str, agents: Sequence[str]
+) -> tuple[dict[str, dict[str, Summary]], int]:
+    """Per kind of the perturbed-start test: the seeds' success rates and mean returns; starts per seed."""
+    out, k = {}, 0
+    for kind in STARTS:
+        done = [(i, r.starts[kind][task]) for i, r in evaluated if task in r.starts.get(kind, {})]
+        if not done:
+            continue
+        ids = [i for i, _ in done]
+        k = max(k, max(len(eps) for _, eps in done))
+        rates = [float(np.mean([ep.success for ep in eps])) for _, eps in done]
+        out[kind] = {"success": summarize(rates, ids, bounds=(0.0, 1.0))}
+        for a in agents:
+            out[kind][a] = summarize(
+                [np.mean([ep.agents[a].eval_return for ep in eps]) for _, eps in done], ids
+            )
+    return out, k
+
+
+def counts(rate: float, of: float) -> tuple[int, int]:
+    """(successes, episodes) of a success ``rate`` over ``of`` episodes, whole numbers as they were counted;
+    a rate of unknown episodes (``of`` 1) that is no whole count keeps its fraction."""
+    won = rate * of
+    return (round(won) if abs(won - round(won)) < 1e-6 else won), round(of)  # type: ignore[return-value]
+
+
+def starts_view(row: Row) -> Row:
+    """The row as the claims read it: where the report ran the perturbed-start test, its greedy returns and
+    success come from it (``starts_k`` starts a seed) instead of the paper's single fixed start."""
+    greedy = row.starts.get("greedy")
+    if not greedy:
+        return row
+    success = greedy["success"]
+    by_seed = {s: counts(v, row.starts_k) for s, v in zip(success.seeds, success.values)}
+    return replace(
+        row,
+        returns={a: greedy[a] for a in row.returns if a in greedy},
+        success_rate=success.mean,
+        episodes=row.starts_k * success.n,
+        success_by_seed=by_seed,
+    )
 
 
 SEED_COLUMNS = ("label", "task", "measure", "agent", "seed", "value")
@@ -198,6 +249,22 @@ def write_seed_table(rows: Sequence[Row], path: Path, runs: Sequence[Run] = ()) 
             for seed, (won, of) in sorted(row.success_by_seed.items()):
                 out.writerow((row.label, row.task, "greedy_success", "", seed, repr(won / of)))
                 out.writerow((row.label, row.task, "greedy_episodes", "", seed, repr(float(of))))
+            for kind, found in row.starts.items():  # the perturbed-start test: starts_greedy_success, ...
+                for name, summary in found.items():
+                    measure, agent = (
+                        (f"starts_{kind}_success", "")
+                        if name == "success"
+                        else (
+                            f"starts_{kind}_return",
+                            name,
+                        )
+                    )
+                    for seed, value in zip(summary.seeds, summary.values):
+                        out.writerow((row.label, row.task, measure, agent, seed, repr(value)))
+                for seed in found["success"].seeds:
+                    out.writerow(
+                        (row.label, row.task, f"starts_{kind}_starts", "", seed, repr(float(row.starts_k)))
+                    )
             if row.label in trained or not row.final:
                 continue
             trained.add(row.label)
@@ -212,6 +279,12 @@ def write_seed_table(rows: Sequence[Row], path: Path, runs: Sequence[Run] = ()) 
                     continue
                 done = ~np.isnan(run.curves[run.agents[0]])
                 out.writerow((row.label, "", "training_episodes", "", seed, repr(float(done.sum()))))
+                judged = {
+                    "asked": run.asked
+                } | run.judge  # the trainer's answers, the learned judge's columns
+                for name, value in judged.items():
+                    if not math.isnan(value):
+                        out.writerow((row.label, "", f"judge_{name}", "", seed, repr(float(value))))
                 out.writerow(
                     (row.label, "", "training_success", "", seed, repr(float(np.nanmean(run.success))))
                 )

@@ -33,7 +33,10 @@ class Run:
     end_ms: int | None
     checkpoint: Path | None = None
     checkpoint_source: str = "none"  # artifact | run_dir | none
-    evals: dict[str, list[Episode]] = field(default_factory=dict)
+    evals: dict[str, list[Episode]] = field(default_factory=dict)  # task -> the paper's test
+    # kind (greedy | sampled) -> task -> episodes from conf/evaluate.yaml's seeded perturbed starts, the same
+    # starts for every run: a success rate per seed instead of the paper's single trajectory
+    starts: dict[str, dict[str, list[Episode]]] = field(default_factory=dict)
     asked: float = math.nan  # offers the trainer was asked (judge/asked, last value); NaN: none logged
     # The last value of every other ``judge/*`` metric (e.g. ``learned_agreement``, the learned judge's
     # agreement with the trainer on its audited decisions): the workload study's learned-judge columns.
@@ -51,6 +54,7 @@ class Run:
         return list(self.curves)
 
 
+STARTS = ("greedy", "sampled")  # the perturbed-start tests, greedy and sampled from the same starts
 DISC_PREFIXES = ("disc.d_expert_", "disc.d_agent_", "disc.accuracy_expert_", "disc.accuracy_agent_")
 
 
@@ -222,14 +226,34 @@ def demo_levels(task: str = "task1") -> dict[str, dict[str, float]]:
     return levels
 
 
-def evaluate_runs(runs: Sequence[Run], episodes: int, tasks: Sequence[str] = TASKS) -> None:
-    """Greedy episodes of each final policy on each task (the paper's test of the final policies)."""
+def start_settings() -> tuple[int, int]:
+    """(starts per task, their seed) of conf/evaluate.yaml's perturbed-start test; 0 starts: none."""
+    from omegaconf import OmegaConf
+
+    from magaisil.envs.geometry import CONF_DIR
+
+    cfg = OmegaConf.load(Path(CONF_DIR) / "evaluate.yaml")
+    return int(cfg.perturbed.starts), int(cfg.seed)
+
+
+def evaluate_runs(
+    runs: Sequence[Run], episodes: int, tasks: Sequence[str] = TASKS, starts: int | None = None
+) -> None:
+    """Greedy episodes of each final policy on each task from the paper's fixed start (the paper's test),
+    and ``starts`` perturbed starts per task (default conf/evaluate.yaml's), greedy and sampled: the same
+    seeded starts for every run, so rows differ by their policies, not by their luck in starts."""
     from magaisil.envs.geometry import load_task
     from magaisil.evaluate import evaluate_checkpoint
 
+    k, seed = start_settings()
+    k = k if starts is None else starts
     loaded = {t: load_task(t) for t in tasks}
     for run in runs:
         if run.checkpoint is None:
             continue
         for t, task in loaded.items():
             run.evals[t] = evaluate_checkpoint(run.checkpoint, task, episodes=episodes, greedy=True)
+            for kind in STARTS if k else ():
+                run.starts.setdefault(kind, {})[t] = evaluate_checkpoint(
+                    run.checkpoint, task, episodes=k, greedy=kind == "greedy", seed=seed, perturbed=True
+                )
