@@ -5,6 +5,7 @@ the run's end resumes into the uninterrupted run (same checkpoint, same MLflow h
 from __future__ import annotations
 
 import hashlib
+import re
 from pathlib import Path
 from typing import Any
 
@@ -194,3 +195,40 @@ def test_a_requeued_slurm_job_resumes_its_own_run_dir(tmp_path: Path, empty_db: 
         (again,) = train(cfg)
     assert again["status"] == "FINISHED" and again["mlflow_run_id"] == stopped["mlflow_run_id"]
     assert again["episodes"] >= BUDGET and again["batches"] > stopped["batches"]
+
+
+# What docs/runs.md says a resume may be given besides the run itself; every other key of the training
+# config, changed, is refused (a key added to resume.SAFE_ON_RESUME that is not one of these fails below).
+DOCUMENTED_SAFE = {"episodes", "device", "progress", "verbose", "stop_after_batches", "resume", "run_dir"}
+CHANGES = {
+    "task": "task=task2",
+    "env": "env=manoeuvring",
+    "algo": "algo=magail",
+    "demos": "demos=optimal",
+    "trainer": "trainer.epsilon=0.5",
+    "model": "model.hidden=[8]",
+    "mlflow": "mlflow.experiment=other",
+    "label": "label=other",
+    "seed": "seed=3",
+    "seeds": "seeds=[0,1]",
+    "seed_batch_exact": "seed_batch_exact=false",
+    "num_envs": "num_envs=2",
+    "rollout_steps": "rollout_steps=8",
+    "torch_threads": "torch_threads=2",
+    "checkpoint_every": "checkpoint_every=7",
+    "plot_every": "plot_every=7",
+    "plot_dpi": "plot_dpi=50",
+    "overwrite": "overwrite=true",
+}
+
+
+def test_every_key_but_the_documented_safe_ones_is_refused_on_resume(uninterrupted) -> None:
+    """By behaviour, not by the list's wording: each top-level key of the training config, changed with
+    resume=, is refused naming the override, unless docs/runs.md lets a resume change it."""
+    root, _ = uninterrupted
+    keys = set(make_cfg(root, "A").keys())
+    assert keys == set(CHANGES) | DOCUMENTED_SAFE  # a new config key needs its case here
+    for override in CHANGES.values():
+        cfg = make_cfg(root, "A", f"resume={root / 'A'}", override)
+        with pytest.raises(ResumeError, match=f"{re.escape(override)} would change it"):
+            plan_resume(cfg, [override])

@@ -57,3 +57,31 @@ def test_the_file_names_are_named_without_importing_torch() -> None:
 def test_a_missing_file_names_the_path_it_looked_for(tmp_path: Path) -> None:
     with pytest.raises(CheckpointError, match=f"no checkpoint at {tmp_path / 'gone.pt'}"):
         load_checkpoint(tmp_path / "gone.pt")
+
+
+def test_a_save_that_fails_half_way_leaves_the_previous_checkpoint_loadable(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """torch.save writes part of the file and fails (a full disk): the previous checkpoint still loads as
+    it was, and the next save succeeds. Writing straight to checkpoint.pt would have torn it."""
+    import io
+
+    save_checkpoint(tmp_path / CHECKPOINT_NAME, {"step": 1, "weights": torch.arange(3.0)})
+    real_save = torch.save
+
+    def half_then_fail(obj, f, *args, **kwargs):
+        buf = io.BytesIO()
+        real_save(obj, buf)
+        Path(f).write_bytes(buf.getvalue()[: len(buf.getvalue()) // 2])
+        raise OSError("No space left on device")
+
+    monkeypatch.setattr(torch, "save", half_then_fail)
+    with pytest.raises(OSError, match="No space left"):
+        save_checkpoint(tmp_path / CHECKPOINT_NAME, {"step": 2, "weights": torch.arange(3.0) + 1})
+    state = load_checkpoint(tmp_path)
+    assert state["step"] == 1 and state["weights"].tolist() == [0.0, 1.0, 2.0]
+    monkeypatch.setattr(torch, "save", real_save)
+    save_checkpoint(tmp_path / CHECKPOINT_NAME, {"step": 2})
+    assert load_checkpoint(tmp_path)["step"] == 2 and sorted(p.name for p in tmp_path.iterdir()) == [
+        CHECKPOINT_NAME
+    ]
