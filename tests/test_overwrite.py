@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -137,3 +138,29 @@ def test_set_aside_restore_and_drop(tmp_path: Path) -> None:
         run / CHECKPOINT_NAME
     ).read_bytes() == b"new checkpoint"
     assert (run / "config.yaml").read_text() == "seed: 1\n" and not asides(tmp_path)
+
+
+def test_an_overwrite_killed_before_its_first_checkpoint_is_settled_by_the_next_claim(tmp_path: Path) -> None:
+    """A job killed (no clean-up ran) between the move and its first checkpoint: the next job into that
+    directory puts the old run back first, then decides as for any run there (here: refuses)."""
+    import os
+
+    from magaisil.rundir import OutputExistsError, aside_path
+
+    run = tmp_path / "a"
+    claim_run_dir(run, "seed: 0\n", overwrite=False)
+    (run / CHECKPOINT_NAME).write_bytes(b"old checkpoint")
+    before = tree(run)
+    dead = _finished_pid()
+    os.rename(run, aside_path(run, dead))  # what the killed job had done
+    run.mkdir()
+    (run / "config.yaml").write_text("seed: 1\n")  # its claim, without a checkpoint
+    with pytest.raises(OutputExistsError, match="already holds"):
+        claim_run_dir(run, "seed: 1\n", overwrite=False)
+    assert tree(run) == before and not asides(tmp_path)
+
+
+def _finished_pid() -> int:
+    proc = subprocess.Popen(["true"])
+    proc.wait()
+    return proc.pid
