@@ -260,7 +260,7 @@ def test_close_reports_waiting_offers():
 
 
 def test_queue_arguments_are_validated():
-    with pytest.raises(ValueError, match=r"on_full must be one of \['drop_oldest', 'wait'\]"):
+    with pytest.raises(ValueError, match=r"on_full must be one of \['pace', 'drop_oldest', 'wait'\]"):
         GatedJudge(on_full="block")
     with pytest.raises(ValueError, match="max_pending must be a positive int"):
         GatedJudge(max_pending=0)

@@ -483,7 +483,11 @@ def _check_learning_curve(judge):
 
 def test_drop_oldest_drops_whole_waiting_episodes_never_the_one_on_screen(tmp_path, caplog):
     judge = BrowserJudge(
-        token=TOKEN, max_pending=2, show_at_once=1, decision_log=tmp_path / "decisions.jsonl"
+        token=TOKEN,
+        max_pending=2,
+        show_at_once=1,
+        on_full="drop_oldest",
+        decision_log=tmp_path / "decisions.jsonl",
     )
     try:
         ep0, ep1, ep2, ep3 = offers_of(0, 1, 2, 3)

@@ -11,7 +11,9 @@ from magaisil.judges.browser import BrowserJudge
 
 
 def test_several_episodes_on_screen_and_never_dropped(tmp_path, caplog):
-    judge = BrowserJudge(token=TOKEN, max_pending=2, show_at_once=3, decision_log=tmp_path / "d.jsonl")
+    judge = BrowserJudge(
+        token=TOKEN, max_pending=2, show_at_once=3, on_full="drop_oldest", decision_log=tmp_path / "d.jsonl"
+    )
     try:
         client = judge.app.test_client()
         with caplog.at_level(logging.WARNING, logger="magaisil.judges.browser.judge"):

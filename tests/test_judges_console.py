@@ -290,6 +290,7 @@ def test_console_trainer_in_a_terminal_through_the_training_loop(tmp_path, empty
         "trainer.timeout_s=120",
         "trainer.offer_failed=true",  # episode 0 is asked even if it crashes
         "trainer.max_pending=4",  # the queue fills while leader_0 of episode 0 waits: drops are shown
+        "trainer.on_full=drop_oldest",  # not the paced default, which waits for the person first
         "episodes=24",
         "num_envs=4",
         "rollout_steps=16",

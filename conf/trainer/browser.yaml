@@ -7,7 +7,9 @@ port: 0                   # 0 = any free port (printed); set one to keep the sam
 token: null               # access token in the address; null = a fresh random one; else >= 16 of [A-Za-z0-9_-]
 allow_remote: false       # true: allow a non-loopback host (logs a warning: plain HTTP, anyone with the token)
 max_pending: 16           # offers that may wait behind the episode on screen
-on_full: drop_oldest      # drop_oldest (oldest waiting episode: source "dropped") | wait (training waits until the trainer catches up)
+on_full: pace             # pace (training waits while you answer, drops once away_s passes without an answer)
+                          # | drop_oldest (oldest waiting episode: source "dropped") | wait (training waits)
+away_s: 60.0              # seconds without an answer after which on_full=pace counts the person as away
 timeout_s: null           # seconds before the episode on screen counts as no answer ("timeout"); null = never
 show_returns: false       # false: the page shows what the paper's trainer judges by eye (trajectories in the
                           # pipe, time series against the current demonstrations, pool, decisions); true also
@@ -17,11 +19,13 @@ show_at_once: 4            # episodes on screen side by side, each agent one key
                           # then moves on); 4 fit a laptop screen at the plot's width. None of them is dropped
 offers_dir: null          # only plots in this directory are served; null = "offers" beside the decision log
 decision_log: null        # JSON-lines record of every decision, written before it is used (set by training)
-# on_full: drop_oldest is the default for a person. Training never waits for someone who stepped away (a run
-# on a shared machine is not stalled), the offer dropped is the oldest (from a policy training has moved past),
-# and with failed episodes unseen and a budget few offers arrive; every drop is counted on the progress bar
-# (drop=), on the console and on the page. on_full=wait pauses training instead, so every question is asked:
-# the setting for a session that must answer all of them (README, "A judging session").
+# on_full: pace is the default for a person (docs/judging.md, "Pacing"; benchmarks/console_pacing.py): with
+# drop_oldest a person answering every 4 s lost more offers than they answered, as training outran them.
+# Training waits while the queue is full and the person's latest answer is under away_s old, and drops the
+# oldest waiting offer once they have stepped away, so a run on a shared machine is stalled by away_s at most;
+# every drop is counted on the progress bar (drop=), on the console and on the page. on_full=wait always
+# waits, so every question is asked: the setting for a session that must answer all of them (README, "A
+# judging session"), and the paper's trainer judging every episode.
 # What is asked at all (the offer desk, magaisil/judges/asking.py; issue 15). The defaults keep the paper's
 # setting: every successful episode's agents are judged. A failed episode (collision, wall, lost formation,
 # time limit) is rejected without being shown, for every trainer, as the simulated trainer answers it anyway.

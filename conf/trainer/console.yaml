@@ -3,16 +3,20 @@
 # is printed above the progress bar and stays on screen; unanswered offers count as no answer.
 name: console
 timeout_s: 30.0           # seconds to answer one offer before it counts as no answer (source "timeout")
-max_pending: 16           # offers that may wait to be shown (with drop_oldest training never blocks on the person)
-on_full: drop_oldest      # drop_oldest (oldest waiting offer: source "dropped") | wait (offer() blocks)
+max_pending: 16           # offers that may wait to be shown behind the one on screen
+on_full: pace             # pace (training waits while you answer, drops once away_s passes without an answer)
+                          # | drop_oldest (oldest waiting offer: source "dropped") | wait (offer() blocks)
+away_s: 60.0              # seconds without an answer after which on_full=pace counts the person as away
 show_returns: false       # false: judge by eye, as the paper's trainer does (plot path, distances); true also
                           # prints the evaluation return vs the demonstrations' (the paper's test metric)
 decision_log: null        # JSON-lines file recording every decision before training uses it; null = none
-# on_full: drop_oldest is the default for a person. Training never waits for someone who stepped away (a run
-# on a shared machine is not stalled), the offer dropped is the oldest (from a policy training has moved past),
-# and with failed episodes unseen and a budget few offers arrive; every drop is counted on the progress bar
-# (drop=), on the console and on the page. on_full=wait pauses training instead, so every question is asked:
-# the setting for a session that must answer all of them (README, "A judging session").
+# on_full: pace is the default for a person (docs/judging.md, "Pacing"; benchmarks/console_pacing.py): with
+# drop_oldest a person answering every 4 s lost more offers than they answered, as training outran them.
+# Training waits while the queue is full and the person's latest answer is under away_s old, and drops the
+# oldest waiting offer once they have stepped away, so a run on a shared machine is stalled by away_s at most;
+# every drop is counted on the progress bar (drop=), on the console and on the page. on_full=wait always
+# waits, so every question is asked: the setting for a session that must answer all of them (README, "A
+# judging session"), and the paper's trainer judging every episode.
 # What is asked at all (the offer desk, magaisil/judges/asking.py; issue 15). The defaults keep the paper's
 # setting: every successful episode's agents are judged. A failed episode (collision, wall, lost formation,
 # time limit) is rejected without being shown, for every trainer, as the simulated trainer answers it anyway.

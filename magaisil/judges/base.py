@@ -20,13 +20,13 @@ import numpy as np
 
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
-from magaisil.judges.pace import Pace
+from magaisil.judges.pace import ON_FULL, Pace, Presence, check_on_full, when_full
 from magaisil.judges.records import Decision, DecisionLog
 from magaisil.training import interrupt
 
-__all__ = ["Decision", "DecisionLog", "Judge", "Offer", "QueuedJudge", "make_offers"]
+__all__ = ["ON_FULL", "Decision", "DecisionLog", "Judge", "Offer", "QueuedJudge", "make_offers"]
 
-ON_FULL = ("drop_oldest", "wait")
+AWAY_S = 60.0  # a person silent this long has stepped away: a paced full queue drops (conf/trainer/*.yaml)
 WAIT_POLL_S = 0.2  # how often a judge waiting for room (on_full="wait") looks for a stop request
 
 
@@ -157,9 +157,10 @@ class QueuedJudge(Judge):
     """A judge whose decisions come from a background thread, one offer at a time.
 
     ``max_pending`` bounds the offers waiting to be shown (the one being judged is not counted). When the
-    queue is full, ``on_full="drop_oldest"`` drops the oldest waiting offer, reported as
-    ``Decision(accepted=None, source="dropped")``; ``on_full="wait"`` makes :meth:`offer` block until the
-    worker takes the next offer, or until a stop is requested (:func:`stop_requested`). Offers still
+    queue is full, :func:`~magaisil.judges.pace.when_full` says what happens: drop the oldest waiting offer,
+    reported as ``Decision(accepted=None, source="dropped")``, or make :meth:`offer` block until the worker
+    takes the next offer, or until a stop is requested (:func:`stop_requested`). ``on_full="pace"`` waits
+    while the person answers (an answer less than ``away_s`` ago) and drops once they are away. Offers still
     waiting at :meth:`close` are reported with source "closed". The queue itself is not checkpointed:
     after a resume the offer desk (:mod:`magaisil.judges.desk`) offers the checkpoint's pending offers
     again. Each decision is written to the decision log the moment it is made, so an answer given just
@@ -168,17 +169,23 @@ class QueuedJudge(Judge):
 
     log_on_poll: ClassVar[bool] = False
 
+    # The source of the decisions a person gives (a skip included): each marks the person as present.
+    source: ClassVar[str] = ""
+
     def __init__(
-        self, *, max_pending: int = 16, on_full: str = "drop_oldest", decision_log: str | Path | None = None
+        self,
+        *,
+        max_pending: int = 16,
+        on_full: str = "pace",
+        away_s: float = AWAY_S,
+        decision_log: str | Path | None = None,
     ) -> None:
         if not isinstance(max_pending, int) or max_pending < 1:
             raise ValueError(
                 f"{type(self).__name__}: max_pending must be a positive int, got {max_pending!r}"
             )
-        if on_full not in ON_FULL:
-            raise ValueError(
-                f"{type(self).__name__}: on_full must be one of {list(ON_FULL)}, got {on_full!r}"
-            )
+        check_on_full(type(self).__name__, on_full)
+        self.presence = Presence(away_s)
         super().__init__(decision_log=decision_log)
         self.max_pending = max_pending
         self.on_full = on_full
@@ -203,11 +210,12 @@ class QueuedJudge(Judge):
                 while len(self._queue) >= self.max_pending:
                     if self._closed:
                         raise RuntimeError(f"{type(self).__name__} is closed")
-                    if self.on_full == "drop_oldest":
+                    if when_full(self.on_full, self.presence) == "drop":
                         self._emit(Decision.for_offer(self._queue.popleft(), None, "dropped"))
                     elif stop_requested():
                         break
                     else:
+                        self._waits()
                         self._lock.wait(timeout=WAIT_POLL_S)
                         self._raise_worker_error()
                 if self._closed:
@@ -224,6 +232,7 @@ class QueuedJudge(Judge):
                     return
                 item = self._queue.popleft()
                 self._busy = 1
+                self.presence.shown()
                 self._lock.notify_all()  # room for a waiting offer()
             try:
                 decision = self._decide(item)
@@ -245,10 +254,15 @@ class QueuedJudge(Judge):
             self.decision_log.append([decision])
         self._ready.append(decision)
         self.pace.add([decision])
+        if decision.source == self.source:
+            self.presence.answered()
         self._announce(decision)
 
     def _announce(self, decision: Decision) -> None:
         """Tell the person what became of an offer (lock held, counts updated); silent by default."""
+
+    def _waits(self) -> None:
+        """Training is about to wait for room in the queue (lock held); silent by default."""
 
     def waiting(self) -> int:
         """Offers waiting to be shown (call with the lock held)."""

@@ -22,7 +22,7 @@ from typing import TextIO
 import numpy as np
 from tqdm import tqdm
 
-from magaisil.judges.base import Decision, Offer, QueuedJudge
+from magaisil.judges.base import AWAY_S, Decision, Offer, QueuedJudge
 from magaisil.judges.keys import CHOICES, key_list, parse_answer
 
 _EOF = object()
@@ -65,7 +65,8 @@ class ConsoleJudge(QueuedJudge):
         self,
         timeout_s: float = 30.0,
         max_pending: int = 16,
-        on_full: str = "drop_oldest",
+        on_full: str = "pace",
+        away_s: float = AWAY_S,
         show_returns: bool = False,
         input_stream: TextIO | None = None,
         output_stream: TextIO | None = None,
@@ -81,7 +82,8 @@ class ConsoleJudge(QueuedJudge):
         self._out = output_stream if output_stream is not None else sys.stdout
         self._lines: queue.Queue = queue.Queue()
         self._stale = False
-        super().__init__(max_pending=max_pending, on_full=on_full, decision_log=decision_log)
+        self._told_waiting = False  # the one line saying that training waits for the person
+        super().__init__(max_pending=max_pending, on_full=on_full, away_s=away_s, decision_log=decision_log)
         self._reader = threading.Thread(target=self._read_lines, name="ConsoleJudge-reader", daemon=True)
         self._reader.start()  # after validation, so a rejected config never consumes stdin
 
@@ -127,6 +129,21 @@ class ConsoleJudge(QueuedJudge):
         else:
             return
         self._say(f"{text} ({self.pace.text(self.waiting())})")
+
+    def _waits(self) -> None:
+        """Said once: the bar stands still because training waits for the person, and for how long."""
+        if self._told_waiting:
+            return
+        self._told_waiting = True
+        until = (
+            f"; after {self.presence.away_s:g} s without an answer it drops the oldest instead"
+            if self.on_full == "pace"
+            else ""
+        )
+        self._say(
+            f"[trainer] queue full ({self.max_pending} waiting): training waits for your answers "
+            f"(trainer.on_full={self.on_full}{until})"
+        )
 
     def _drain_stale(self) -> None:
         eof = False

@@ -5,11 +5,12 @@ the ``show_at_once`` oldest waiting episodes side by side, each agent with its o
 key, so a person judges several trajectories against the demonstration in one look, with one key press
 each. Offers queue while the person thinks (the queue's state: :mod:`magaisil.judges.browser.queue`).
 The episodes on screen are never dropped and do not count towards ``max_pending``; when the episodes
-behind them hold ``max_pending`` offers, ``on_full="drop_oldest"`` drops the oldest waiting episode whole
-(``source="dropped"``) and ``on_full="wait"`` makes :meth:`offer` block, so training waits until the person
-catches up. An episode is never split, so one episode with more agents than ``max_pending`` still waits
-whole. Each decision records when its episode came on screen and when it was answered (``shown_at``,
-``answered_at``), so a session's workload can be reported in minutes.
+behind them hold ``max_pending`` offers, the console's rule (:func:`~magaisil.judges.pace.when_full`) either
+drops the oldest waiting episode whole (``source="dropped"``) or makes :meth:`offer` block, so training
+waits until the person catches up: ``on_full="pace"`` waits while the person answers and drops once they
+have been silent for ``away_s``. An episode is never split, so one episode with more agents than
+``max_pending`` still waits whole. Each decision records when its episode came on screen and when it was
+answered (``shown_at``, ``answered_at``), so a session's workload can be reported in minutes.
 
 A decision is written to the decision log (fsync) before the page is told it was taken and before
 training can :meth:`poll` it: a crash right after a click loses nothing, and since the judge remembers
@@ -38,11 +39,12 @@ from typing import Any
 
 from tqdm import tqdm
 
-from magaisil.judges.base import ON_FULL, WAIT_POLL_S, Decision, Judge, Offer, stop_requested
+from magaisil.judges.base import AWAY_S, WAIT_POLL_S, Decision, Judge, Offer, stop_requested
 from magaisil.judges.browser.queue import ReviewQueue, by_episode
 from magaisil.judges.browser.server import ReviewServer, create_app, is_loopback
 from magaisil.judges.browser.views import agent_facts, draw_curves, episode_view, json_safe, outcome
 from magaisil.judges.keys import CHOICES
+from magaisil.judges.pace import Presence, check_on_full, when_full
 
 log = logging.getLogger(__name__)
 
@@ -73,7 +75,8 @@ class BrowserJudge(Judge):
         token: str | None = None,
         allow_remote: bool = False,
         max_pending: int = 16,
-        on_full: str = "drop_oldest",
+        on_full: str = "pace",
+        away_s: float = AWAY_S,
         timeout_s: float | None = None,
         show_returns: bool = False,
         offers_dir: str | Path | None = None,
@@ -84,8 +87,8 @@ class BrowserJudge(Judge):
             raise ValueError(f"BrowserJudge: max_pending must be a positive int, got {max_pending!r}")
         if not isinstance(show_at_once, int) or isinstance(show_at_once, bool) or not 1 <= show_at_once <= 9:
             raise ValueError(f"BrowserJudge: show_at_once must be an int in [1, 9], got {show_at_once!r}")
-        if on_full not in ON_FULL:
-            raise ValueError(f"BrowserJudge: on_full must be one of {list(ON_FULL)}, got {on_full!r}")
+        check_on_full("BrowserJudge", on_full)
+        self.presence = Presence(away_s)
         if timeout_s is not None and not timeout_s > 0:
             raise ValueError(f"BrowserJudge: timeout_s must be > 0 or None, got {timeout_s!r}")
         if not isinstance(show_returns, bool):
@@ -116,7 +119,7 @@ class BrowserJudge(Judge):
         self._history: deque[Decision] = deque(maxlen=HISTORY_SHOWN)
         self._counts: Counter[str] = Counter()
         self._closed = False
-        self._offer_waiting = False  # training is blocked in offer() (on_full="wait")
+        self._offer_waiting = False  # training is blocked in offer() (on_full wait, or pace while answered)
         self._version = 0  # bumped on every change the page shows
         self._progress: dict[str, Any] | None = None
         self._progress_version = 0
@@ -137,7 +140,11 @@ class BrowserJudge(Judge):
                 host,
             )
         self._server.start()
-        policy = "drops the oldest waiting episode" if on_full == "drop_oldest" else "waits until you decide"
+        policy = {
+            "drop_oldest": "drops the oldest waiting episode",
+            "wait": "waits until you decide",
+            "pace": f"waits while you answer (drops the oldest after {self.presence.away_s:g} s without one)",
+        }[on_full]
         print(f"[trainer] review page: {self.url}", flush=True)
         log.info(
             "review page at %s; when %d offers wait behind the episodes on screen, training %s",
@@ -164,6 +171,7 @@ class BrowserJudge(Judge):
                     continue
                 self._make_room(episode, len(fresh))
                 self._queue.add(fresh, [agent_facts(item, self.show_returns) for item in fresh])
+                self.presence.shown()  # the first episode is on screen at once
                 if self.offers_dir is None and not self._unserved_warned and any(i.plot_path for i in fresh):
                     self._unserved_warned = True
                     log.warning("review page: offers have plots but no offers_dir is set; none are shown")
@@ -331,13 +339,14 @@ class BrowserJudge(Judge):
             waiting = self._queue.waiting_episodes()
             if not waiting:
                 break
-            if self.on_full == "drop_oldest":
+            if when_full(self.on_full, self.presence) == "drop":
                 oldest = waiting[0]
                 self._settle(self._queue.unanswered("dropped", episode=oldest))
                 log.warning(
-                    "review queue full (%d offers waiting): dropped episode %d unseen (on_full=drop_oldest)",
+                    "review queue full (%d offers waiting): dropped episode %d unseen (on_full=%s)",
                     self.max_pending,
                     oldest,
+                    self.on_full,
                 )
                 continue
             if stop_requested():  # Ctrl-C / SIGTERM: stop waiting, so that training checkpoints and exits
@@ -348,8 +357,9 @@ class BrowserJudge(Judge):
                 self._offer_waiting = True
                 self._changed()
                 log.warning(
-                    "review queue full (%d offers waiting): training waits for the trainer (on_full=wait)",
+                    "review queue full (%d offers waiting): training waits for the trainer (on_full=%s)",
                     self.max_pending,
+                    self.on_full,
                 )
             self._lock.wait(timeout=WAIT_POLL_S)
             if self._closed:
@@ -375,6 +385,8 @@ class BrowserJudge(Judge):
         self._queue.settle(decisions)
         self._ready.extend(decisions)
         for d in decisions:
+            if d.source == self.source:
+                self.presence.answered()
             if d.source != "closed":
                 self._history.append(d)
                 self._counts[outcome(d)] += 1

@@ -172,7 +172,7 @@
     $("training-bar").style.width = `${Math.min(100, (100 * finished) / Math.max(1, p.budget))}%`;
     const banner = $("banner");
     banner.hidden = !state.queue.training_waits;
-    banner.textContent = "Training waits until you decide: the review queue is full (on_full: wait).";
+    banner.textContent = `Training waits until you decide: the review queue is full (on_full: ${state.queue.on_full}).`;
   }
 
   function renderCandidate() {
