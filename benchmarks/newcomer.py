@@ -1,18 +1,20 @@
-"""A newcomer's pass through the README: its set-up and everyday commands, in order, each with a tiny budget,
-in a temporary copy of the repository (the tracked files and the working tree's untracked ones), so nothing
-lands in this checkout's outputs/.
+"""A newcomer's pass through the README: ``make train``, then every command of its "Everyday commands" block,
+in order, each with a tiny budget, in a temporary copy of the repository (the tracked files and the working
+tree's untracked ones), so nothing lands in this checkout's outputs/.
 
-    python benchmarks/newcomer.py            # the whole pass (~5-10 min on a busy 2-core machine)
+    python benchmarks/newcomer.py            # the whole pass (~10-20 min on a busy 2-core machine)
     python benchmarks/newcomer.py --keep     # and keep the copy, to look at what each command wrote
     python benchmarks/newcomer.py --copy DIR --start 5   # go on in a kept copy from step 5
 
-Each step is the README's command with a tiny budget added; it checks the exit code and the first line
-of the command's output (stdout and stderr together, as a terminal shows them). Where following the README
-in order makes a command refuse (a run dir that an earlier command filled), the step expects the refusal
-and the next step takes the way on that the refusal names. Not run: ``hydra/launcher=slurm`` (no cluster),
-``make benchmark`` and ``make experiment`` (minutes to hours whatever the budget). It prints one line per
-step and exits 1 when a step did not do what it should; tests/test_newcomer.py runs the steps marked
-``suite``.
+The commands are the README's own: :func:`readme_commands` reads the block, and the pass refuses to start
+when a README command has no step (or the steps' order is not the README's), so it cannot drift from the
+page. Each step is a README command with what makes it tiny appended (``episodes=4 ...``: the last value of a
+key wins); a few steps between them check what the README says around its commands (``add episodes=2000 to
+extend``, a stale evaluation refused, then replaced). Every step must end with its exit code (0 for each
+README command) and print what it should. Not run: ``make benchmark`` (minutes whatever the budget). It
+prints one line per step (ok or FAIL, seconds, exit code, command) and the failures' output, goes on after
+a failure (a later step may fail only because of it), and exits 1 when a step failed; tests/test_newcomer.py
+runs the steps marked ``suite``.
 """
 
 from __future__ import annotations
@@ -34,115 +36,136 @@ TINY = "episodes=4 num_envs=4 rollout_steps=16 progress=false plot_every=0"
 # ... and the algorithm-specific parts of a tiny run (not every algorithm has them: MAGAIL has no pool).
 SMALL_D = "algo.discriminator.batch_size=64"
 LOG = r"\[[\d\-: ,]+\]\[__main__\]\[INFO\] - "  # the training app's log prefix: [time][__main__][INFO] -
+PY = "$PY"  # the README's .venv/bin/python: here the interpreter running this pass
+NOT_RUN = {"make benchmark": "minutes whatever the budget"}  # README commands this pass leaves out
+
+
+def readme_commands(readme: Path = REPO / "README.md") -> list[str]:
+    """The commands of README.md's "Everyday commands" block, in order: a continued line joined, comments
+    dropped, ``a; b`` as two commands, runs of blanks as one."""
+    block = re.search(r"^## Everyday commands\n+```bash\n(.*?)^```", readme.read_text(), re.M | re.S)
+    if block is None:
+        raise ValueError(f"{readme}: no ```bash block under '## Everyday commands'")
+    commands = []
+    for line in block[1].replace("\\\n", " ").splitlines():
+        code = re.sub(r"\s+#\s.*$", "", line)
+        commands += [" ".join(part.split()) for part in code.split(";") if part.strip()]
+    return commands
 
 
 @dataclass(frozen=True)
 class Step:
-    """One README command: ``cmd`` (a shell line, run in the copy with the copy's package), the exit code
-    it must end with and a regex its first output line must match from the start."""
+    """One command: ``line`` (a README command as :func:`readme_commands` gives it, or one the README's
+    text implies), ``extra`` appended to make it tiny (for ``make``: its variables), the exit code it must
+    end with and a regex its output (stdout and stderr together, as a terminal shows them) must contain."""
 
-    cmd: str
-    rc: int
-    first: str
+    line: str
+    extra: str = ""
+    rc: int = 0
+    expect: str = ""
+    everyday: bool = True  # one of the README's everyday commands (else: set-up, or a check between them)
     suite: bool = False  # also run by tests/test_newcomer.py (the representative subset)
 
+    @property
+    def cmd(self) -> str:
+        base = self.line.replace(".venv/bin/python", PY)
+        if base.startswith("make "):
+            base = "make -s " + base.removeprefix("make ")
+        return f"{base} {self.extra}".strip()
 
-PY = "$PY"  # the README's .venv/bin/python: here the interpreter running this pass
+
+TRAIN = ".venv/bin/python -m magaisil.train"
+EVALUATE_TASK2 = ".venv/bin/python -m magaisil.evaluate checkpoint=outputs/runs/main task=task2"
 STEPS = (
-    Step(f'make -s train TRAIN_ARGS="{TINY} {SMALL_D}"', 0, LOG + r"FINISHED after \d+ episodes", suite=True),
     Step(
-        f"{PY} -m magaisil.train task=task1 algo=magaisil demos=suboptimal seed=0 {TINY} {SMALL_D}",
-        0,
-        LOG + r"FINISHED after \d+ episodes .* Run dir outputs/runs/task1/magaisil-suboptimal/seed0,",
+        "make train",
+        f'TRAIN_ARGS="{TINY} {SMALL_D}"',
+        expect=LOG + r"FINISHED after \d+ episodes(.|\n)*^task3: .*success \d+%",
+        everyday=False,
+        suite=True,
     ),
     Step(
-        f"{PY} -m magaisil.train +variant=bc_assist {TINY} {SMALL_D} algo.bc_warmstart_steps=20 "
-        "algo.bc_on_swap_steps=0",
-        0,
-        LOG
-        + r"FINISHED after \d+ episodes .* Run dir outputs/runs/task1/magaisil_bc_assist-suboptimal/seed0,",
-    ),
-    # The local sweep as the README gives it: its magaisil-suboptimal seed-0 job would reuse the run dir of
-    # the first job, so it refuses, naming the override that gives each job its own directory ...
-    Step(
-        f"{PY} -m magaisil.train --multirun hydra/launcher=parallel algo=magaisil,magail demos=suboptimal "
-        f"seed=0 {TINY} {SMALL_D}",
-        1,
-        r"magaisil\.train: error: 1 of this sweep's 2 jobs would reuse run dirs .* "
-        r"run_dir='\$\{hydra:runtime\.output_dir\}' gives each job its own directory",
-    ),
-    # ... which then runs, and ends with the command that reports it (make report, below).
-    Step(
-        f"{PY} -m magaisil.train --multirun hydra/launcher=parallel algo=magaisil,magail demos=suboptimal "
-        f"seed=0 {TINY} {SMALL_D} run_dir='${{hydra:runtime.output_dir}}'",
-        0,
-        r"\[[\d\-: ,]+\]\[HYDRA\] Joblib\.Parallel\(n_jobs=2",
-    ),
-    # Ten seeds in one job (two here): seed 0's default run dir holds the first job's run ...
-    Step(
-        f"{PY} -m magaisil.train 'seeds=[0,1]' {TINY} {SMALL_D}",
-        1,
-        r"magaisil\.train: error: run_dir=outputs/runs/task1/magaisil-suboptimal/seed0 already holds a run",
-    ),
-    # ... so the batch goes into a directory of its own (its runs: .../seed0, .../seed1).
-    Step(
-        f"{PY} -m magaisil.train 'seeds=[0,1]' {TINY} {SMALL_D} run_dir=outputs/runs/batch",
-        0,
-        LOG + r"FINISHED after \d+ episodes .* Run dir outputs/runs/batch/seed0,",
+        f"{TRAIN} task=task1 algo=magaisil demos=suboptimal seed=0",
+        f"{TINY} {SMALL_D}",
+        expect=LOG + r"FINISHED after \d+ episodes .* Run dir outputs/runs/task1/magaisil-suboptimal/seed0,",
     ),
     Step(
-        f"{PY} -m magaisil.train resume=outputs/runs/main",
-        0,
-        r"run outputs/runs/main is finished \(\d+ episodes, budget 4\): nothing changed; "
+        f"{TRAIN} +variant=bc_assist",
+        f"{TINY} {SMALL_D} algo.bc_warmstart_steps=20 algo.bc_on_swap_steps=0",
+        expect=LOG + r"FINISHED .* Run dir outputs/runs/task1/magaisil_bc_assist-suboptimal/seed0,",
+    ),
+    Step(  # 12 jobs, each in its own sweep subdirectory (make report, below, reports this sweep)
+        f"{TRAIN} --multirun hydra/launcher=parallel algo=magaisil,magail demos=optimal,suboptimal "
+        "seed=0,1,2 \"run_dir='\\${hydra:runtime.output_dir}'\"",
+        f"{TINY} {SMALL_D}",
+        expect=r"\[HYDRA\] Joblib\.Parallel\(n_jobs=2",
+    ),
+    # Ten seeds in one job, after the one-job line: the batch has a run dir of its own by default, apart
+    # from the solo run of its first seed (.../seed0, above).
+    Step(
+        f"{TRAIN} 'seeds=[0,1,2,3,4,5,6,7,8,9]'",
+        f"{TINY} {SMALL_D}",
+        expect=LOG + r"FINISHED .* Run dir outputs/runs/task1/magaisil-suboptimal/seeds0-9/seed9,",
+    ),
+    Step(
+        f"{TRAIN} resume=outputs/runs/main",
+        expect=r"run outputs/runs/main is finished \(\d+ episodes, budget 4\): nothing changed; "
         r"resume=outputs/runs/main episodes=N",
     ),
     # The set-up section's way to continue: on a finished run, nothing trains and the three evaluations
     # are current (printed, not run again).
     Step(
-        "make -s train TRAIN_ARGS=resume=outputs/runs/main",
-        0,
-        r"run outputs/runs/main is finished \(\d+ episodes, budget 4\): nothing changed",
+        "make train",
+        "TRAIN_ARGS=resume=outputs/runs/main",
+        expect=r"run outputs/runs/main is finished \(\d+ episodes, budget 4\): nothing changed",
+        everyday=False,
         suite=True,
     ),
     # The transfer test right after make train: make train evaluated Task II already, so it is current.
     Step(
-        f"{PY} -m magaisil.evaluate checkpoint=outputs/runs/main task=task2",
-        0,
-        r"task2: success \d+%, mean eval return leader_0 -?[\d.]+, follower_0 -?[\d.]+",
+        EVALUATE_TASK2,
+        expect=r"^task2: .*success \d+%, mean eval return leader_0 -?[\d.]+, follower_0 -?[\d.]+",
         suite=True,
     ),
+    # "add episodes=2000 to extend": the finished run goes on to 8 episodes ...
     Step(
-        f"{PY} -m magaisil.evaluate checkpoint=outputs/runs/batch task=task2",
-        1,
-        r"magaisil\.evaluate: error: checkpoint=outputs/runs/batch is a seed batch, with no checkpoint of "
-        r"its own: evaluate each of its runs \(seed0, seed1\)",
+        f"{TRAIN} resume=outputs/runs/main",
+        "episodes=8 progress=false",
+        expect=LOG + r"FINISHED after \d+ episodes .* Run dir outputs/runs/main,",
+        everyday=False,
     ),
+    # ... after which the Task II evaluation is of the earlier checkpoint: refused, naming why ...
     Step(
-        f"{PY} -m magaisil.train resume=outputs/runs/main episodes=8 progress=false",
-        0,
-        LOG + r"FINISHED after \d+ episodes .* Run dir outputs/runs/main,",
-    ),
-    # After the extension the Task II evaluation is of the earlier checkpoint: refused, naming why ...
-    Step(
-        f"{PY} -m magaisil.evaluate checkpoint=outputs/runs/main task=task2",
-        1,
-        r"magaisil\.evaluate: error: outputs/runs/main/eval/task2/metrics\.json already exists, an "
+        EVALUATE_TASK2,
+        rc=1,
+        expect=r"^magaisil\.evaluate: error: outputs/runs/main/eval/task2/metrics\.json already exists, an "
         r"evaluation of another checkpoint \(after \d+ episodes\): overwrite=true replaces it",
+        everyday=False,
     ),
     # ... and replaced on request.
+    Step(EVALUATE_TASK2, "overwrite=true", expect=r"^task2: .*success \d+%", everyday=False),
     Step(
-        f"{PY} -m magaisil.evaluate checkpoint=outputs/runs/main task=task2 overwrite=true",
-        0,
-        r"task2: success \d+%, mean eval return leader_0",
+        ".venv/bin/python -m magaisil.demos task=task1 expert=suboptimal episodes=20 out=my.pt",
+        "episodes=2 num_envs=2 plots=0",
+        expect=r"^task1 suboptimal: 2 completed episodes .*\n  store: my\.pt$",
+        suite=True,
     ),
-    Step(
-        f"{PY} -m magaisil.demos task=task1 expert=suboptimal episodes=2 out=my.pt plots=0",
-        0,
-        r"task1 suboptimal: 2 completed episodes",
-    ),
-    Step("make -s demos OVERWRITE=true", 0, r"\S"),
-    Step('make -s report SWEEP="--eval-episodes 1"', 0, r"report: outputs/reports/[\d\-_]+/report\.md"),
+    Step("make demos OVERWRITE=true", expect=r"^task3 suboptimal: 20 completed episodes"),
+    Step("make report", 'SWEEP="--eval-episodes 1"', expect=r"^report: outputs/reports/[\d\-_]+/report\.md"),
 )
+
+
+def uncovered(commands: list[str], steps: tuple[Step, ...] = STEPS) -> list[str]:
+    """What keeps the steps from being the README's everyday commands in order: a command without a step,
+    or a step whose line the README does not have (empty when they match)."""
+    wanted = [c for c in commands if c not in NOT_RUN]
+    have = [s.line for s in steps if s.everyday]
+    missing = [f"README: {c}" for c in wanted if c not in have] + [
+        f"step: {c}" for c in have if c not in wanted
+    ]
+    if missing or have == wanted:
+        return missing
+    return [f"order: the README has {wanted}, the steps {have}"]
 
 
 def copy_repo(dst: Path) -> Path:
@@ -190,10 +213,10 @@ class Result:
 
     @property
     def ok(self) -> bool:
-        return self.rc == self.step.rc and re.match(self.step.first, self.first) is not None
+        return self.rc == self.step.rc and re.search(self.step.expect, self.output, re.M) is not None
 
 
-def run_step(step: Step, root: Path, timeout: float = 600) -> Result:
+def run_step(step: Step, root: Path, timeout: float = 1800) -> Result:
     t0 = time.perf_counter()
     proc = subprocess.run(
         shell_line(step),
@@ -209,14 +232,20 @@ def run_step(step: Step, root: Path, timeout: float = 600) -> Result:
     return Result(step, proc.returncode, lines[0] if lines else "", time.perf_counter() - t0, proc.stdout)
 
 
-def run_pass(root: Path, steps: tuple[Step, ...] = STEPS) -> list[Result]:
-    """Every step, in order, in ``root`` (a copy of the repository); stops at the first that fails."""
+def run_pass(root: Path, steps: tuple[Step, ...] = STEPS, stop_first: bool = False) -> list[Result]:
+    """Every step, in order, in ``root`` (a copy of the repository); with ``stop_first``, up to the first
+    that fails."""
     results = []
     for step in steps:
         results.append(run_step(step, root))
-        if not results[-1].ok:
+        print(line_of(len(results), results[-1]), flush=True)
+        if stop_first and not results[-1].ok:
             break
     return results
+
+
+def line_of(index: int, r: Result) -> str:
+    return f"{index:2d} {'ok  ' if r.ok else 'FAIL'} {r.seconds:6.1f} s  rc {r.rc}  {r.step.cmd}"
 
 
 def main() -> int:
@@ -224,25 +253,25 @@ def main() -> int:
     parser.add_argument("--keep", action="store_true", help="keep the temporary copy (its path is printed)")
     parser.add_argument("--copy", type=Path, help="go on in a kept copy (with --start), instead of a new one")
     parser.add_argument("--start", type=int, default=1, help="the first step to run (1-based)")
+    parser.add_argument("--stop-first", action="store_true", help="stop at the first step that fails")
     args = parser.parse_args()
+    gaps = uncovered(readme_commands())
+    if gaps:
+        print("the steps are not the README's everyday commands:\n  " + "\n  ".join(gaps), file=sys.stderr)
+        return 1
     tmp = args.copy or Path(tempfile.mkdtemp(prefix="magaisil-newcomer-"))
     t0 = time.perf_counter()
     try:
-        results = run_pass(tmp if args.copy else copy_repo(tmp), STEPS[args.start - 1 :])
-        for r in results:
-            print(
-                f"{'ok  ' if r.ok else 'FAIL'} {r.seconds:6.1f} s  rc {r.rc}  {r.step.cmd}\n      {r.first}"
-            )
-        failed = [r for r in results if not r.ok]
-        if failed:
-            print(f"\n{failed[0].output[-3000:]}")
+        steps = STEPS[args.start - 1 :]
+        results = run_pass(tmp if args.copy else copy_repo(tmp), steps, args.stop_first)
+        failed = [(i, r) for i, r in enumerate(results, args.start) if not r.ok]
+        for i, r in failed:
+            print(f"\n{line_of(i, r)}\n{r.output[-3000:]}")
         took = time.perf_counter() - t0
-        print(
-            f"{len(results)} of {len(STEPS) - args.start + 1} steps run, {len(failed)} failed, {took:.0f} s"
-        )
+        print(f"{len(results)} of {len(steps)} steps run, {len(failed)} failed, {took:.0f} s")
         if args.keep:
             print(f"copy: {tmp}")
-        return 1 if failed or len(results) < len(STEPS) - args.start + 1 else 0
+        return 1 if failed or len(results) < len(steps) else 0
     finally:
         if not args.keep and not args.copy:
             shutil.rmtree(tmp, ignore_errors=True)

@@ -1,7 +1,7 @@
-"""The README's first commands as a newcomer runs them, in a temporary copy of the repository, in order:
-``make train`` (tiny), ``make train TRAIN_ARGS=resume=...`` on the finished run, then the transfer test.
-The whole pass, every everyday command, is ``python benchmarks/newcomer.py`` (minutes); this runs its
-steps marked ``suite``."""
+"""The README's commands as a newcomer runs them, in a temporary copy of the repository, in order:
+``make train`` (tiny), ``make train TRAIN_ARGS=resume=...`` on the finished run, the transfer test and a
+recording. The whole pass, every everyday command, is ``python benchmarks/newcomer.py`` (minutes); this runs
+its steps marked ``suite``, and checks that its steps are the README's everyday commands, in order."""
 
 from __future__ import annotations
 
@@ -32,6 +32,7 @@ def test_the_readmes_first_commands_work_in_order(tmp_path: Path, empty_db: Path
         ["make", "-s", "train"],
         ["make", "-s", "train"],
         ["$PY", "-m", "magaisil.evaluate"],
+        ["$PY", "-m", "magaisil.demos"],
     ]
     evals = root / "outputs" / "runs" / "main" / "eval"
     outputs, files = [], {}
@@ -48,3 +49,19 @@ def test_the_readmes_first_commands_work_in_order(tmp_path: Path, empty_db: Path
         assert outputs[1].count(current.format(task)) == 1, outputs[1]
     assert current.format("task2") in outputs[2]
     assert {p: p.stat().st_mtime_ns for p in evals.rglob("*")} == files
+    assert (root / "my.pt").is_file() and not (root / "outputs" / "datasets").exists()  # out= as asked
+
+
+def test_the_steps_are_the_readmes_everyday_commands_in_order(tmp_path: Path) -> None:
+    nc = newcomer()
+    commands = nc.readme_commands()
+    assert len(commands) == 10 and commands[-2:] == ["make benchmark", "make report"]  # `a; b`: two
+    assert commands[2].endswith("seed=0,1,2 \"run_dir='\\${hydra:runtime.output_dir}'\"")  # continued line
+    assert nc.uncovered(commands) == []
+    assert nc.uncovered([c for c in commands if "seeds=" not in c]) == [f"step: {commands[3]}"]
+    assert nc.uncovered([*commands, "make lint"]) == ["README: make lint"]
+    swapped = [commands[1], commands[0], *commands[2:]]
+    assert nc.uncovered(swapped)[0].startswith("order: the README has")
+    block = "## Everyday commands\n\n```bash\nmake a   # one\nmake b; \\\n  make c  # two\n```\n"
+    (tmp_path / "README.md").write_text(block)
+    assert nc.readme_commands(tmp_path / "README.md") == ["make a", "make b", "make c"]
