@@ -1022,8 +1022,10 @@ def test_browser_judge_in_the_training_loop(person_run):
     swaps = metric(root, run_id, "pool.swaps")
     episodes_at = metric(root, run_id, "progress.episodes")  # a batch's frames step -> episodes by then
 
-    def held(series: dict[int, float], frames: int) -> float:  # a run-state series is a step function
-        return [v for s, v in sorted(series.items()) if s <= frames][-1]
+    def held(series: dict[int, float], frames: int) -> float:
+        """A run-state series (logged at each batch's last frame) at the end of the batch holding
+        ``frames`` (an episode's metrics are logged at the frame it ended)."""
+        return [v for s, v in sorted(series.items()) if s >= frames][0]
 
     checked = 0
     for p in person.progress:  # the page's report after a batch vs what the algorithm logged for a batch
