@@ -8,12 +8,14 @@ machine. The scripted person reads what the console prints and answers ``a`` to 
 counts come from the run's ``decisions.jsonl`` (one line per trajectory): *answered* (source
 ``console``), *dropped* (the queue was full), *timed out*, *closed* (still waiting when training ended)
 and *unseen* (never asked). Runs and their MLflow store go to a temporary directory (``--work`` keeps
-them). Training's speed, and so every count but the paced rows' drops, depends on the machine and its load.
+them; ``--csv`` appends each row to a file). Training's speed, and so every count but the paced rows'
+drops, depends on the machine and its load.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
 import re
 import subprocess
 import sys
@@ -117,6 +119,7 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=20)
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--work", type=Path, default=None, help="keep the runs here (default: a temporary dir)")
+    p.add_argument("--csv", type=Path, default=None, help="append each row to this CSV file")
     p.add_argument("overrides", nargs="*", help="more training overrides, e.g. trainer.max_pending=8")
     args = p.parse_args()
     with tempfile.TemporaryDirectory(prefix="console_pacing_") as tmp:
@@ -136,6 +139,18 @@ def main() -> None:
                 )
                 cells = " ".join(f"{row[c]:>8d}" for c in COLUMNS)
                 print(f"{on_full:<12} {think:>7g} {cells} {row['wall_s']:>7.1f}", flush=True)
+                if args.csv is not None:
+                    write_row(args.csv, {"on_full": on_full, "think_s": think} | row)
+
+
+def write_row(path: Path, row: dict[str, float | str]) -> None:
+    """Append ``row`` to the CSV at ``path`` (with a header when the file is new)."""
+    new = not path.exists()
+    with path.open("a", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(row))
+        if new:
+            writer.writeheader()
+        writer.writerow(row | {"wall_s": round(float(row["wall_s"]), 1)})
 
 
 if __name__ == "__main__":
