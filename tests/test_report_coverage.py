@@ -123,7 +123,7 @@ def test_the_seed_table_round_trips_and_the_measured_claims_read_it(tmp_path, ca
     assert table[("magaisil-suboptimal", "task1", "greedy_return", "leader_0")] == dict(enumerate(leader))
     assert table[("magaisil-suboptimal", "", "training_return", "follower_0")] == dict(enumerate(follower))
     assert table[("magaisil-suboptimal", "task1", "greedy_success", "")][29] == 0.8
-    assert len(table) == 2 * 5  # per row: 2 agents x (greedy, training) + success
+    assert len(table) == 2 * 6  # per row: 2 agents x (greedy, training) + success + its episode count
     claims = {name: (n, sd, d) for name, n, sd, d in measured_claims(table, LEVELS)}
     n, sd, d = claims["claim 1 follower_0 training: magaisil-suboptimal vs 1 x suboptimal"]
     assert (n, sd, d) == (

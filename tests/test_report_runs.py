@@ -17,6 +17,7 @@ from omegaconf import OmegaConf
 
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
+from magaisil.data.rollout import EpisodeTracker
 from magaisil.envs.core import END_REASONS
 from magaisil.report import find_jobs
 from magaisil.report.jobs import Job
@@ -64,9 +65,14 @@ def write_current(uri: str, run_dir: Path) -> str:
     store = DemoStore.load(REPO / "datasets" / "task1_suboptimal.pt")  # the shipped demonstrations
     slot = SimpleNamespace(cfg=cfg, index=0, seed=0, store=store)  # what SeedRun reads of it
     gen = torch.Generator()
-    run = SeedRun(slot, AGENTS, Tracker(uri, "exp", "current"), None, gen, gen.get_state())  # type: ignore[arg-type]
+    groups = {"leader": ["leader_0"], "follower": ["follower_0"]}
+    episodes = EpisodeTracker("task1", groups, num_envs=1)
+    run = SeedRun(slot, AGENTS, Tracker(uri, "exp", "current"), episodes, gen, gen.get_state())  # type: ignore[arg-type]
     run.tracker.set_tag("run_dir", str(run_dir))
     for ends, d in BATCHES:
+        # what the collector's batch gave the tracker: its episodes, ending at frames 1, 2, ... of the batch
+        run.episode_tracker.finished = run.episodes + len(ends)
+        run.episode_tracker.end_frames = list(range(1, len(ends) + 1))
         for reason, ret in ends:
             run.record_episode(episode(run.episodes, reason, ret))
         run.batches += 1
@@ -134,8 +140,16 @@ def test_the_current_layout_names_end_reasons_and_gives_batches_distinct_steps(b
     }
     steps = [m.step for m in client.get_metric_history(current_id, "disc.d_expert_leader")]
     assert steps == [FRAMES * (b + 1) for b in range(len(BATCHES))]  # one value a step, each batch its own
-    episodes = [m.value for m in client.get_metric_history(current_id, "progress.episodes")]
-    assert episodes == [2, 2, 3, 3, 6, 7]
+    # one x-axis, frames: each episode at the frame it ended (its batch's start + its frame in the batch),
+    # each batch at its last frame, with the episodes finished by then
+    episodes = sorted((m.step, m.value) for m in client.get_metric_history(current_id, "progress.episodes"))
+    expected, n = [], 0
+    for b, (ends, _) in enumerate(BATCHES):
+        for k in range(len(ends)):
+            n += 1
+            expected.append((FRAMES * b + k + 1, float(n)))
+        expected.append((FRAMES * (b + 1), float(n)))
+    assert episodes == expected and expected[:3] == [(1, 1.0), (2, 2.0), (64, 2.0)]
 
 
 # ------------------------------------------------------------------ the runs of a sweep trained for real
