@@ -49,8 +49,13 @@ class PPOConfig:
     max_grad_norm: float = MISSING
     normalize_advantage: bool = MISSING
     reward_scale: float = MISSING
+    # Not in the paper: the entropy coefficient ramps linearly from entropy_coeff to entropy_coeff_final
+    # over the last part of each seed's budget, from the fraction entropy_anneal_from on (null: constant).
+    entropy_coeff_final: float | None = None
+    entropy_anneal_from: float = 0.0
 
     def validate(self, at: str) -> None:
+        check_range(f"{at}.entropy_anneal_from", self.entropy_anneal_from, 0, 1, high_open=True)
         check_range(f"{at}.gamma", self.gamma, 0, 1, low_open=True)
         check_range(f"{at}.lmbda", self.lmbda, 0, 1)
         check_range(f"{at}.clip_epsilon", self.clip_epsilon, 0, 1, low_open=True, high_open=True)

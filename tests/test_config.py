@@ -215,8 +215,9 @@ def test_an_unknown_key_without_close_matches_lists_the_keys() -> None:
     with pytest.raises(ValueError) as info:
         validated("+algo.ppo.zzz=1")
     assert str(info.value) == (
-        "unknown key algo.ppo.zzz (algo.ppo has clip_epsilon, critic_coeff, entropy_coeff, gamma, lmbda, lr, "
-        "max_grad_norm, normalize_advantage, reward_scale, updates_per_episode)"
+        "unknown key algo.ppo.zzz (algo.ppo has clip_epsilon, critic_coeff, entropy_anneal_from, "
+        "entropy_coeff, entropy_coeff_final, gamma, lmbda, lr, max_grad_norm, normalize_advantage, "
+        "reward_scale, updates_per_episode)"
     )
 
 

@@ -38,6 +38,7 @@ from torch import nn
 from torchrl.objectives.value import GAE
 
 from magaisil.algorithms.pool import NoPool, Pool
+from magaisil.algorithms.schedule import SCHEDULE_CLOCK, entropy_coeffs, scheduled
 from magaisil.algorithms.seed import SeedSlot
 from magaisil.data.demos import DemoStore
 from magaisil.data.episode import Episode
@@ -201,6 +202,7 @@ class Algorithm:
         reached its pool): its pool's reaction and metrics, and behaviour cloning on the demonstrations the
         pool refreshed (the one bc-on-swap path; off in the paper's configuration, issue 16)."""
         metrics: dict[str, float] = {}
+        slot.episodes += len(episodes)
         if slot.pool.on_episodes(episodes) and self.algo.bc_on_swap_steps:
             only = [s is slot for s in self.slots]
             metrics |= self.behaviour_cloning(self.algo.bc_on_swap_steps, "bc_on_swap", only)[slot.index]
@@ -292,6 +294,7 @@ class Algorithm:
         flat = batch.select(*self._ppo_keys).reshape(-1)
         frames = flat.shape[0] // s
         plan = self._minibatch_plan(frames, self._per_seed(episodes_worth))
+        entropy = entropy_coeffs(ppo, self.slots) if self._scheduled else None
         names = [f"ppo/{k}_{g}" for g in self.groups for k in self.PPO_METRICS]
         rows: list[torch.Tensor] = []
         taken: list[list[bool]] = []
@@ -302,6 +305,9 @@ class Algorithm:
             row = torch.zeros(len(names), s, device=self.device)
             for group in self._step_groups(plan, j, take):
                 mb = self._minibatch(flat, plan, j, group, frames)
+                if entropy is not None:
+                    for loss in self.ppo_losses.values():
+                        loss.entropy_coeff = entropy[group]
                 with only_seeds(group) if self.exact else nullcontext():
                     outs = [self.ppo_losses[g](mb) for g in self.groups]
                 for out in outs:
@@ -318,6 +324,11 @@ class Algorithm:
         means = per_seed_means(rows, taken, names) or [{} for _ in range(s)]  # 0 epochs: GAE only
         counts = [float(len(p)) for p in plan]
         return [m | {"ppo/updates": c} for m, c in zip(means, counts)]
+
+    @property
+    def _scheduled(self) -> bool:
+        """An entropy schedule runs (its clock is then checkpointed; the paper's checkpoints lack it)."""
+        return self.uses_ppo and scheduled(self.algo.ppo)
 
     def _gae(self, g: str, batch: TensorDictBase) -> None:
         """GAE of group ``g`` into ``batch``. Exact: the critic's values, then GAE on each seed's rows alone
@@ -364,13 +375,17 @@ class Algorithm:
         """Seed ``k``'s state, exactly as a solo run of that seed holds it: its slices of the stacked
         networks and optimisers, and its slot's (streams, pool)."""
         s = self.n_seeds
-        return {
-            "normalizers": slice_state(self.normalizers.state_dict(), k, s),
-            "actors": slice_state(self.actors.state_dict(), k, s),
-            "critics": slice_state(self.critics.state_dict(), k, s),
-            "policy_optimizer": self.policy_optimizer.seed_state_dict(k) if self.uses_ppo else None,
-            "bc_optimizer": self.bc_optimizer.seed_state_dict(k) if self.clones_behaviour else None,
-        } | self.slots[k].state_dict()
+        return (
+            {
+                "normalizers": slice_state(self.normalizers.state_dict(), k, s),
+                "actors": slice_state(self.actors.state_dict(), k, s),
+                "critics": slice_state(self.critics.state_dict(), k, s),
+                "policy_optimizer": self.policy_optimizer.seed_state_dict(k) if self.uses_ppo else None,
+                "bc_optimizer": self.bc_optimizer.seed_state_dict(k) if self.clones_behaviour else None,
+            }
+            | self.slots[k].state_dict()
+            | ({SCHEDULE_CLOCK: self.slots[k].episodes} if self._scheduled else {})
+        )
 
     def load_seed_state_dict(self, k: int, state: dict[str, Any]) -> None:
         s = self.n_seeds
@@ -381,3 +396,5 @@ class Algorithm:
         if self.clones_behaviour:
             self.bc_optimizer.load_seed_state_dict(k, state["bc_optimizer"])
         self.slots[k].load_state_dict(state)
+        if self._scheduled:
+            self.slots[k].episodes = int(state[SCHEDULE_CLOCK])

@@ -26,6 +26,7 @@ class SeedSlot:
         self.cfg, self.index, self.seed = cfg, index, int(cfg.seed)
         self.store, self.pool = store, pool
         self.training = True
+        self.episodes = 0  # finished episodes seen (Algorithm.on_episodes): the entropy schedule's clock
         # Random streams: rollout actions, and the updates' minibatches and demonstration draws.
         self.action_generator = generators([self.seed], "actions", device)[0]
         self.sample_generator = torch.Generator().manual_seed(self.seed)

@@ -29,6 +29,9 @@ class SeedPPOLoss(LossModule):
     Args:
         actor_logits: ``TensorDictModule`` observation -> logits (seed-stacked ``SeedMLP``).
         critic: ``TensorDictModule`` observation -> state value.
+
+    ``entropy_coeff`` may be replaced by a ``[S]`` tensor between steps (one coefficient per seed of the
+    minibatch: the algorithm's entropy schedule).
     """
 
     @dataclass
