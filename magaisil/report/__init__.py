@@ -1,7 +1,9 @@
 """The paper's report of a finished sweep, by concern: :mod:`.jobs` (sweep discovery), :mod:`.runs` (runs
 from MLflow, greedy tests), :mod:`.labels` (rows and titles), :mod:`.rows` (aggregation and statistics),
-:mod:`.verdicts` (the paper's claims, the additions' contributions), :mod:`.figures`, :mod:`.markdown` and
-:mod:`.cli` (``python -m magaisil.report outputs/sweeps/paper``)."""
+:mod:`.verdicts` (the paper's claims), :mod:`.contributions` (what each addition contributes),
+:mod:`.replication` (halves and held-out seeds), :mod:`.figures`, :mod:`.markdown`, :mod:`.readme` (the
+README's table from a committed seeds.csv) and :mod:`.cli`
+(``python -m magaisil.report outputs/sweeps/paper``)."""
 
 from magaisil.report.cli import main, report
 from magaisil.report.contributions import contributions
