@@ -95,8 +95,8 @@ def test_resume_of_a_finished_run_changes_nothing_and_episodes_extends_it(
     assert extended["status"] == "FINISHED" and extended["episodes"] >= budget
     assert extended["mlflow_run_id"] == a["mlflow_run_id"]
     c = client(tmp_path)
-    steps = [s for s, _ in history(c, a["mlflow_run_id"], "episode.length")]
-    assert steps == list(range(extended["episodes"]))  # none twice
+    steps = [s for s, _ in history(c, a["mlflow_run_id"], "episode.length")]  # at the frames they ended
+    assert len(steps) == extended["episodes"] and steps == sorted(set(steps))  # none twice
     assert len(history(c, a["mlflow_run_id"], "time.wall_s")) == extended["batches"] > a["batches"]
     assert load_checkpoint(ckpt)["config"]["episodes"] == budget
     assert c.get_run(a["mlflow_run_id"]).info.status == "FINISHED"

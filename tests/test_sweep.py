@@ -82,9 +82,11 @@ def check_two_complete_runs(tmp: Path) -> None:
         lengths = c.get_metric_history(r.info.run_id, "episode.length")
         n = len(lengths)
         assert n >= 4
+        ends = sorted(m.step for m in lengths)  # each episode at the frame it ended, once
+        assert len(set(ends)) == n
         for metric in EPISODE_METRICS:
             steps = sorted(m.step for m in c.get_metric_history(r.info.run_id, metric))
-            assert steps == list(range(n)), metric
+            assert steps == ends, metric
         assert "ppo.updates" in r.data.metrics and "judge.accepted" in r.data.metrics
         job = tmp / "sweep" / "task1" / "magaisil-suboptimal" / f"seed{seed}"
         assert (job / ".hydra" / "config.yaml").is_file()

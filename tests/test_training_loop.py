@@ -178,9 +178,13 @@ def test_magaisil_run_writes_artifacts_and_one_complete_mlflow_run(tmp_path: Pat
     assert r.data.params["algo.pool_capacity"] == "40"
     assert r.data.tags["run_dir"] == str(run_dir.resolve())
     state = load_checkpoint(run_dir)
+    # each episode's metrics at the frame it ended (one x-axis), with the episodes finished by then beside
+    counts = dict(history(c, r.info.run_id, "progress.episodes"))
+    ends = [s for s, _ in history(c, r.info.run_id, "episode.length")]
+    assert len(ends) == n and ends == sorted(set(ends)) and 0 < ends[0] and ends[-1] <= result["frames"]
+    assert [counts[s] for s in ends] == list(range(1, n + 1))
     for metric in EPISODE_METRICS:
-        points = history(c, r.info.run_id, metric)
-        assert [s for s, _ in points] == list(range(n)), metric
+        assert [s for s, _ in history(c, r.info.run_id, metric)] == ends, metric
     for agent in ("leader_0", "follower_0"):
         values = [v for _, v in history(c, r.info.run_id, f"eval_return.{agent}")]
         assert values == pytest.approx(state["history"][f"eval_return/{agent}"])
@@ -191,7 +195,7 @@ def test_magaisil_run_writes_artifacts_and_one_complete_mlflow_run(tmp_path: Pat
     for metric in ("time.wall_s", "ppo.updates", "ppo.loss_objective_leader", "disc.d_expert_leader"):
         assert [s for s, _ in history(c, r.info.run_id, metric)] == frames, metric
     episodes_at = history(c, r.info.run_id, "progress.episodes")
-    assert [s for s, _ in episodes_at] == frames and episodes_at[-1][1] == n
+    assert sorted({s for s, _ in episodes_at}) == sorted(set(frames) | set(ends)) and episodes_at[-1][1] == n
     assert all(a[1] <= b[1] for a, b in zip(episodes_at, episodes_at[1:]))
     assert history(c, r.info.run_id, "budget.episodes") == [(0, BUDGET)]
     for group in ("leader", "follower"):  # the BC warm start's last losses, before any frame
@@ -233,7 +237,9 @@ def test_resumed_run_equals_the_uninterrupted_one(
     assert c.get_run(run_id).info.status == "KILLED"
     at_checkpoint = load_checkpoint(root / "B")["counters"]
     assert at_checkpoint["batches"] == 2
-    assert [s for s, _ in history(c, run_id, "episode.length")] == list(range(at_checkpoint["episodes"]))
+    logged = [s for s, _ in history(c, run_id, "episode.length")]  # at the frames they ended, once each
+    assert len(logged) == at_checkpoint["episodes"] and logged == sorted(set(logged))
+    assert logged[-1] <= at_checkpoint["frames"]
 
     b = run(root, "B", f"resume={root / 'B'}")
     assert b["status"] == "FINISHED"
@@ -262,8 +268,9 @@ def test_resumed_run_equals_the_uninterrupted_one(
     ca = client(root_a)
     for metric in EPISODE_METRICS:
         points = history(c, run_id, metric)
-        assert [s for s, _ in points] == list(range(b["episodes"])), metric  # none lost, none duplicated
-        assert points == history(ca, a["mlflow_run_id"], metric), metric
+        steps = [s for s, _ in points]
+        assert len(steps) == b["episodes"] and steps == sorted(set(steps)), metric  # none lost, none twice
+        assert points == history(ca, a["mlflow_run_id"], metric), metric  # at the same frames
     assert len(history(c, run_id, "time.wall_s")) == b["batches"]  # one point per batch, none twice
     state = ("pool.swaps", "pool.fill_leader", "judge.accepted", "end.success", "end.leader_wall")
     for metric in ("ppo.updates", *state, "disc.loss_discriminator_leader"):
