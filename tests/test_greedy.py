@@ -10,10 +10,18 @@ import numpy as np
 import pytest
 import torch
 from hydra import compose, initialize_config_dir
+from mlflow.tracking import MlflowClient
 
 from magaisil.envs.geometry import load_task
 from magaisil.evaluate import evaluate_checkpoint
-from magaisil.greedy import GreedyTrace, deterministic_action, rule_success, trace_greedy
+from magaisil.greedy import (
+    GreedyTrace,
+    deterministic_action,
+    rule_success,
+    seed_table,
+    trace_greedy,
+    write_seed_table,
+)
 from magaisil.plotting.greedy import plot_greedy_trace
 from magaisil.train import CONF_DIR, train
 
@@ -105,3 +113,24 @@ def test_traced_greedy_trajectory_is_the_evaluations(run_dir: Path) -> None:
     assert got.branch_steps.tolist() == list(range(0, episode.length, 10))
     assert got.sampled_heading_deg.shape[0] == 2
     assert rule_success(run_dir, "task1", "argmax") == float(episode.success)
+
+
+def test_seed_table_reads_the_training_return_and_tests_each_seed(run_dir: Path, tmp_path: Path) -> None:
+    batch = tmp_path / "batch"
+    batch.mkdir()
+    (batch / "seed0").symlink_to(run_dir)  # a batch dir holds seed<k>/ run dirs
+    uri = f"sqlite:///{run_dir.parent / 'mlflow.db'}"
+    (row,) = seed_table(batch, uri, episodes=2)
+    client = MlflowClient(tracking_uri=uri)
+    (run,) = client.search_runs([e.experiment_id for e in client.search_experiments()])
+    history = [m.value for m in client.get_metric_history(run.info.run_id, "eval_return.follower_0")]
+    assert len(history) == 4  # the run's 4 episodes, fewer than the report's last 50: all of them
+    assert row["train_follower_0"] == pytest.approx(np.mean(history), abs=0.005)
+    assert row["greedy_task1"] == rule_success(run_dir, "task1", "argmax")
+    assert row["mean_rudder_task1"] == rule_success(run_dir, "task1", "mean_rudder")
+    path = write_seed_table([row], tmp_path / "seeds.csv")
+    header = path.read_text().splitlines()[0].split(",")
+    assert (
+        header[:3] == ["seed", "train_leader_0", "train_follower_0"]
+        and "perturbed_greedy_task1" not in header
+    )
