@@ -241,6 +241,20 @@ def drop_aside(run_dir: str | Path, pid: int | None = None) -> None:
     shutil.rmtree(aside)
 
 
+def this_jobs_hydra_files(run_dir: Path) -> tuple[str, ...]:
+    """What the running Hydra job wrote into ``run_dir`` before the job began (its ``.hydra/`` and log),
+    where ``run_dir`` is the job's output dir (a sweep's ``run_dir='${hydra:runtime.output_dir}'``)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return ()
+    hydra = HydraConfig.get()
+    if Path(str(hydra.runtime.output_dir)).resolve() != run_dir.resolve():
+        return ()
+    subdir = () if hydra.output_subdir is None else (str(hydra.output_subdir),)
+    return (*subdir, f"{hydra.job.name}.log")
+
+
 def claim_run_dir(run_dir: str | Path, config_yaml: str, overwrite: bool) -> Path:
     """Refuse, or set aside (overwrite) and claim ``run_dir`` by writing its ``config.yaml`` exclusively,
     then its ``run_id`` (the directory's identity, which its checkpoints record)."""
@@ -248,7 +262,11 @@ def claim_run_dir(run_dir: str | Path, config_yaml: str, overwrite: bool) -> Pat
     settle_stale_asides(run_dir)
     refuse_existing_run(run_dir, overwrite, OmegaConf.create(config_yaml))
     if overwrite:
-        set_aside(run_dir)
+        aside = set_aside(run_dir)
+        run_dir.mkdir(parents=True, exist_ok=True)
+        for name in this_jobs_hydra_files(run_dir) if aside is not None else ():
+            if (aside / name).exists() and not (run_dir / name).exists():  # Hydra wrote them for this job
+                os.rename(aside / name, run_dir / name)
     run_dir.mkdir(parents=True, exist_ok=True)
     try:
         fd = os.open(run_dir / CLAIM, os.O_WRONLY | os.O_CREAT | os.O_EXCL)

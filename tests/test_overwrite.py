@@ -164,3 +164,25 @@ def _finished_pid() -> int:
     proc = subprocess.Popen(["true"])
     proc.wait()
     return proc.pid
+
+
+def test_a_sweep_job_overwritten_in_its_own_directory_keeps_its_new_hydra_files(tmp_path: Path) -> None:
+    """run_dir='${hydra:runtime.output_dir}': Hydra writes the new job's .hydra/ into the old run's
+    directory before the job starts; the overwrite keeps them with the new run (the report reads them)."""
+    args = [
+        "--multirun",
+        *TINY,
+        "task.goal=[40.0,0.0]",
+        "seed=0",
+        "run_dir='${hydra:runtime.output_dir}'",
+        f"hydra.sweep.dir={tmp_path / 'sweep'}",
+        f"mlflow.tracking_uri=sqlite:///{tmp_path}/mlflow.db",
+    ]
+    assert cli("train", *args, cwd=tmp_path).returncode == 0
+    (job,) = [p.parent.parent for p in (tmp_path / "sweep").rglob(".hydra/config.yaml")]
+    old_id = (job / RUN_ID).read_text()
+    proc = cli("train", *args, "overwrite=true", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert (job / RUN_ID).read_text() != old_id and load_checkpoint(job)["closed"] is True
+    assert "overwrite=True" in (job / ".hydra" / "overrides.yaml").read_text()  # the new job's
+    assert (job / "train.log").stat().st_size > 0 and not asides(job.parent)
