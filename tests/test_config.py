@@ -259,9 +259,10 @@ def test_the_claims_preset_sweeps_three_seed_batches_per_row_into_their_own_dirs
                 jobs[str(cfg.hydra.sweep.subdir)] = (str(cfg.label), list(cfg.seeds), int(cfg.episodes))
                 cfg = compose("train", overrides=over)
                 validate_app(cfg)
-    assert len(jobs) == 12 and "task1/magaisil-suboptimal/seeds20" in jobs
+    # four rows x (three 10-seed batches of the main sample + the held-out seeds 30-39 as a batch of their own)
+    assert len(jobs) == 16 and "task1/magaisil-suboptimal/seeds30" in jobs
     for label in {label for label, _, _ in jobs.values()}:
-        assert sorted(s for lab, seeds, _ in jobs.values() if lab == label for s in seeds) == list(range(30))
+        assert sorted(s for lab, seeds, _ in jobs.values() if lab == label for s in seeds) == list(range(40))
     assert {e for _, _, e in jobs.values()} == {1500 if preset.endswith("full") else 1000}
 
 
