@@ -472,7 +472,9 @@ def test_a_users_task_file_through_demos_train_and_evaluate(tmp_path: Path, empt
     )
     assert ev.returncode == 0, ev.stderr[-3000:]
     metrics = json.loads((out / "metrics.json").read_text())
-    assert ev.stdout.startswith(f"straight: success {metrics['success_rate']:.0%}")
+    assert ev.stdout.startswith(
+        f"straight: paper's test (1 start, greedy) success {metrics['success_rate']:.0%}"
+    )
     assert metrics["mean_length"] <= 600
 
 
