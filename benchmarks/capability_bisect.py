@@ -1,4 +1,5 @@
-"""Issue 24 bisection: train with the sector sonar computed in float64 (rounded once to float32), to compare
+"""A bisection of the AVX2-vs-default difference: train with the sector sonar computed in float64 (rounded
+once to float32), to compare
 run's 10-seed mean with plain runs under each CPU capability. Experiment only (it monkeypatches the caster)::
 
     ATEN_CPU_CAPABILITY=default PYTHONPATH=. python benchmarks/capability_bisect.py task=task1 algo=magaisil \

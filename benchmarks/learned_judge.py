@@ -1,4 +1,4 @@
-"""Issue 26: which model of the trainer's answers the learned judge uses, measured (``--episodes 160
+"""Which model of the trainer's answers the learned judge uses, measured (``--episodes 160
 --repeats 5``: 201 s on a loaded 2-core machine, most of it recording the episodes)::
 
     OMP_NUM_THREADS=1 PYTHONPATH=. python benchmarks/learned_judge.py [--episodes 240] [--repeats 10]

@@ -2,7 +2,7 @@
 
     python benchmarks/train_speed.py                 # 1000 episodes, 1 seed then a batch of 10 seeds
     python benchmarks/train_speed.py --episodes 300 --seeds 1 --profile 25
-    python benchmarks/train_speed.py --episodes 100 --seeds 10 --paths exact,fast,exact,fast  # issue 22
+    python benchmarks/train_speed.py --episodes 100 --seeds 10 --paths exact,fast,exact,fast  # alternated
 
 Prints wall time, env steps/s, frames, episodes, where the time went (collection, discriminator, reward
 relabel, PPO, episode bookkeeping, judge + pool, plots, checkpoints, MLflow writes, setup, final plots) and

@@ -1,4 +1,4 @@
-"""Issue 26: what limits the workload study's rows, read from their MLflow runs (~35 s on the 170-run store)::
+"""What limits the workload study's rows, read from their MLflow runs (~35 s on the 170-run store)::
 
     python benchmarks/workload_pool.py [--db outputs/mlflow.db] [--sweep sweeps/workload]
 

@@ -205,7 +205,7 @@ class ModelConfig:
 class DemosConfig:
     name: str = MISSING
     path: str | None = None
-    dynamics: str | None = None  # null: the env's own; another model's name: a transfer study (issue 17)
+    dynamics: str | None = None  # null: the env's own; another model's name: a transfer study
 
 
 @dataclass

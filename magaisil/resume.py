@@ -224,7 +224,9 @@ def plan_resume(cfg: DictConfig, overrides: list[str] | None = None) -> ResumePl
         )
     given = {o.split("=", 1)[0].lstrip("+") for o in overrides}
     done = int(state["counters"]["episodes"])
-    closed = state.get("closed", done >= state["config"]["episodes"])  # checkpoints before issue 16
+    closed = state.get(
+        "closed", done >= state["config"]["episodes"]
+    )  # checkpoints from before the closed flag
     if "episodes" in given:
         if cfg.episodes < done:  # N = done ends an unfinished run there; a finished one needs more
             need = f"N > {done} extends it" if closed else f"N >= {done} continues it ({done}: ends it there)"

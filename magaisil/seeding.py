@@ -11,7 +11,7 @@ leaves a seed that is masked out bitwise unchanged: a seed with fewer updates in
 episode budget, simply sits those steps out. :func:`clip_grad_norm_per_seed` is ``clip_grad_norm_`` per
 seed. A solo run is S = 1 of the same code.
 
-Exactness (issue 22): seed ``k`` of a batch computes bitwise what ``seed=k`` alone computes when every kernel
+Exactness: seed ``k`` of a batch computes bitwise what ``seed=k`` alone computes when every kernel
 that touches its numbers sees the same shapes, strides and alignment in both. Element-wise kernels and
 reductions over one seed's rows of a ``[S, ...]`` tensor pass that test (measured: the same bits for every
 S); MKL's matrix products do not (a batched ``bmm`` slice, an ``mm`` on a strided or 4-byte-offset operand

@@ -490,7 +490,7 @@ def test_bc_update_count_matches_ppo_steps_per_episode() -> None:
     assert steps[0] == round(9 * 1.3)
 
 
-# --- issue 9: the faithful method clones no behaviour; filtered BC uses neither PPO nor a discriminator
+# the faithful method clones no behaviour; filtered BC uses neither PPO nor a discriminator
 def one_swap(algo: Algorithm) -> dict[str, float]:
     """Accept enough leader trajectories that the pool swaps into the store, then let the batch end."""
     metrics: dict[str, float] = {}
@@ -533,7 +533,7 @@ def test_the_bc_assist_variant_does_clone_on_warm_start_and_swap() -> None:
     assert bc_steps[0] == 7
     one_swap(algo)
     assert bc_steps[0] == 7 + 3
-    for _ in range(2):  # the later batches without a swap: no refresh (once per swap, issue 16)
+    for _ in range(2):  # the later batches without a swap: no refresh (once per swap)
         assert not any(k.startswith("bc_on_swap") for k in algo.on_episodes([], solo(algo)))
     assert bc_steps[0] == 7 + 3
 

@@ -186,7 +186,7 @@ def test_schema_types_are_enforced_on_values() -> None:
     assert cfg.progress is False
 
 
-# ----------------------------------------------------------------------- closed schemas, devices (issue 23)
+# ----------------------------------------------------------------------- closed schemas, devices
 
 
 @pytest.mark.parametrize(
@@ -239,7 +239,7 @@ def test_group_appends_pass_the_closed_schema(overrides: list[str]) -> None:
 
 @pytest.mark.parametrize("preset", ["paper_claims", "paper_claims_full"])
 def test_the_claims_preset_sweeps_three_seed_batches_per_row_into_their_own_dirs(preset: str) -> None:
-    """conf/experiment/paper_claims.yaml (issue 24): 4 rows x 3 ten-seed jobs; each job's subdir names its
+    """conf/experiment/paper_claims.yaml: 4 rows x 3 ten-seed jobs; each job's subdir names its
     first seed (``seed`` follows ``seeds``): no two jobs share a directory, and each row holds seeds 0-29."""
     from hydra.core.override_parser.overrides_parser import OverridesParser
 
@@ -259,7 +259,7 @@ def test_the_claims_preset_sweeps_three_seed_batches_per_row_into_their_own_dirs
                 jobs[str(cfg.hydra.sweep.subdir)] = (str(cfg.label), list(cfg.seeds), int(cfg.episodes))
                 cfg = compose("train", overrides=over)
                 validate_app(cfg)
-    # four rows x (three 10-seed batches of the main sample + the held-out seeds 30-39 as a batch of their own)
+    # four rows x (three 10-seed batches of the main sample + the held-out seeds 30-39 as a batch)
     assert len(jobs) == 16 and "task1/magaisil-suboptimal/seeds30" in jobs
     for label in {label for label, _, _ in jobs.values()}:
         assert sorted(s for lab, seeds, _ in jobs.values() if lab == label for s in seeds) == list(range(40))

@@ -7,7 +7,7 @@ success rate and distance swing per task; they are checked against the shipped d
 
 A re-recording reproduces the expert's actions exactly (they are discrete) and the observations within
 ``OBS_ATOL``: the world runs in float32 and a CPU's kernels round differently (``ATEN_CPU_CAPABILITY``), and
-over a ~220-step episode the difference grows. Measured for issue 22 on an AMD EPYC (native AVX2 and
+over a ~220-step episode the difference grows. Measured on an AMD EPYC (native AVX2 and
 ``ATEN_CPU_CAPABILITY=avx2`` identical, and ``default``), each in a fresh process, against the shipped
 datasets (recorded on another CPU), the first two episodes of Task I with the sub-optimal expert differ by
 at most 1.9e-6 m (AVX2) and 1.2e-4 m (default) with the Nomoto model, 2.5e-4 m and 7.5e-4 m with the
@@ -33,7 +33,7 @@ from magaisil.envs.experts import load_expert_config
 from magaisil.envs.geometry import BUILTIN_TASKS, CONF_DIR, load_task
 
 EXPERTS = ("optimal", "suboptimal", "suboptimal_safe")
-MANOEUVRING_EXPERTS = ("optimal", "suboptimal")  # issue 17: the safe expert has no manoeuvring datasets
+MANOEUVRING_EXPERTS = ("optimal", "suboptimal")  # the safe expert has no manoeuvring datasets
 DATASETS = [(task, expert) for task in BUILTIN_TASKS for expert in EXPERTS]
 TASK_NUMERAL = {"task1": "I", "task2": "II", "task3": "III"}
 RECORDER = OmegaConf.load(CONF_DIR / "demos_app.yaml")  # the settings the shipped datasets were made with
@@ -46,7 +46,7 @@ SLOW = pytest.mark.skipif(
 
 def rerecord(task: str, expert: str, episodes: int, dynamics: str = "nomoto") -> tuple[DemoStore, float]:
     """The first ``episodes`` completed episodes the recorder makes (the manoeuvring model's expert is
-    ``conf/expert/<expert>_manoeuvring.yaml``, issue 17)."""
+    ``conf/expert/<expert>_manoeuvring.yaml``)."""
     manoeuvring = dynamics == "manoeuvring"
     recorded, success_rate = record_episodes(
         load_task(task),
@@ -141,7 +141,7 @@ def test_the_sub_optimal_expert_is_worse_where_the_paper_says() -> None:
 
 @pytest.mark.parametrize("expert", MANOEUVRING_EXPERTS)
 def test_the_manoeuvring_experts_state_their_measured_success_and_swing(expert: str) -> None:
-    # conf/expert/<expert>_manoeuvring.yaml against datasets/<task>_<expert>_manoeuvring.pt (issue 17).
+    # conf/expert/<expert>_manoeuvring.yaml against datasets/<task>_<expert>_manoeuvring.pt.
     success, swing = documented(f"{expert}_manoeuvring")
     for task in BUILTIN_TASKS:
         store = DemoStore.load(demo_paths(task, expert, dynamics="manoeuvring")[0])

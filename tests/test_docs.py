@@ -219,7 +219,7 @@ def test_every_relative_link_resolves(path: Path) -> None:
 
 def test_every_docs_page_is_linked_from_the_readme() -> None:
     linked = {(README.parent / t.partition("#")[0]).resolve() for t in links(README)}
-    assert len(PAGES) >= 8  # world, judging, studies, ... (issue 25)
+    assert len(PAGES) >= 8  # world, judging, studies, ...
     assert [rel(p) for p in PAGES if p.resolve() not in linked] == []
 
 

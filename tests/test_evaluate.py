@@ -315,7 +315,7 @@ def test_a_sampled_evaluation_leaves_the_global_generator_alone(run_dir: Path) -
 
 
 def test_the_reference_episode_is_of_the_model_evaluated_on() -> None:
-    """``reference: auto`` draws the demonstration of the vehicle model the policy is tested on (issue 17)."""
+    """``reference: auto`` draws the demonstration of the vehicle model the policy is tested on."""
     from magaisil.data.demos import demo_paths
     from magaisil.data.episode import load_episodes
     from magaisil.evaluate import reference_episode

@@ -1,4 +1,4 @@
-"""The discriminators' wiring with real data (issue 9): MAGAIL on Task I trains D on rollouts of the
+"""The discriminators' wiring with real data: MAGAIL on Task I trains D on rollouts of the
 untrained policy against the shipped demonstrations; afterwards D must score demonstration pairs above
 rollout pairs and the relabelled reward must follow. Swapping the agent and expert samples in
 ``MAGAIL.update_reward_model`` (or the label convention in the loss) makes this test fail."""

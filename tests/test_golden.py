@@ -10,7 +10,7 @@ What is pinned, per run (16 episodes of Task I with the goal 22 m ahead, ~4 batc
   critics, GAIL's discriminators) in the final checkpoint: what a change of learning moves.
 
 Why tolerances: a CPU's kernels (AVX512, AVX2 or none: ``ATEN_CPU_CAPABILITY``) round differently. Measured
-for issue 22 on an AMD EPYC (torch 2.13.0+cpu), each capability in a fresh process, against the values
+on an AMD EPYC (torch 2.13.0+cpu), each capability in a fresh process, against the values
 recorded on another CPU: native AVX2 and ``ATEN_CPU_CAPABILITY=avx2`` give identical numbers, and across
 the recording CPU (its mean length and success), AVX2 and ``default`` the episodes' lengths and ends are
 equal and the largest relative spreads are 8.6e-8 for a return (float32 rounding in the world's kernels)
@@ -124,12 +124,13 @@ def mismatches(got: dict[str, Any], pinned: dict[str, Any]) -> dict[str, str]:
     return out
 
 
-# Re-recorded for issue 22 (the lengths, end reasons and discriminators' sums added) on the AMD EPYC of the
-# docstring, native AVX2, torch 2.13.0+cpu; the returns, lengths and outcomes are those of issue 14's
-# recording. Then once more for issue 22's exact seed batches (each seed's networks on its own rows with a
+# Re-recorded (the lengths, end reasons and discriminators' sums added) on the AMD EPYC of the
+# docstring, native AVX2, torch 2.13.0+cpu; the returns, lengths and outcomes are those of the
+# seed-batching recording. Then once more for the exact seed batches (each seed's networks on its own rows
+# with a
 # solo run's kernel calls, GAE per seed, the stable softplus of the GAIL reward): the parameter sums moved by
 # <= 1e-9 relative, inside the tolerance, and every length, end reason and return is unchanged; the values
-# are re-centred on the code that runs. Issue 14 re-recorded them for the seed batching: the networks are
+# are re-centred on the code that runs. They were re-recorded for the seed batching: the networks are
 # seed-stacked and initialised from derived_seed(seed, name), and rollout actions, PPO minibatches and the
 # penalty's pairs come from per-seed generators (tests/test_seed_batching checks a batch against solo runs).
 GOLDEN: dict[str, dict[str, Any]] = {

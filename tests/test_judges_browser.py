@@ -162,7 +162,7 @@ def test_decision_is_logged_before_training_sees_it(judge, tmp_path):
 
 
 def test_the_learned_judges_decisions_are_listed_beside_the_persons(judge, tmp_path):
-    """Issue 26: the desk shows the page what the learned judge decided; an audited offer the person answers
+    """The desk shows the page what the learned judge decided; an audited offer the person answers
     carries its guess; neither enters the person's counts, and neither is logged by the page."""
     (ep0,) = offers_of(0)
     ep0[1] = dataclasses.replace(ep0[1], audit=0.8)  # an audit: the person answers it
@@ -992,7 +992,7 @@ def person_run(tmp_path_factory, empty_db):
 
 
 def test_the_default_pages_panels_show_no_evaluation_return(person_run):
-    """Issue 22: the README's screenshot showed "evaluation return: ..." in the panel's title, which the
+    """The README's screenshot showed "evaluation return: ..." in the panel's title, which the
     default page (trainer.show_returns=false) must not. Every PNG the page served is one the loop drew,
     and each of those has a one-line title without the returns."""
     root, _, person = person_run

@@ -1,4 +1,4 @@
-"""The review page's pacing (issue 15): several episodes on screen at once, counts of answered, pending,
+"""The review page's pacing: several episodes on screen at once, counts of answered, pending,
 dropped and timed-out offers, shown/answered times in the log, a header that does not lag the queue."""
 
 import copy

@@ -1,4 +1,4 @@
-"""What the learned judge reads of a trajectory (magaisil/judges/features.py, issue 26): summaries of the
+"""What the learned judge reads of a trajectory (magaisil/judges/features.py): summaries of the
 plotted series and the actions, with hand-computed values, and nothing of the evaluation reward."""
 
 import numpy as np

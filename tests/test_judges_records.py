@@ -1,4 +1,4 @@
-"""The decision log's optional learned-judge field (magaisil/judges/records.py, issue 26): a probability
+"""The decision log's optional learned-judge field (magaisil/judges/records.py): a probability
 survives the JSON round trip bit for bit, is absent from the lines of runs without a learned judge, and
 logs written before it existed still read."""
 

@@ -102,8 +102,8 @@ def test_evaluation_rebuilds_exactly_the_trained_actors() -> None:
 # --- rollout sampling ---------------------------------------------------------------------------------------
 def test_seeded_categorical_draws_the_softmax_distribution() -> None:
     """Each action's frequency matches its softmax probability (a rare one included), per seed of a batch;
-    greedy is the argmax; the log-prob is log_softmax at the drawn action. Issue 24 suspected the sampler
-    of a bias under one CPU capability: a bias shows here as a frequency off by many standard errors."""
+    greedy is the argmax; the log-prob is log_softmax at the drawn action. The 30-seed study suspected the
+    sampler of a bias under one CPU capability: a bias shows as a frequency off by many standard errors."""
     from magaisil.models import SeededCategorical
     from magaisil.seeding import generators
 

@@ -1,4 +1,4 @@
-"""magaisil.report.compare: two reports' seeds.csv, row by row (issue 24's AVX2-vs-default question as a
+"""magaisil.report.compare: two reports' seeds.csv, row by row (the AVX2-vs-default question as a
 command): Welch's interval and p-value as scipy computes them, the pair probability counted by hand."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from scipy import stats
 from magaisil.report.compare import compare, main, pair_probability
 from magaisil.report.rows import SEED_COLUMNS
 
-# Issue 24: follower training returns of faithful MAGAISIL-sub, seeds 0-9, AVX2 and capability default.
+# follower training returns of faithful MAGAISIL-sub, seeds 0-9, AVX2 and capability default.
 AVX2 = [139.0, 138.0, 137.0, 133.0, 130.0, 136.0, 136.0, 147.0, 141.0, 152.0]
 DEFAULT = [146.0, 139.0, 136.0, 143.0, 145.0, 152.0, 141.0, 136.0, 146.0, 142.0]
 ROW = "magaisil-suboptimal"

@@ -19,7 +19,7 @@ from magaisil.report.coverage import (
 )
 from magaisil.report.rows import difference, summarize
 
-VALUES = [139.0, 138.0, 137.0, 133.0, 130.0, 136.0, 136.0, 147.0, 141.0, 152.0]  # issue 24: AVX2 seeds 0-9
+VALUES = [139.0, 138.0, 137.0, 133.0, 130.0, 136.0, 136.0, 147.0, 141.0, 152.0]  # AVX2 seeds 0-9
 
 
 def normal(rng: np.random.Generator, size: tuple[int, int]) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""The held-out seeds are named before anything runs (issue 32, point 7): conf/report/replication.yaml names
+"""The held-out seeds are named before anything runs: conf/report/replication.yaml names
 them, the paper-claims preset trains them beside its 30 main seeds, and neither holds out the tuning seed.
 The judgement on them: tests/test_report_replication.py."""
 

@@ -15,8 +15,8 @@ from magaisil.train import CONF_DIR
 
 
 def test_paper_preset_is_twelve_rows_of_ten_seeds(tmp_path: Path) -> None:
-    """The sweep Hydra would expand from the preset, each job composed: 12 jobs, the rows of issue 9, each
-    a batch of 10 seeds (issue 14)."""
+    """The sweep Hydra would expand from the preset, each job composed: 12 jobs, the paper experiment's rows,
+    each a batch of 10 seeds."""
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         cfg = compose("train", overrides=["+experiment=paper"], return_hydra_config=True)
         OmegaConf.save(cfg, tmp_path / "multirun.yaml")

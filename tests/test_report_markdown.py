@@ -1,6 +1,6 @@
-"""magaisil.report.markdown: the report judges a sweep on the task and dynamics it trained on (issue 23,
-point 6), names them, prints the sweep directory as the user gave it, never the report machine's absolute
-path (issue 22, point 6), and says what trained its runs."""
+"""magaisil.report.markdown: the report judges a sweep on the task and dynamics it trained on, names
+them, prints the sweep directory as the user gave it, never the report machine's absolute
+path, and says what trained its runs."""
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def test_a_task_iii_sweeps_report_names_task_iii(tmp_path: Path, monkeypatch: py
     )
     assert "## The paper's claims, for the faithful method (Task III)" in text
     assert "no evaluated run of MAGAISIL, sub-optimal demos on Task III" in text
-    # issue 22: the sweep directory relative to where the report ran, not the machine's absolute path
+    # the sweep directory relative to where the report ran, not the machine's absolute path
     assert "Sweep `outputs/sweeps/paper`," in text and str(tmp_path) not in text.split("## Results")[0]
 
 

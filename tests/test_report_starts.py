@@ -1,4 +1,4 @@
-"""The perturbed-start test in the report (issue 32, point 2): each seed's success rate and mean return over
+"""The perturbed-start test in the report: each seed's success rate and mean return over
 K seeded starts, greedy and sampled, beside the paper's single-start test; written per seed to seeds.csv
 and read back; the claims read it where it ran. Synthetic runs, no policy is evaluated."""
 

@@ -1,4 +1,4 @@
-"""The claims judged on the training task's rows and levels (issue 23, point 6), and the claims' and
+"""The claims judged on the training task's rows and levels, and the claims' and
 contributions' rules on synthetic rows (magaisil.report.verdicts)."""
 
 from __future__ import annotations
@@ -215,7 +215,7 @@ def test_claim_5_compares_success_with_the_reference_rows_own() -> None:
 
 
 def test_one_seed_rows_get_no_interval_and_no_verdict() -> None:
-    """Issue 31, point 6: a row of one seed shows its value with "needs >= 2 seeds" instead of an interval
+    """A row of one seed shows its value with "needs >= 2 seeds" instead of an interval
     (never "x ± 0.0" or "[x, x]"), and every claim resting on it says "needs >= 2 seeds"."""
     from magaisil.report.markdown import results_table
     from magaisil.report.replication import replicate
@@ -240,7 +240,7 @@ def test_one_seed_rows_get_no_interval_and_no_verdict() -> None:
 
 @pytest.mark.usefixtures("percentile_intervals")
 def test_claims_1_to_3_with_another_sub_optimal_expert() -> None:
-    """Issue 14, point 5: the same rules with the rows and the level of the safe expert's demonstrations."""
+    """The same rules with the rows and the level of the safe expert's demonstrations."""
     from magaisil.report.experts import experts_in
     from magaisil.report.verdicts import expert_claims
 

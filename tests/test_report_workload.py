@@ -1,6 +1,6 @@
 """The workload study's report pieces (magaisil/report/workload.py, workload_figure.py) on synthetic runs:
 rows by budget and selector, claim 1 per row, the three sentences, the figure and a person-judged row's
-measured minutes; the learned judge's rows (issue 26), their agreement columns read from judge/learned_*,
+measured minutes; the learned judge's rows, their agreement columns read from judge/learned_*,
 both curves and a point per row in the figure's lower panels, the sentences with and without it."""
 
 import json
@@ -401,7 +401,7 @@ def test_the_judge_metrics_are_read_back_from_mlflow(tmp_path, empty_db):
 
 
 def test_as_good_as_unlimited_names_the_fewest_answers_within_its_intervals():
-    """Issue 26's second target: every agent's training-return mean at or above the lower end of the
+    """The "as good as unlimited" target: every agent's training-return mean at or above the lower end of the
     unlimited row's interval (here 205 / 195, three seeds); without a row there, the closest and its gap."""
     pts = points(study(), LEVELS)
     unlimited = next(p for p in pts if p.budget is None)

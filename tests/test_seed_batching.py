@@ -2,7 +2,7 @@
 
 Each check compares a seed of a 3-seed batch with the solo run of that seed (the S = 1 case of the same
 code), or two batches that differ in one seed only. With ``seed_batch_exact`` (the default) the comparison
-is bitwise: the same process, the same kernels on the same shapes (issue 22); the fast path
+is bitwise: the same process, the same kernels on the same shapes; the fast path
 (``seed_batch_exact=false``) is only close.
 """
 

@@ -370,7 +370,7 @@ def test_cuda_action_streams_reach_the_checkpoint(tmp_path: Path, empty_db: Path
 
 
 def test_the_training_package_names_no_concrete_algorithm_or_judge() -> None:
-    """The loop asks capabilities; a new algorithm or judge needs no edit here (issue 10)."""
+    """The loop asks capabilities; a new algorithm or judge needs no edit here."""
     import magaisil.algorithms
     import magaisil.judges
 

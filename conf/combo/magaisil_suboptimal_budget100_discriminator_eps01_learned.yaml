@@ -1,5 +1,5 @@
 # @package _global_
-# A noise row of the learned-judge workload study (conf/experiment/workload_learned.yaml, issue 26): the
+# A noise row of the learned-judge workload study (conf/experiment/workload_learned.yaml): the
 # 100-answer discriminator-selected budget with a B-Pref mistake model (Lee et al. 2021): each answer flipped
 # with probability 0.1, and the learned judge (conf/variant/learned_judge.yaml), which learns from those noisy
 # answers and is audited against them.

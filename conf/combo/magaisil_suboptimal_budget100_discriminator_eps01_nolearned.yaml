@@ -1,5 +1,5 @@
 # @package _global_
-# A control noise row of the learned-judge workload study (conf/experiment/workload_learned.yaml, issue 26):
+# A control noise row of the learned-judge workload study (conf/experiment/workload_learned.yaml):
 # the 100-answer discriminator-selected budget with a B-Pref mistake model (Lee et al. 2021): each answer
 # flipped with probability 0.1, WITHOUT the learned judge (the twin of
 # magaisil_suboptimal_budget100_discriminator_eps01_learned; "nolearned" only in the file name).

@@ -1,5 +1,5 @@
 # @package _global_
-# An ablation row of the learned-judge workload study (conf/experiment/workload_learned.yaml, issue 26):
+# An ablation row of the learned-judge workload study (conf/experiment/workload_learned.yaml):
 # pseudo-labels only (SURF's half, Park et al. 2022): the learned judge decides the offers it is sure about,
 # but the 100 questions keep going where the discriminator selector points, never to its uncertain offers.
 defaults:

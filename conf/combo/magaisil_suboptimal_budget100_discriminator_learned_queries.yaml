@@ -1,5 +1,5 @@
 # @package _global_
-# An ablation row of the learned-judge workload study (conf/experiment/workload_learned.yaml, issue 26):
+# An ablation row of the learned-judge workload study (conf/experiment/workload_learned.yaml):
 # uncertainty queries only (PEBBLE's half, Lee et al. 2021): the learned judge decides nothing itself, it only
 # sends the 100 questions to the offers its ensemble disagrees on most; the rest are not asked.
 defaults:

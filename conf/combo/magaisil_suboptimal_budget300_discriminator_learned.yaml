@@ -1,5 +1,5 @@
 # @package _global_
-# A row of the learned-judge workload study (conf/experiment/workload_learned.yaml, issue 26): the 300-answer
+# A row of the learned-judge workload study (conf/experiment/workload_learned.yaml): the 300-answer
 # discriminator-selected budget of magaisil_suboptimal_budget*_discriminator with the learned judge
 # (conf/variant/learned_judge.yaml) deciding the offers it is sure about; the budget's questions go to the
 # offers its ensemble disagrees on most once its models are ready, to the discriminator's picks before.

@@ -1,7 +1,7 @@
 # @package _global_
-# A control row of the learned-judge workload study (conf/experiment/workload_learned.yaml, issue 26): the
+# A control row of the learned-judge workload study (conf/experiment/workload_learned.yaml): the
 # 300-answer discriminator-selected budget WITHOUT the learned judge, the twin of the 300-answer learned row
-# (issue 26's second target: at most 300 answers within the unlimited row's intervals). The label is the plain
+# (the study's second target: at most 300 answers within the unlimited row's intervals). The label is the plain
 # budget row's, as conf/experiment/workload.yaml would name it ("nolearned" only in the file name).
 defaults:
   - override /algo: magaisil

@@ -1,5 +1,5 @@
 # @package _global_
-# A person's judging session with the learned judge (issue 26): as magaisil_suboptimal_person (faithful
+# A person's judging session with the learned judge: as magaisil_suboptimal_person (faithful
 # MAGAISIL from sub-optimal demos, the review page, four episodes on screen, training waiting for the person),
 # with conf/variant/learned_judge.yaml deciding the offers it is sure about and a budget of 100 questions per
 # run (about 7 minutes of a person at 4 s an answer); its audits are among those 100.

@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's comparison with two sub-optimal experts (issue 14, point 5):
+# The paper's comparison with two sub-optimal experts:
 #   python -m magaisil.train +experiment=experts && python -m magaisil.report outputs/sweeps/experts
 # Rows: MAGAISIL and MAGAIL from the sub-optimal expert's demonstrations (conf/expert/suboptimal.yaml: 63 % of
 # its recorded runs complete), the same from the safe sub-optimal expert's (conf/expert/suboptimal_safe.yaml:

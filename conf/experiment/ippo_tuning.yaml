@@ -1,5 +1,5 @@
 # @package _global_
-# IPPO's own PPO settings, chosen by measurement (issue 14, point 6): the RL reference of the paper report,
+# IPPO's own PPO settings, chosen by measurement: the RL reference of the paper report,
 # IPPO on the evaluation reward from scratch, over a grid of the two settings that the paper fixes for the
 # imitation learners' generator but not for a from-scratch RL learner:
 #   python -m magaisil.train +experiment=ippo_tuning && python -m magaisil.report outputs/sweeps/ippo_tuning

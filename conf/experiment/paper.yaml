@@ -1,5 +1,5 @@
 # @package _global_
-# The paper's Task I comparison and the ablations of issue 9, on this 2-core CPU (Results and Discussion):
+# The paper's Task I comparison and its ablations, on this 2-core CPU (Results and Discussion):
 #   python -m magaisil.train +experiment=paper && python -m magaisil.report outputs/sweeps/paper
 # Rows (conf/combo/, each a label the report groups by), each ONE job training its 10 seeds as a seed batch
 # (seeds=[...], magaisil/seeding.py), two jobs at a time:
@@ -15,7 +15,7 @@ defaults:
   - override /task: task1
   - override /hydra/launcher: parallel   # joblib, 2 jobs at once (conf/hydra/launcher/parallel.yaml)
 
-# Budget (the paper reports no total): issue 9's targets are MAGAIL-optimal at 95 % of the optimal demos within
+# Budget (the paper reports no total): the targets are MAGAIL-optimal at 95 % of the optimal demos within
 # 1000 episodes and MAGAISIL at 95 % of MAGAIL-optimal within 1500.
 episodes: 1000
 torch_threads: 1      # one core per job

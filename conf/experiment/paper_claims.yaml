@@ -1,12 +1,12 @@
 # @package _global_
-# The paper's claims at 30 seeds (issue 24): its three faithful rows and filtered BC, each as three 10-seed jobs
-# (seeds 0-9, 10-19, 20-29), plus a fourth of the ten held-out seeds 30-39 (issue 32, point 7), 1000 episodes,
+# The paper's claims at 30 seeds: its three faithful rows and filtered BC, each as three 10-seed jobs
+# (seeds 0-9, 10-19, 20-29), plus a fourth of the ten held-out seeds 30-39, 1000 episodes,
 # two jobs at a time (~75 min for the 30 seeds on this 2-core CPU, ~100 min with the held-out ten):
 #   python -m magaisil.train +experiment=paper_claims && python -m magaisil.report outputs/sweeps/paper_claims
 # conf/experiment/paper.yaml's settings; the report's replication protocol (conf/report/replication.yaml,
 # which names the held-out seeds 30-39 before anything runs; seed 0, the tuning seed, is never among them)
 # judges each claim on the 30 main seeds, on their halves 0-14 and 15-29, and on the held-out ten apart. Why
-# 30: at 10 seeds a claim that sits near its threshold flips with a fresh set of seeds (issue 24);
+# 30: at 10 seeds a claim that sits near its threshold flips with a fresh set of seeds;
 # python -m magaisil.report.coverage gives the seeds each needs.
 defaults:
   - paper

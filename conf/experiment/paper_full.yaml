@@ -7,7 +7,7 @@
 #   python -m magaisil.train +experiment=paper_full hydra.launcher.n_jobs=3 \
 #       +combo=magaisil_suboptimal,magail_suboptimal,magail_optimal
 # The claims at 30 seeds and 1500 episodes: conf/experiment/paper_claims_full.yaml.
-# 1500 episodes a job: issue 9's window for MAGAISIL from sub-optimal demos (paper.yaml runs 1000, sized for
+# 1500 episodes a job: the window the paper sweep allows MAGAISIL from sub-optimal demos (paper.yaml runs 1000, sized for
 # the 2-core machine); the longer budget shows whether every row stays where it settled.
 defaults:
   - paper

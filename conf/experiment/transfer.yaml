@@ -1,5 +1,5 @@
 # @package _global_
-# Sim-to-sim transfer (issue 17): MAGAISIL from sub-optimal and MAGAIL from optimal demonstrations, trained on
+# Sim-to-sim transfer: MAGAISIL from sub-optimal and MAGAIL from optimal demonstrations, trained on
 # each vehicle model (Nomoto, the default; REMUS 100 manoeuvring, env=manoeuvring, from its own
 # demonstrations), each final policy then tested greedily on both models, Tasks I-III:
 #   python -m magaisil.train +experiment=transfer
@@ -7,7 +7,7 @@
 #       hydra.sweep.dir=outputs/sweeps/transfer_cross     # optional row: manoeuvring-trained from Nomoto's demos
 #   python -m magaisil.report.transfer outputs/sweeps/transfer [outputs/sweeps/transfer_cross] \
 #       --out docs/results/transfer
-# Seeds: 10 per row, each row ONE job training its seeds as a seed batch (issue 14), two jobs at a time.
+# Seeds: 10 per row, each row ONE job training its seeds as a seed batch, two jobs at a time.
 # The jobs' own settings are the paper's (conf/experiment/paper.yaml), 1000 episodes on Task I.
 defaults:
   - override /task: task1

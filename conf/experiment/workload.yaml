@@ -1,11 +1,11 @@
 # @package _global_
-# How many answers the method needs (issue 15): faithful MAGAISIL from sub-optimal demos on Task I with the
+# How many answers the method needs: faithful MAGAISIL from sub-optimal demos on Task I with the
 # simulated trainer, at query budgets of 50, 150 and 500 offers per run and unlimited (every successful episode,
 # the paper's setting), selectors random and discriminator, plus the B-Pref mistake and stochastic models at 150:
 #   python -m magaisil.train +experiment=workload && python -m magaisil.report outputs/sweeps/workload_d1f303a
 # The report's workload section plots final return and episodes to 95 % of the optimal level against answers
 # asked, and says how many answers claim 1 needs, which selector needs fewer and what a person's time that is
-# (conf/report/workload.yaml). 9 rows, each ONE job training its 10 seeds as a seed batch (issue 14), two jobs
+# (conf/report/workload.yaml). 9 rows, each ONE job training its 10 seeds as a seed batch, two jobs
 # at a time, as conf/experiment/paper.yaml.
 # A person-judged session joins the main study's sweep dir, outputs/sweeps/workload (workload_learned.yaml), as its own
 # row: +combo=magaisil_suboptimal_person (docs/judging.md).

@@ -1,5 +1,5 @@
 # @package _global_
-# How many answers the method needs, with and without a learned judge (issue 26): faithful MAGAISIL from
+# How many answers the method needs, with and without a learned judge: faithful MAGAISIL from
 # sub-optimal demos on Task I with the simulated trainer, 1000 episodes, 10 seeds per row, the whole study in
 # one sweep (it made docs/results/workload/):
 #   python -m magaisil.train +experiment=workload_learned && python -m magaisil.report outputs/sweeps/workload

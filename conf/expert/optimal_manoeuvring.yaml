@@ -1,4 +1,4 @@
-# The optimal expert retuned for the REMUS 100 manoeuvring model (env=manoeuvring, issue 17): the vehicle
+# The optimal expert retuned for the REMUS 100 manoeuvring model (env=manoeuvring): the vehicle
 # turns 3x tighter than the Nomoto default (11.9 m circle at 14 deg), lags its rudder and is directionally
 # unstable, so with the Nomoto tuning (12 m lookahead, gain 0.6) the follower loses the leader's bearing at
 # Task I's first square turn (9 % success). A longer lookahead starts the turns earlier and wider and a

@@ -1,4 +1,4 @@
-# A sub-optimal but safe expert (issue 14, point 5): the paper's symptoms, smaller, so that it completes
+# A sub-optimal but safe expert: the paper's symptoms, smaller, so that it completes
 # >= 95 % of its runs. After each bend the leader swings around the middle of the pipe (4 m, decaying over
 # 60 m; the sub-optimal expert's 6 m cost it a third of its runs) and the follower weaves (1.5 m, decaying
 # over 90 m after each bend), so its distance to the leader and its heading oscillate after turns.

@@ -26,7 +26,7 @@ decision_log: null        # JSON-lines record of every decision, written before 
 # every drop is counted on the progress bar (drop=), on the console and on the page. on_full=wait always
 # waits, so every question is asked: the setting for a session that must answer all of them (README, "A
 # judging session"), and the paper's trainer judging every episode.
-# What is asked at all (the offer desk, magaisil/judges/asking.py; issue 15). The defaults keep the paper's
+# What is asked at all (the offer desk, magaisil/judges/asking.py). The defaults keep the paper's
 # setting: every successful episode's agents are judged. A failed episode (collision, wall, lost formation,
 # time limit) is rejected without being shown, for every trainer, as the simulated trainer answers it anyway.
 offer_failed: false       # true: show failed episodes too (each still rejected by the simulated trainer)

@@ -8,7 +8,7 @@ epsilon: 0.0          # B-Pref mistake: probability of flipping the answer
 skip_threshold: null  # B-Pref skip: no answer when both returns are below this; null = never skip
 seed: 0               # seed of the judge's own numpy generator (its state is checkpointed)
 decision_log: null    # JSON-lines file recording every decision before training uses it; null = none
-# What is asked at all (the offer desk, magaisil/judges/asking.py; issue 15). The defaults keep the paper's
+# What is asked at all (the offer desk, magaisil/judges/asking.py). The defaults keep the paper's
 # setting: every successful episode's agents are judged. A failed episode (collision, wall, lost formation,
 # time limit) is rejected without being shown, for every trainer, as the simulated trainer answers it anyway.
 offer_failed: false       # true: show failed episodes too (each still rejected by the simulated trainer)

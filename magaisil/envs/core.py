@@ -159,7 +159,7 @@ class FormationCore:
         self._column_reason = torch.tensor(reasons, device=dev)
         # The first true column is the least index among the true ones: an amin over where(fired, index,
         # last), in [0, last] by construction. Not argmax of the mask viewed as uint8, which inductor's
-        # vectorised C++ kernel gets wrong (torch 2.13, AVX2; issue 22): it accumulates 32 uint8 value
+        # vectorised C++ kernel gets wrong (torch 2.13, AVX2): it accumulates 32 uint8 value
         # lanes against 8 int64 index lanes and returns a wrong column, or one out of range. int32, as
         # ATen's int64 amin is ~4x slower.
         self._column_index = torch.arange(len(reasons), device=dev, dtype=torch.int32)

@@ -181,7 +181,7 @@ class LearnedJudge:
 
     def __init__(self, cfg: LearnedConfig, seed: int = 0) -> None:
         self.cfg = cfg
-        self.rng = np.random.default_rng([int(seed), 26])  # its own stream (issue 26), apart from the desk's
+        self.rng = np.random.default_rng([int(seed), 26])  # its own stream, apart from the desk's
         self.models: dict[str, GroupModel] = {}
         self.decided = self.accepted = 0  # offers it decided itself, of which accepted
         self.audited = self.agreed = 0  # audited offers the trainer answered, and agreed on

@@ -1,4 +1,4 @@
-"""The training run's periodic figures, drawn off the training thread by one background worker (issue 25).
+"""The training run's periodic figures, drawn off the training thread by one background worker.
 
 A run saves an episode panel every ``plot_every`` episodes; drawn inline, each costs the loop a second or
 more of matplotlib. :class:`PlotWorker` hands such a drawing to one worker and returns at once; the loop

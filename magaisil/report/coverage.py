@@ -1,5 +1,5 @@
-"""How well a 10-seed 95 % interval of the seed mean covers, and how many seeds a claim needs (issue 24,
-point 1): ``python -m magaisil.report.coverage`` prints both studies on synthetic seeds and the committed
+"""How well a 10-seed 95 % interval of the seed mean covers, and how many seeds a claim needs:
+``python -m magaisil.report.coverage`` prints both studies on synthetic seeds and the committed
 numbers; ``--seeds <report>/seeds.csv`` runs them on a report's measured seeds (>= 30 per row).
 
 Three intervals of a mean from n per-seed values: ``percentile``, rliable's stratified percentile bootstrap
@@ -173,7 +173,8 @@ def _left_skewed(sd: float, shape: float) -> Callable[[np.random.Generator, tupl
     return lambda rng, size: -(rng.gamma(shape, scale, size) - shape * scale)
 
 
-# (claim, per-seed sd, distance of the mean from the threshold): the 10-seed numbers issue 24 started from
+# (claim, per-seed sd, distance of the mean from the threshold): the 10-seed numbers the 30-seed study
+# started from
 # (docs/results/paper_rows10/; sd from its 10-seed intervals, half-width ~ 1.96 sd sqrt(0.9) / sqrt(10)) and
 # its reruns (seeds 0-9 on AVX2, seeds 10-19). The 30-seed rows: --seeds docs/results/paper/seeds_training.csv
 CLAIMS = (

@@ -1,4 +1,4 @@
-"""The paper's comparison with more than one sub-optimal expert (issue 14, point 5).
+"""The paper's comparison with more than one sub-optimal expert.
 
 A sweep with rows ``magaisil-<demos>`` / ``magail-<demos>`` for several sub-optimal experts
 (:data:`~magaisil.report.labels.SUBOPTIMAL_EXPERTS`, e.g. ``conf/experiment/experts.yaml``) gets a section

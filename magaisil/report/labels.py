@@ -1,6 +1,7 @@
 """The report's rows: each training run's ``label`` (config field, MLflow tag), its title and its figure.
 
-The order is the experiment of issue 9: the paper's three faithful rows, the additions and baselines, then
+The order is the paper experiment's (conf/experiment/paper.yaml): the paper's three faithful rows, the
+additions and baselines, then
 the trainer-noise study of faithful MAGAISIL. A label not listed here still gets a row, titled by itself.
 """
 
@@ -11,7 +12,7 @@ from collections.abc import Iterable
 TASKS = ("task1", "task2", "task3")
 TASK_LABELS = {"task1": "Task I", "task2": "Task II", "task3": "Task III"}
 DEMOS = ("optimal", "suboptimal")
-# The sub-optimal experts whose demonstrations the paper's comparison is run with (issue 14, point 5):
+# The sub-optimal experts whose demonstrations the paper's comparison is run with:
 # conf/expert/suboptimal.yaml and the safe one, conf/expert/suboptimal_safe.yaml.
 SUBOPTIMAL_EXPERTS = ("suboptimal", "suboptimal_safe")
 DEMOS_TITLES = {"optimal": "optimal", "suboptimal": "sub-optimal", "suboptimal_safe": "safe sub-optimal"}

@@ -1,4 +1,4 @@
-"""The replication protocol (issue 24, point 2): a verdict is *decided* only where two disjoint halves of the
+"""The replication protocol: a verdict is *decided* only where two disjoint halves of the
 seeds, judged alone, reach it too.
 
 A 95 % interval from ten seeds is a statement about those ten seeds: three of five verdicts of the committed
@@ -11,7 +11,7 @@ halves, with fewer seeds each, cannot decide what all of them leave open. With f
 :data:`MIN_HALF` seeds in a half (or a row absent from one) nothing can be replicated, and the verdict says
 *unreplicated*.
 
-Held-out seeds (``held_out`` with ``how: halves`` or ``parity``; issue 32, point 7): a preset names them
+Held-out seeds (``held_out`` with ``how: halves`` or ``parity``): a preset names them
 before anything runs, never the tuning seed. The claims are then judged on the main seeds (the others),
 on the main seeds' two halves (the protocol above) and, apart, on the held-out seeds alone; the report
 says where the held-out verdict differs from the main one. A sweep that ran none of them is judged as

@@ -6,7 +6,7 @@ with bootstrap bands.
 The mean's interval (and a difference of means') is Student's t by default, ``mean_interval`` in
 ``conf/report/statistics.yaml``: at 10 seeds rliable's percentile bootstrap covers the mean 90 % of the time
 where it claims 95 % (normal seeds; 88-89 % for left-skewed ones), the t interval 95 % (94 % skewed), and
-BCa no better than the percentile one (:mod:`magaisil.report.coverage`, issue 24). ``percentile`` gives
+BCa no better than the percentile one (:mod:`magaisil.report.coverage`). ``percentile`` gives
 rliable's interval, what the reports committed before that change show.
 
 Every function takes per-seed values (one score per run: the report has one task per figure), so the

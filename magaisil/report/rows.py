@@ -26,7 +26,7 @@ from magaisil.report.robust import NONE, Estimate, iqm_and_mean, mean_difference
 from magaisil.report.runs import STARTS, Run
 
 CONFIDENCE = 0.95
-WINDOW = 50  # the training curve: mean of the last 50 episodes (issue 9); the figures' smoothing too
+WINDOW = 50  # the training curve: mean of the last 50 episodes; the figures' smoothing too
 FINAL_EPISODES = 50  # "final training return": mean of each seed's last 50 training episodes
 
 
@@ -336,7 +336,7 @@ def training_summary(runs: Sequence[Run]) -> dict[str, dict[str, object]]:
 @dataclass(frozen=True)
 class Scope:
     """What a sweep's runs trained on (the task and the dynamics model): the demonstrations' levels, the
-    rows the claims read and the tasks a policy transfers to are this task's (issue 23, point 6)."""
+    rows the claims read and the tasks a policy transfers to are this task's."""
 
     task: str = "task1"
     dynamics: str = DEFAULT_DYNAMICS

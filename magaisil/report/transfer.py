@@ -1,4 +1,4 @@
-"""The sim-to-sim transfer table (issue 17): every trained policy of a sweep tested greedily on both models.
+"""The sim-to-sim transfer table: every trained policy of a sweep tested greedily on both models.
 
 ``python -m magaisil.report.transfer outputs/sweeps/transfer [more sweep dirs] --out docs/results/transfer``
 finds each finished job (``.hydra/config.yaml`` beside a ``checkpoint.pt``), runs its final policy greedily

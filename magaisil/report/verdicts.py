@@ -24,8 +24,8 @@ from magaisil.report.labels import SIL, SIL_OPT, TASK_LABELS, TASKS, demos_title
 from magaisil.report.robust import interval_name
 from magaisil.report.rows import Row, Summary, difference, summarize
 
-CLOSE = 0.05  # "as well as": within 5 % of the reference (issue 9, claim 5)
-SHARE = 0.95  # "reaches": at least 95 % of the reference's return (issue 9 targets)
+CLOSE = 0.05  # "as well as": within 5 % of the reference
+SHARE = 0.95  # "reaches": at least 95 % of the reference's return
 NOT_JUDGED = "not judged"
 MIN_SEEDS = 2  # an interval over seeds needs two
 NEEDS = f"needs >= {MIN_SEEDS} seeds"  # a row with one seed: its cells and every verdict resting on it
@@ -175,7 +175,7 @@ def not_judged(
 
 
 def claims(rows: Sequence[Row], levels: Levels, task: str = "task1") -> list[Verdict]:
-    """The paper's five claims about the faithful method (issue 9, point 1 targets), in order, for runs
+    """The paper's five claims about the faithful method, in order, for runs
     trained on ``task`` (its rows and its demonstrations' ``levels``; transfer to the other tasks)."""
     t = row_table(rows)
     return [
@@ -187,7 +187,7 @@ def claims(rows: Sequence[Row], levels: Levels, task: str = "task1") -> list[Ver
 
 def expert_claims(rows: Sequence[Row], levels: Levels, demos: str, task: str = "task1") -> list[Verdict]:
     """Claims 1-3 with the demonstrations of another sub-optimal expert (``magaisil-<demos>``,
-    ``magail-<demos>`` and MAGAIL-optimal rows; ``levels[demos]``): issue 14, point 5."""
+    ``magail-<demos>`` and MAGAIL-optimal rows; ``levels[demos]``)."""
     return _claims_1_to_3(row_table(rows), levels, demos, task)
 
 

@@ -1,4 +1,4 @@
-"""How many answers the method needs (issues 15, 26): results against the number of trainer answers asked.
+"""How many answers the method needs: results against the number of trainer answers asked.
 
 The rows of ``conf/experiment/workload.yaml`` are faithful MAGAISIL from sub-optimal demonstrations with a
 query budget (``trainer.budget``) and a selector (``trainer.selector``), the unlimited row (every successful
@@ -395,7 +395,8 @@ def _near(rows: Sequence[Point], floor: Mapping[str, float]) -> str:
 
 
 def near_unlimited(pts: Sequence[Point]) -> str | None:
-    """Issue 26's second target as a sentence: with how few answers the training returns lie within the
+    """The "as good as unlimited" target as a sentence: with how few answers the training returns lie within
+    the
     unlimited row's intervals (every agent's seed mean at or above the lower end of the unlimited row's 95 %
     interval), without and with the learned judge; None without an unlimited row or budgeted rows."""
     rational = [p for p in pts if p.judge == "simulated" and not p.noise]

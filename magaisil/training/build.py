@@ -114,7 +114,7 @@ def _build(cfgs: list[DictConfig]) -> Job:
     )
     resumed = any(c.resume for c in cfgs)
     warm = algorithm.warm_start() if not resumed else [{}] * s
-    # The periodic figures, drawn off the training thread (issue 25). Started at the first figure, not
+    # The periodic figures, drawn off the training thread. Started at the first figure, not
     # here: a short run (most of the test suite) then never pays for the child's matplotlib imports.
     plots = PlotWorker()
     job = Job(cfgs, task, env, algorithm, collector, [], plots)
@@ -133,7 +133,7 @@ def _build(cfgs: list[DictConfig]) -> Job:
 def load_demos(cfg: DictConfig, task: Task, env: FormationEnv, s: int) -> tuple[list[DemoStore], Any]:
     """Each seed its own demonstration store (its pool swaps only its demonstrations), and the shipped
     reference episode the plots compare against (None where there is none)."""
-    demos_dyn = demo_dynamics(env.cfg.dynamics.model, cfg.demos.get("dynamics"))  # issue 17
+    demos_dyn = demo_dynamics(env.cfg.dynamics.model, cfg.demos.get("dynamics"))  # a transfer study's demos
     store_path, ref_path = demo_paths(task.name, cfg.demos.name, cfg.demos.path, demos_dyn)
     expect = {
         "task": task.name,
@@ -208,7 +208,7 @@ def _open_run(
 
 def open_desk(job: Job, slot: SeedSlot, reference: Episode | None) -> OfferDesk:
     """The seed's judge and offer desk: its decision log in its run directory, its seed, and the score of
-    its own slice of the algorithm (issue 15: what is asked)."""
+    its own slice of the algorithm (what is asked)."""
     trainer_cfg = OmegaConf.to_container(slot.cfg.trainer, resolve=True)
     trainer_cfg["decision_log"] = str(Path(slot.cfg.run_dir) / "decisions.jsonl")
     if "seed" in trainer_cfg:

@@ -224,7 +224,7 @@ class TrainingLoop:
             "budget": run.budget,
             **run.slot.pool.status(),  # capacity, fill, swaps
             "accepted": metrics.get("judge/accepted", 0.0),
-            "judging": run.desk.counts() if run.desk is not None else {},  # issue 15: pacing
+            "judging": run.desk.counts() if run.desk is not None else {},  # pacing
             "demo_returns": {g: run.store.mean_episode_return(g) for g in self.env.group_map},
             "learning_curve": {a: run.history[f"eval_return/{a}"] for a in self.agents},
         }
@@ -249,7 +249,7 @@ class TrainingLoop:
         out |= live[0][0].slot.pool.postfix()
         metrics = live[0][1]
         if len(self.runs) == 1 and self.runs[0].desk is not None:
-            out |= self.runs[0].desk.postfix()  # issue 15: answered / pending / dropped / timed out
+            out |= self.runs[0].desk.postfix()  # answered / pending / dropped / timed out
         if len(self.runs) > 1:
             out["done"] = f"{sum(not r.training for r in self.runs)}/{len(self.runs)}"
         out["sps"] = f"{metrics.get('time/env_steps_per_s', 0):.0f}"

@@ -1,4 +1,4 @@
-"""A run's MLflow metric writes, off the training thread and on disk until they are in the store (issue 25).
+"""A run's MLflow metric writes, off the training thread and on disk until they are in the store.
 
 :class:`MetricQueue` hands each batch of metrics to the process's one writer thread and returns; the
 thread writes every run's batches in the order they were queued, with the steps and timestamps they had

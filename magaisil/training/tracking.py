@@ -14,7 +14,7 @@ lock each other; every write here takes an exclusive file lock beside the databa
 transient "database is locked", so a sweep neither loses nor corrupts a run. Artifacts go next to the store
 (``sqlite:///X/mlflow.db`` -> ``X/mlartifacts``), wherever the job was started from.
 
-Metrics are written off the training thread (issue 25, :mod:`magaisil.training.metricqueue`): a sqlite
+Metrics are written off the training thread (:mod:`magaisil.training.metricqueue`): a sqlite
 store's runs queue them for the process's one writer thread, under the same lock and retries, journaled
 until written. Everything else a tracker does waits for its queued metrics first (:meth:`Tracker.flush`):
 its reads see every point, its artifacts, tags and end come after its metrics, as when they were
