@@ -122,7 +122,7 @@ benchmark: venv
 	$(PY) benchmarks/env_throughput.py
 	$(PY) benchmarks/train_speed.py
 
-# The paper's experiment and the ablations of issue 9 (conf/experiment/$(EXPERIMENT).yaml): 12 rows x 10 seeds on Task I,
+# The paper's experiment and its ablations (conf/experiment/$(EXPERIMENT).yaml): 12 rows x 10 seeds on Task I,
 # two jobs at a time, then the report in outputs/reports/$(EXPERIMENT)/report.md.
 EXPERIMENT ?= paper
 experiment: venv

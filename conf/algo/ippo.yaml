@@ -5,7 +5,7 @@ defaults:
   - /algo_parts/ppo@_here_
   - _self_
 name: ippo
-# Its own PPO settings (issue 14, point 6), chosen by measurement: conf/experiment/ippo_tuning.yaml, GAE lambda
+# Its own PPO settings, chosen by measurement: conf/experiment/ippo_tuning.yaml, GAE lambda
 # {1.0, 0.95} x clip {0.09, 0.2}, 10 seeds x 1000 episodes a cell on Task I (docs/results/ippo_tuning/report.md).
 # Only lambda 1.0 with clip 0.2 succeeds on every greedy test episode of Tasks I, II and III with all 10 seeds
 # (100 / 100 / 100 %; the shared settings, clip 0.09, give 100 / 70 / 100 %), and its training success is 85 %

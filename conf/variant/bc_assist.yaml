@@ -2,7 +2,7 @@
 # A named departure from the paper (python -m magaisil.train +variant=bc_assist): behaviour cloning assists
 # the GAIL learner. 2000 BC steps on the demonstrations before RL, 300 on the new demonstrations after each
 # swap of the pool (or top-K refresh), and the PPO / discriminator settings that protect the warm start.
-# This is the configuration behind the results published before issue 9; the report measures what it adds.
+# This is the configuration behind the project's first published results; the report measures what it adds.
 algo:
   bc_warmstart_steps: 2000
   bc_on_swap_steps: 300

@@ -1,5 +1,5 @@
 # @package _global_
-# A named departure from the paper (python -m magaisil.train +variant=learned_judge; issue 26): a learned
+# A named departure from the paper (python -m magaisil.train +variant=learned_judge): a learned
 # judge (magaisil/judges/learned.py) decides the offers it is sure about, so the trainer is asked fewer.
 # Per agent group an ensemble of logistic models learns the trainer's accept / reject answers (skips,
 # timeouts, drops are not labels) from per-episode summaries of what the person is shown (the wall distance,

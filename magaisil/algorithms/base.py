@@ -200,7 +200,7 @@ class Algorithm:
     def on_episodes(self, episodes: list[Episode], slot: SeedSlot) -> dict[str, float]:
         """The seed's episodes that finished in the last batch (after the judge's accepted trajectories
         reached its pool): its pool's reaction and metrics, and behaviour cloning on the demonstrations the
-        pool refreshed (the one bc-on-swap path; off in the paper's configuration, issue 16)."""
+        pool refreshed (the one bc-on-swap path; off in the paper's configuration)."""
         metrics: dict[str, float] = {}
         slot.episodes += len(episodes)
         if slot.pool.on_episodes(episodes) and self.algo.bc_on_swap_steps:

@@ -136,7 +136,7 @@ class MAGAIL(Algorithm):
         for g in self.groups:
             self.gail_losses[g].reward(batch)
 
-    # --- issue 15: the query budget's discriminator selector (magaisil.judges.asking) ---
+    # --- the query budget's discriminator selector (magaisil.judges.asking) ---
     @torch.no_grad()
     def expert_likeness(self, traj: AgentTrajectory, slot: SeedSlot) -> float:
         """Mean logit of the agent group's own discriminator (``slot``'s seed's) on the trajectory's
