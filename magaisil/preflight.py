@@ -42,7 +42,9 @@ def check_trainer(trainer: Any, seed: int = 0) -> None:
         args["seed"] = seed
     name = args.pop("name", None)
     params = inspect.signature(JUDGES[name].__init__).parameters if name in JUDGES else {}
-    if "host" in params:  # the review page binds its port in its constructor: its values are checked there
+    check = getattr(JUDGES.get(name), "check_arguments", None)
+    if check is not None:  # a judge whose constructor binds a port (the review page) checks without it
+        check(**args)
         return
     if "input_stream" in params:
         args |= {"input_stream": io.StringIO(), "output_stream": io.StringIO()}

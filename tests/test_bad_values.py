@@ -38,6 +38,10 @@ BAD = {
             ("algo.ppo.lr=0", "algo.ppo.lr must be > 0"),
             ("task.width=-3", "width"),
             ("demos.path=/nonexistent/demos.pt", "/nonexistent/demos.pt"),
+            # the review page's values, checked without binding its port
+            ("trainer=browser trainer.port=70000", "port must be an int in [0, 65535]"),
+            ("trainer=browser trainer.host=10.1.2.3", "is not a loopback address"),
+            ("trainer=browser trainer.show_at_once=12", "show_at_once must be an int in [1, 9]"),
         ],
     ),
     "demos": (
@@ -71,7 +75,7 @@ def refusal(app: str, bad: str, root: Path, monkeypatch: pytest.MonkeyPatch) -> 
     where = [f"run_dir={root / 'run'}", f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db"]
     with initialize_config_dir(CONF_DIR, version_base="1.3"):
         try:
-            cfg = compose(config_name, [*(where if app == "train" else []), *extra, bad], True)
+            cfg = compose(config_name, [*(where if app == "train" else []), *extra, *bad.split()], True)
         except Exception as err:  # what run_app turns into the one line
             return str(app_cli.AppError(err).code)
         with pytest.raises(SystemExit) as stop:

@@ -68,6 +68,43 @@ class BrowserJudge(Judge):
     source = "browser"
     log_on_poll = False  # each decision is logged (fsynced) before it is applied, in the request
 
+    @staticmethod
+    def check_arguments(
+        host: str = "127.0.0.1",
+        port: int = 0,
+        token: str | None = None,
+        allow_remote: bool = False,
+        max_pending: int = 16,
+        on_full: str = "pace",
+        away_s: float = AWAY_S,
+        timeout_s: float | None = None,
+        show_returns: bool = False,
+        show_at_once: int = 4,
+        **_: Any,
+    ) -> None:
+        """Every argument check of the constructor, without binding a port or starting a server: what the
+        training app asks before it creates anything (one line naming the value; ``offers_dir`` and
+        ``decision_log`` need none)."""
+        if not isinstance(max_pending, int) or isinstance(max_pending, bool) or max_pending < 1:
+            raise ValueError(f"BrowserJudge: max_pending must be a positive int, got {max_pending!r}")
+        if not isinstance(show_at_once, int) or isinstance(show_at_once, bool) or not 1 <= show_at_once <= 9:
+            raise ValueError(f"BrowserJudge: show_at_once must be an int in [1, 9], got {show_at_once!r}")
+        check_on_full("BrowserJudge", on_full)
+        Presence(away_s)  # its own check of away_s
+        if timeout_s is not None and not timeout_s > 0:
+            raise ValueError(f"BrowserJudge: timeout_s must be > 0 or None, got {timeout_s!r}")
+        if not isinstance(show_returns, bool):
+            raise ValueError(f"BrowserJudge: show_returns must be true or false, got {show_returns!r}")
+        if not isinstance(port, int) or not 0 <= port <= 65535:
+            raise ValueError(f"BrowserJudge: port must be an int in [0, 65535] (0 = any free), got {port!r}")
+        if token is not None and not TOKEN_PATTERN.fullmatch(str(token)):
+            raise ValueError("BrowserJudge: token must be >= 16 characters of A-Z a-z 0-9 _ -")
+        if not is_loopback(host) and not allow_remote:
+            raise ValueError(
+                f"BrowserJudge: host {host!r} is not a loopback address; binding there exposes the page to "
+                f"the network and needs allow_remote=true (an SSH tunnel to 127.0.0.1 is safer)"
+            )
+
     def __init__(
         self,
         host: str = "127.0.0.1",
@@ -83,25 +120,19 @@ class BrowserJudge(Judge):
         show_at_once: int = 4,
         decision_log: str | Path | None = None,
     ) -> None:
-        if not isinstance(max_pending, int) or isinstance(max_pending, bool) or max_pending < 1:
-            raise ValueError(f"BrowserJudge: max_pending must be a positive int, got {max_pending!r}")
-        if not isinstance(show_at_once, int) or isinstance(show_at_once, bool) or not 1 <= show_at_once <= 9:
-            raise ValueError(f"BrowserJudge: show_at_once must be an int in [1, 9], got {show_at_once!r}")
-        check_on_full("BrowserJudge", on_full)
+        self.check_arguments(
+            host=host,
+            port=port,
+            token=token,
+            allow_remote=allow_remote,
+            max_pending=max_pending,
+            on_full=on_full,
+            away_s=away_s,
+            timeout_s=timeout_s,
+            show_returns=show_returns,
+            show_at_once=show_at_once,
+        )
         self.presence = Presence(away_s)
-        if timeout_s is not None and not timeout_s > 0:
-            raise ValueError(f"BrowserJudge: timeout_s must be > 0 or None, got {timeout_s!r}")
-        if not isinstance(show_returns, bool):
-            raise ValueError(f"BrowserJudge: show_returns must be true or false, got {show_returns!r}")
-        if not isinstance(port, int) or not 0 <= port <= 65535:
-            raise ValueError(f"BrowserJudge: port must be an int in [0, 65535] (0 = any free), got {port!r}")
-        if token is not None and not TOKEN_PATTERN.fullmatch(str(token)):
-            raise ValueError("BrowserJudge: token must be >= 16 characters of A-Z a-z 0-9 _ -")
-        if not is_loopback(host) and not allow_remote:
-            raise ValueError(
-                f"BrowserJudge: host {host!r} is not a loopback address; binding there exposes the page to "
-                f"the network and needs allow_remote=true (an SSH tunnel to 127.0.0.1 is safer)"
-            )
         super().__init__(decision_log=decision_log)
         self.host, self.max_pending, self.on_full = host, max_pending, on_full
         self.show_at_once = show_at_once
