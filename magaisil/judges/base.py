@@ -14,15 +14,17 @@ import threading
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 
-from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.pace import ON_FULL, Pace, Presence, check_on_full, when_full
 from magaisil.judges.records import Decision, DecisionLog
 from magaisil.training import interrupt
+
+if TYPE_CHECKING:  # the store's type only: the judges load without torch or tensordict
+    from magaisil.data.demos import DemoStore
 
 __all__ = ["ON_FULL", "Decision", "DecisionLog", "Judge", "Offer", "QueuedJudge", "make_offers"]
 

@@ -25,16 +25,18 @@ import dataclasses
 import logging
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from magaisil.data.demos import DemoStore
 from magaisil.data.episode import AgentTrajectory, Episode
 from magaisil.judges.asking import AskPolicy, Score, allowance, choose
 from magaisil.judges.base import Decision, Judge, Offer, make_offers
 from magaisil.judges.learned import LearnedJudge
 from magaisil.judges.pace import ANSWERED, Pace
+
+if TYPE_CHECKING:  # the store's type only: the judges load without torch or tensordict
+    from magaisil.data.demos import DemoStore
 
 log = logging.getLogger(__name__)
 
