@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 from mlflow.tracking import MlflowClient
-from test_train_app import TINY, cli, compose_train
+from test_train_app import TINY, cli, compose_train, tiny_cli_run
 
 from magaisil.rundir import ASIDE, claim_run_dir, drop_aside, restore_aside, set_aside
 from magaisil.train import train
@@ -36,15 +36,7 @@ def asides(root: Path) -> list[str]:
 def old_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A finished tiny run, made by the command line (``.hydra/`` and ``train.log`` included)."""
     root = tmp_path_factory.mktemp("old")
-    proc = cli(
-        "train",
-        *TINY,
-        "task.goal=[40.0,0.0]",
-        f"run_dir={root / 'run'}",
-        f"mlflow.tracking_uri=sqlite:///{root}/mlflow.db",
-        cwd=root,
-    )
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    tiny_cli_run(root)
     (root / "run" / "notes.txt").write_text("mine")  # a user's file beside the run
     return root
 

@@ -77,10 +77,8 @@ def n_runs(db: Path, experiment: str = "task1") -> int:
     return 0 if exp is None else len(c.search_runs([exp.experiment_id]))
 
 
-@pytest.fixture(scope="module")
-def first(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess]:
-    """One CLI run into a fresh store (so MLflow creates its tables), in its own working directory."""
-    root = tmp_path_factory.mktemp("app")
+def tiny_cli_run(root: Path) -> subprocess.CompletedProcess:
+    """A tiny training run by the command line into ``root/run`` and a fresh store in ``root``, run there."""
     proc = cli(
         "train",
         *TINY,
@@ -90,7 +88,14 @@ def first(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.Co
         cwd=root,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return root, proc
+    return proc
+
+
+@pytest.fixture(scope="module")
+def first(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subprocess.CompletedProcess]:
+    """One CLI run into a fresh store (so MLflow creates its tables), in its own working directory."""
+    root = tmp_path_factory.mktemp("app")
+    return root, tiny_cli_run(root)
 
 
 def test_console_holds_no_third_party_info_lines(first) -> None:
