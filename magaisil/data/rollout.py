@@ -23,6 +23,9 @@ class EpisodeTracker:
         self.task, self.group_map, self.num_envs, self.sectors = task, group_map, num_envs, sectors
         self._parts: list[list[dict[str, dict[str, np.ndarray]]]] = [[] for _ in range(num_envs)]
         self.finished = 0
+        # the frame in its batch at which each episode the last batch finished ended, in the order returned:
+        # env b's step t of a [B, T] batch is frame t B + b + 1 (the collector steps the B envs together)
+        self.end_frames: list[int] = []
 
     def reset(self) -> None:
         """Forget unfinished episodes (e.g. after the environments were reset for a resume)."""
@@ -57,10 +60,15 @@ class EpisodeTracker:
             if start < done.shape[1]:
                 self._parts[b].append(self._slice(arrays, b, start, done.shape[1]))
         ended.sort(key=lambda e: (e[0], e[1]))
+        self.end_frames = [t * self.num_envs + b + 1 for t, b, _ in ended]
         for _, _, ep in ended:
             ep.episode = self.finished
             self.finished += 1
         return [ep for _, _, ep in ended]
+
+    def end_frame(self, ep: Episode) -> int:
+        """The frame in the last batch at which ``ep`` (one of the episodes it returned) ended."""
+        return self.end_frames[ep.episode - self.finished + len(self.end_frames)]
 
     @staticmethod
     def _slice(arrays: dict[str, dict[str, np.ndarray]], b: int, start: int, stop: int) -> dict:

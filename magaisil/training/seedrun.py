@@ -17,7 +17,6 @@ from typing import Any
 import numpy as np
 import torch
 from omegaconf import OmegaConf
-from tensordict import TensorDictBase
 
 from magaisil.algorithms import SeedSlot
 from magaisil.data.demos import DemoStore
@@ -49,35 +48,6 @@ def metrics_step(state: dict[str, Any]) -> int:
     return int(state["counters"]["frames" if state.get("metrics_step") == FRAMES else "episodes"])
 
 
-class FramedEpisodeTracker(EpisodeTracker):
-    """An :class:`EpisodeTracker` that also notes, for each episode a batch finishes, the frame of the batch
-    it ended at: env b's step t of a [B, T] batch is frame t B + b + 1, counted step by step as the
-    collector steps the B envs together. The tracker returns episodes in that order, (t, b)."""
-
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.end_frames: list[int] = []
-
-    @classmethod
-    def of(cls, tracker: EpisodeTracker) -> FramedEpisodeTracker:
-        """``tracker`` framed: the same task, groups, envs and sectors, its unfinished parts and count."""
-        if isinstance(tracker, cls):
-            return tracker
-        framed = cls(tracker.task, tracker.group_map, tracker.num_envs, tracker.sectors)
-        framed.__dict__.update(vars(tracker))
-        return framed
-
-    def process(self, td: TensorDictBase) -> list[Episode]:
-        done = td.get(("next", "done")).reshape(self.num_envs, -1).cpu()
-        b, t = done.nonzero(as_tuple=True)
-        self.end_frames = sorted((t * self.num_envs + b + 1).tolist())
-        return super().process(td)
-
-    def end_frame(self, ep: Episode) -> int:
-        """The frame of the last batch that ``ep`` (one of the episodes it returned) ended at."""
-        return self.end_frames[ep.episode - self.finished + len(self.end_frames)]
-
-
 class SeedRun:
     """Per-seed state of a training job (everything but the networks, which are stacked in the algorithm)."""
 
@@ -103,7 +73,7 @@ class SeedRun:
         self.run_dir.mkdir(parents=True, exist_ok=True)
         self.agents, self.reference = agents, reference
         self.tracker, self.generator = tracker, generator
-        self.episode_tracker = FramedEpisodeTracker.of(episode_tracker)
+        self.episode_tracker = episode_tracker
         # A fresh run logs its episodes at frames; a resumed one on the axis it started on.
         self.metrics_step = FRAMES if state is None else state.get("metrics_step", EPISODES)
         self.desk = desk
