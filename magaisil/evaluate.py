@@ -111,6 +111,33 @@ def evaluate_checkpoint(
     ``env_overrides`` gives another. From the paper's fixed start, or with ``perturbed`` each from its own
     start drawn (seeded by ``seed``) within ``start_range`` (``{"lateral": m, "heading_deg": deg}``; None:
     conf/evaluate.yaml's ``perturbed`` range); an episode's start is its trajectories' first pose."""
+    env, policy = env_and_policy(
+        checkpoint,
+        task,
+        num_envs=episodes,
+        env_overrides=env_overrides,
+        device=device,
+        seed=seed,
+        perturbed=perturbed,
+        start_range=start_range,
+    )
+    return run_policy(policy, env, episodes, greedy, seed)
+
+
+def env_and_policy(
+    checkpoint: str | Path,
+    task: Task,
+    *,
+    num_envs: int,
+    env_overrides: dict | None = None,
+    device: str = "cpu",
+    seed: int = 0,
+    perturbed: bool = False,
+    start_range: dict[str, float] | None = None,
+) -> tuple[FormationEnv, nn.Module]:
+    """The checkpoint's actors on ``num_envs`` copies of ``task`` in the training run's world (or
+    ``env_overrides``'), from the fixed start or (``perturbed``) from seeded starts within ``start_range``
+    (None: conf/evaluate.yaml's): what every test of a checkpoint runs on."""
     from magaisil.envs.config import env_config
     from magaisil.envs.torchrl_env import FormationEnv
 
@@ -118,14 +145,24 @@ def evaluate_checkpoint(
     world = env_overrides if env_overrides is not None else state["config"]["env"]
     if perturbed:
         world = {**world, "start": start_range if start_range is not None else default_start_range()}
-    env = FormationEnv(task, env_config(world), num_envs=episodes, device=device, seed=seed)
-    return run_policy(load_policy(state, env, device), env, episodes, greedy, seed)
+    env = FormationEnv(task, env_config(world), num_envs=num_envs, device=device, seed=seed)
+    return env, load_policy(state, env, device)
+
+
+def saved_defaults() -> DictConfig:
+    """conf/evaluate.yaml as committed: the perturbed-start test's count, range and seed, which the report
+    and the greedy analysis run with too."""
+    return OmegaConf.load(CONF_DIR / "evaluate.yaml")
+
+
+def start_range_of(perturbed: Any) -> dict[str, float]:
+    """A ``perturbed`` config node's range of starts, as the env's ``start`` takes it."""
+    return {"lateral": float(perturbed.lateral), "heading_deg": float(perturbed.heading_deg)}
 
 
 def default_start_range() -> dict[str, float]:
     """The perturbed starts' range of conf/evaluate.yaml (measured by benchmarks/start_range.py)."""
-    saved = OmegaConf.load(CONF_DIR / "evaluate.yaml").perturbed
-    return {"lateral": float(saved.lateral), "heading_deg": float(saved.heading_deg)}
+    return start_range_of(saved_defaults().perturbed)
 
 
 def start_poses(episodes: list[Episode]) -> list[dict[str, list[float]]]:
@@ -319,7 +356,7 @@ def summary(task_name: str, metrics: dict[str, Any]) -> str:
 def perturbed_metrics(cfg: DictConfig, ckpt: Path, task: Task, overrides: dict | None) -> dict[str, Any]:
     """The evaluation from ``perturbed.starts`` seeded starts, greedy and sampled from the same starts."""
     p = cfg.perturbed
-    start = {"lateral": float(p.lateral), "heading_deg": float(p.heading_deg)}
+    start = start_range_of(p)
     runs = {
         kind: evaluate_checkpoint(
             ckpt,

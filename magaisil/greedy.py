@@ -73,20 +73,12 @@ class GreedyTrace:
 def _env_and_policy(checkpoint: Path, task_name: str, num_envs: int, seed: int, perturbed: bool = False):
     """The checkpoint's actors on ``num_envs`` copies of the task, in the training run's world; with
     ``perturbed``, from magaisil.evaluate's seeded perturbed starts."""
-    from magaisil.envs.config import env_config
     from magaisil.envs.geometry import load_task
-    from magaisil.envs.torchrl_env import FormationEnv
-    from magaisil.evaluate import checkpoint_file, load_policy
-    from magaisil.training.checkpoint import load_checkpoint
+    from magaisil.evaluate import checkpoint_file, env_and_policy
 
-    state = load_checkpoint(checkpoint_file(checkpoint))
-    world = dict(state["config"]["env"])
-    if perturbed:
-        from magaisil.evaluate import default_start_range
-
-        world["start"] = default_start_range()
-    env = FormationEnv(load_task(task_name), env_config(world), num_envs=num_envs, seed=seed)
-    return env, load_policy(state, env)
+    return env_and_policy(
+        checkpoint_file(checkpoint), load_task(task_name), num_envs=num_envs, seed=seed, perturbed=perturbed
+    )
 
 
 def rule_success(

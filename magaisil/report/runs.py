@@ -228,11 +228,9 @@ def demo_levels(task: str = "task1") -> dict[str, dict[str, float]]:
 
 def start_settings() -> tuple[int, int]:
     """(starts per task, their seed) of conf/evaluate.yaml's perturbed-start test; 0 starts: none."""
-    from omegaconf import OmegaConf
+    from magaisil.evaluate import saved_defaults
 
-    from magaisil.envs.geometry import CONF_DIR
-
-    cfg = OmegaConf.load(Path(CONF_DIR) / "evaluate.yaml")
+    cfg = saved_defaults()
     return int(cfg.perturbed.starts), int(cfg.seed)
 
 
