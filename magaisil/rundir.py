@@ -24,6 +24,9 @@ from typing import Any
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+# What a run is when its label does not say otherwise: conf/env/default.yaml's vehicle model and formation,
+# as a dataset's name (tests/test_train_app.py checks them against the file).
+from magaisil.data.names import DEFAULT_DYNAMICS, DEFAULT_FOLLOWERS, formation_part
 from magaisil.training.checkpoint import CHECKPOINT_FILES, CHECKPOINT_NAME, RUN_ID
 
 CLAIM = "config.yaml"
@@ -44,13 +47,11 @@ def _hydra_subdir(resume: Any) -> str:
     return ".hydra" if resume in (None, "") else f".hydra/resume-{time.strftime('%Y-%m-%d_%H-%M-%S')}"
 
 
-# What a run is when the label does not say otherwise: conf/env/default.yaml's vehicle model and formation
-# (tests/test_train_app.py checks these against the file).
-DEFAULT_DYNAMICS, DEFAULT_FOLLOWERS = "nomoto", 1
-
-
 def run_label(
-    base: Any, dynamics: Any = DEFAULT_DYNAMICS, followers: Any = 1, demos_dynamics: Any = None
+    base: Any,
+    dynamics: Any = DEFAULT_DYNAMICS,
+    followers: Any = DEFAULT_FOLLOWERS,
+    demos_dynamics: Any = None,
 ) -> str:
     """``${magaisil.run_label:${label},${env.dynamics.model},${env.num_followers},${demos.dynamics}}``:
     ``base`` with a part for each setting that is not the default and that ``base`` does not name yet
@@ -61,8 +62,8 @@ def run_label(
         parts.append(str(dynamics))
     if demos_dynamics not in (None, "", dynamics):
         parts.append(f"{demos_dynamics}_demos")
-    if followers not in (None, "") and int(followers) != DEFAULT_FOLLOWERS:
-        parts.append(f"{int(followers)}followers")
+    if formation_part(followers):
+        parts.append(formation_part(followers))
     tokens = str(base).split("-")
     return "-".join([str(base), *(p for p in parts if p not in tokens)])
 
@@ -261,13 +262,11 @@ def claim_run_dir(run_dir: str | Path, config_yaml: str, overwrite: bool) -> Pat
     run_dir = Path(run_dir)
     settle_stale_asides(run_dir)
     refuse_existing_run(run_dir, overwrite, OmegaConf.create(config_yaml))
-    if overwrite:
-        aside = set_aside(run_dir)
-        run_dir.mkdir(parents=True, exist_ok=True)
-        for name in this_jobs_hydra_files(run_dir) if aside is not None else ():
-            if (aside / name).exists() and not (run_dir / name).exists():  # Hydra wrote them for this job
-                os.rename(aside / name, run_dir / name)
+    aside = set_aside(run_dir) if overwrite else None
     run_dir.mkdir(parents=True, exist_ok=True)
+    for name in this_jobs_hydra_files(run_dir) if aside is not None else ():
+        if (aside / name).exists() and not (run_dir / name).exists():  # Hydra wrote them for this job
+            os.rename(aside / name, run_dir / name)
     try:
         fd = os.open(run_dir / CLAIM, os.O_WRONLY | os.O_CREAT | os.O_EXCL)
     except FileExistsError:  # another job claimed it between our check and now

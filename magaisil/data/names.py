@@ -14,8 +14,15 @@ from typing import Any
 from omegaconf import OmegaConf
 
 # conf/env/default.yaml's vehicle model and formation: what a dataset name does not spell out
-# (tests/test_data_names.py checks them against the file and against magaisil.rundir's).
+# (tests/test_data_names.py checks them against the file; magaisil.rundir's run labels use them too).
 DEFAULT_DYNAMICS, DEFAULT_FOLLOWERS = "nomoto", 1
+
+
+def formation_part(followers: Any) -> str:
+    """What a name adds for a formation other than the default: ``2followers`` (empty for the pair)."""
+    if followers in (None, "") or int(followers) == DEFAULT_FOLLOWERS:
+        return ""
+    return f"{int(followers)}followers"
 
 
 def dataset_name(
@@ -26,8 +33,8 @@ def dataset_name(
     stem = f"{task}_{demos}"
     if dynamics not in (None, "", DEFAULT_DYNAMICS):
         stem += f"_{dynamics}"
-    if followers not in (None, "") and int(followers) != DEFAULT_FOLLOWERS:
-        stem += f"-{int(followers)}followers"
+    if formation_part(followers):
+        stem += f"-{formation_part(followers)}"
     return stem
 
 
