@@ -92,16 +92,15 @@ def train(cfg: DictConfig, overrides: list[str] | None = None) -> list[dict]:
     cfgs, results = job_configs(cfg, overrides)
     if not cfgs:
         return results
-    if not cfg.resume:
-        check_fresh_job(cfgs[0], demos=False)  # the demonstrations are checked by locate_store below
-    if not cfg.resume:  # the demonstrations of the run's world: a user's recording before the shipped one
-        from magaisil.demos import locate_store
-
-        store = locate_store(cfg)
-        for c in cfgs:
-            if store is not None:
-                c.demos.path = str(store)
     try:  # an old run an overwrite set aside comes back if this job fails before its first checkpoint
+        if not cfg.resume:  # the demonstrations of the run's world: a user's recording before the shipped one
+            from magaisil.demos import locate_store
+
+            check_fresh_job(cfgs[0], demos=False)  # the demonstrations: locate_store checks them
+            store = locate_store(cfg)
+            for c in cfgs:
+                if store is not None:
+                    c.demos.path = str(store)
         with StopOnSignals() as stop:  # the build claims fresh run dirs before any MLflow run, or refuses
             results += TrainingLoop(build_job(cfgs)).run()
     except BaseException:
