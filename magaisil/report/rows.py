@@ -250,15 +250,9 @@ def write_seed_table(rows: Sequence[Row], path: Path, runs: Sequence[Run] = ()) 
                 out.writerow((row.label, row.task, "greedy_success", "", seed, repr(won / of)))
                 out.writerow((row.label, row.task, "greedy_episodes", "", seed, repr(float(of))))
             for kind, found in row.starts.items():  # the perturbed-start test: starts_greedy_success, ...
-                for name, summary in found.items():
-                    measure, agent = (
-                        (f"starts_{kind}_success", "")
-                        if name == "success"
-                        else (
-                            f"starts_{kind}_return",
-                            name,
-                        )
-                    )
+                for name, summary in found.items():  # "success", or an agent's return
+                    rate = name == "success"
+                    measure, agent = f"starts_{kind}_{'success' if rate else 'return'}", "" if rate else name
                     for seed, value in zip(summary.seeds, summary.values):
                         out.writerow((row.label, row.task, measure, agent, seed, repr(value)))
                 for seed in found["success"].seeds:
